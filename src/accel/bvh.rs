@@ -1,0 +1,244 @@
+//! BVH construction (obvhs PLOC BVH2, Meister & Bittner 2018) and flattening into [`BvhNode`]s.
+
+use std::time::Instant;
+
+use glam::Vec3A;
+use obvhs::{aabb::Aabb, bvh2::builder::build_bvh2_from_tris, BvhBuildParams};
+
+use super::layout::{BvhNode, INVALID_INDEX};
+
+/// Deepest tree either engine can walk: the fixed traversal stack of the CPU and GPU engines.
+pub const MAX_DEPTH: usize = 64;
+
+/// obvhs build presets, fastest build first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BvhPreset {
+    Fastest,
+    VeryFast,
+    Fast,
+    Medium,
+    Slow,
+}
+
+impl BvhPreset {
+    pub const ALL: [BvhPreset; 5] = [
+        BvhPreset::Fastest,
+        BvhPreset::VeryFast,
+        BvhPreset::Fast,
+        BvhPreset::Medium,
+        BvhPreset::Slow,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            BvhPreset::Fastest => "fastest",
+            BvhPreset::VeryFast => "very-fast",
+            BvhPreset::Fast => "fast",
+            BvhPreset::Medium => "medium",
+            BvhPreset::Slow => "slow",
+        }
+    }
+
+    fn params(self) -> BvhBuildParams {
+        match self {
+            BvhPreset::Fastest => BvhBuildParams::fastest_build(),
+            BvhPreset::VeryFast => BvhBuildParams::very_fast_build(),
+            BvhPreset::Fast => BvhBuildParams::fast_build(),
+            BvhPreset::Medium => BvhBuildParams::medium_build(),
+            BvhPreset::Slow => BvhBuildParams::slow_build(),
+        }
+    }
+}
+
+impl std::str::FromStr for BvhPreset {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        BvhPreset::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| format!("unknown BVH preset '{s}' (fastest, very-fast, fast, medium, slow)"))
+    }
+}
+
+/// A flattened BVH: nodes (root at 0) and, for each slot of the leaf-ordered triangle array,
+/// the index of the scene triangle it holds (a triangle may appear more than once when the
+/// preset splits large triangles).
+#[derive(Clone, Debug)]
+pub struct FlatBvh {
+    pub nodes: Vec<BvhNode>,
+    pub leaf_order: Vec<u32>,
+    pub depth: usize,
+    pub build_seconds: f64,
+}
+
+const EMPTY_MIN: [f32; 3] = [f32::INFINITY; 3];
+const EMPTY_MAX: [f32; 3] = [f32::NEG_INFINITY; 3];
+
+/// Builds a BVH over triangles given by their vertices.
+pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
+    let start = Instant::now();
+    if tris.is_empty() {
+        return FlatBvh {
+            nodes: vec![BvhNode {
+                left_min: EMPTY_MIN,
+                left_child: INVALID_INDEX,
+                left_max: EMPTY_MAX,
+                left_count: 0,
+                right_min: EMPTY_MIN,
+                right_child: INVALID_INDEX,
+                right_max: EMPTY_MAX,
+                right_count: 0,
+            }],
+            leaf_order: vec![],
+            depth: 1,
+            build_seconds: 0.0,
+        };
+    }
+    let ob_tris: Vec<obvhs::triangle::Triangle> = tris
+        .iter()
+        .map(|t| obvhs::triangle::Triangle {
+            v0: t[0].into(),
+            v1: t[1].into(),
+            v2: t[2].into(),
+        })
+        .collect();
+    let mut core = std::time::Duration::ZERO;
+    let bvh2 = build_bvh2_from_tris(&ob_tris, preset.params(), &mut core);
+
+    let mut nodes: Vec<BvhNode> = Vec::with_capacity(bvh2.nodes.len() / 2 + 1);
+    let mut leaf_order: Vec<u32> = Vec::with_capacity(tris.len());
+    let src = &bvh2.nodes;
+    let mut depth = 1;
+    // (obvhs inner node, our node index, depth); children are written when the node is visited.
+    let root = &src[0];
+    if root.is_leaf() {
+        let first = leaf_order.len() as u32;
+        let r = root.first_index as usize..(root.first_index + root.prim_count) as usize;
+        leaf_order.extend_from_slice(&bvh2.primitive_indices[r]);
+        nodes.push(BvhNode {
+            left_min: root.aabb().min.into(),
+            left_child: first,
+            left_max: root.aabb().max.into(),
+            left_count: root.prim_count,
+            right_min: EMPTY_MIN,
+            right_child: INVALID_INDEX,
+            right_max: EMPTY_MAX,
+            right_count: 0,
+        });
+    } else {
+        nodes.push(bytemuck::Zeroable::zeroed());
+        let mut todo = vec![(0usize, 0usize, 1usize)];
+        while let Some((s, d, level)) = todo.pop() {
+            depth = depth.max(level);
+            let first_child = src[s].first_index as usize;
+            let mut slots = [(0u32, 0u32, Aabb::INVALID); 2];
+            for (c, slot) in slots.iter_mut().enumerate() {
+                let child = &src[first_child + c];
+                if child.is_leaf() {
+                    let first = leaf_order.len() as u32;
+                    let r = child.first_index as usize
+                        ..(child.first_index + child.prim_count) as usize;
+                    leaf_order.extend_from_slice(&bvh2.primitive_indices[r]);
+                    *slot = (first, child.prim_count, *child.aabb());
+                } else {
+                    let idx = nodes.len();
+                    nodes.push(bytemuck::Zeroable::zeroed());
+                    todo.push((first_child + c, idx, level + 1));
+                    *slot = (idx as u32, 0, *child.aabb());
+                }
+            }
+            nodes[d] = BvhNode {
+                left_min: slots[0].2.min.into(),
+                left_child: slots[0].0,
+                left_max: slots[0].2.max.into(),
+                left_count: slots[0].1,
+                right_min: slots[1].2.min.into(),
+                right_child: slots[1].0,
+                right_max: slots[1].2.max.into(),
+                right_count: slots[1].1,
+            };
+        }
+    }
+    FlatBvh {
+        nodes,
+        leaf_order,
+        depth,
+        build_seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+impl FlatBvh {
+    /// Checks the invariants both traversals rely on; returns a description of the first
+    /// violation. `tris` are the scene triangles the BVH was built from.
+    pub fn validate(&self, tris: &[[glam::Vec3; 3]]) -> Result<(), String> {
+        if self.depth > MAX_DEPTH {
+            return Err(format!("depth {} exceeds {MAX_DEPTH}", self.depth));
+        }
+        let mut seen = vec![false; tris.len()];
+        for &p in &self.leaf_order {
+            let p = p as usize;
+            if p >= tris.len() {
+                return Err(format!("leaf references triangle {p} of {}", tris.len()));
+            }
+            seen[p] = true;
+        }
+        if let Some(missing) = seen.iter().position(|s| !s) {
+            return Err(format!("triangle {missing} is in no leaf"));
+        }
+        let mut visited = vec![false; self.nodes.len()];
+        let mut stack = vec![(0usize, None::<Aabb>)];
+        while let Some((n, parent_box)) = stack.pop() {
+            if std::mem::replace(&mut visited[n], true) {
+                return Err(format!("node {n} is reached twice"));
+            }
+            let node = &self.nodes[n];
+            let slots = [
+                (node.left_min, node.left_max, node.left_child, node.left_count),
+                (node.right_min, node.right_max, node.right_child, node.right_count),
+            ];
+            for (min, max, child, count) in slots {
+                let b = Aabb::new(Vec3A::from(min), Vec3A::from(max));
+                if child == INVALID_INDEX {
+                    if count != 0 {
+                        return Err(format!("node {n}: empty slot with count {count}"));
+                    }
+                    continue;
+                }
+                if let Some(pb) = parent_box {
+                    // Children are nested in the parent's slot box.
+                    if (b.min.cmplt(pb.min) | b.max.cmpgt(pb.max)).any() {
+                        return Err(format!("node {n}: child box leaves its parent's box"));
+                    }
+                }
+                if count == 0 {
+                    if child as usize >= self.nodes.len() {
+                        return Err(format!("node {n}: child {child} out of range"));
+                    }
+                    stack.push((child as usize, Some(b)));
+                } else {
+                    let end = child as usize + count as usize;
+                    if end > self.leaf_order.len() {
+                        return Err(format!("node {n}: leaf range ends at {end}"));
+                    }
+                    // Without splits every triangle lies inside its leaf's box.
+                    if self.leaf_order.len() == tris.len() {
+                        for &p in &self.leaf_order[child as usize..end] {
+                            for v in tris[p as usize] {
+                                let v = Vec3A::from(v);
+                                if (v.cmplt(b.min) | v.cmpgt(b.max)).any() {
+                                    return Err(format!(
+                                        "node {n}: triangle {p} outside its leaf box"
+                                    ));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(unreached) = visited.iter().position(|v| !v) {
+            return Err(format!("node {unreached} is unreachable"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,153 @@
+//! `eyerays bench`: timed renders, each checked against the exhaustive reference first.
+
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::Args;
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::SceneGeometry;
+use eyerays::cpu::{self, RayTracer};
+use eyerays::settings::{parse_size, Accel, RenderSettings};
+
+use crate::SceneArgs;
+
+#[derive(Args)]
+pub(crate) struct BenchArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Image size WxH.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Thread counts to time, comma-separated (default: 1 and all cores).
+    #[arg(long, value_delimiter = ',')]
+    threads: Vec<usize>,
+    /// Accelerations to time, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "bvh")]
+    accel: Vec<Accel>,
+    /// BVH build preset.
+    #[arg(long, default_value = "fast")]
+    bvh_preset: BvhPreset,
+    /// Untimed renders before timing.
+    #[arg(long, default_value_t = 1)]
+    warmup: usize,
+    /// Timed renders; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    repeats: usize,
+    /// Pixels checked against the exhaustive reference (spread evenly over the image).
+    #[arg(long, default_value_t = 256)]
+    check_pixels: usize,
+    /// Print JSON lines instead of a Markdown table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+pub(crate) fn run(args: BenchArgs) -> Result<()> {
+    if args.repeats == 0 {
+        bail!("--repeats must be at least 1");
+    }
+    let t0 = Instant::now();
+    let scene = args.scene.load()?;
+    let load_seconds = t0.elapsed().as_secs_f64();
+    let camera = args.scene.camera(&scene)?;
+    let (w, h) = args.size;
+
+    // Build timing: median of the repeats (the build is part of time to first image).
+    let mut builds = Vec::new();
+    let mut geom = None;
+    for _ in 0..args.repeats.max(1) {
+        let g = SceneGeometry::new(&scene, args.bvh_preset);
+        builds.push(g.build_seconds);
+        geom = Some(g);
+    }
+    let geom = geom.expect("at least one build");
+    let build_seconds = median(&mut builds);
+    let triangles = scene.triangles.len();
+    let nodes = geom.nodes.len();
+    let mut rt = RayTracer::with_preset(args.bvh_preset);
+    rt.set_geometry(geom);
+    let geom = rt.geometry().expect("set");
+    let frame = camera.frame(w, h);
+
+    let threads = if args.threads.is_empty() {
+        let all = crate::default_threads();
+        if all > 1 { vec![1, all] } else { vec![1] }
+    } else {
+        args.threads.clone()
+    };
+    if !args.json {
+        println!("scene: {} ({} triangles, BVH {} preset: {} nodes, build {:.3} s median of {}), load {:.3} s, {}x{}",
+            scene.source.display(), triangles, args.bvh_preset.name(), nodes, build_seconds, args.repeats, load_seconds, w, h);
+        println!();
+        println!("| accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
+        println!("|---|---|---|---|---|---|---|---|");
+    }
+    for &accel in &args.accel {
+        for &t in &threads {
+            let settings = RenderSettings::new(w, h, t, accel);
+            settings.validate()?;
+            for _ in 0..args.warmup {
+                rt.render(&settings, &camera, None)?;
+            }
+            let mut times = Vec::new();
+            let mut image = None;
+            for _ in 0..args.repeats {
+                let s = Instant::now();
+                let img = rt.render(&settings, &camera, None)?;
+                times.push(s.elapsed().as_secs_f64());
+                image = Some(img);
+            }
+            let image = image.expect("repeats >= 1");
+            // Check sampled pixels against the other closest-hit query (exact equality).
+            let other = match accel {
+                Accel::Array => Accel::Bvh,
+                Accel::Bvh => Accel::Array,
+            };
+            let n = (w as usize * h as usize).max(1);
+            let step = (n / args.check_pixels.max(1)).max(1);
+            let mut mismatches = 0;
+            let mut checked = 0;
+            for i in (0..n).step_by(step) {
+                let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+                if cpu::trace_pixel(geom, &frame, other, x, y) != image.get(x, y) {
+                    mismatches += 1;
+                }
+                checked += 1;
+            }
+            let nonfinite = image.non_finite_count();
+            let ok = mismatches == 0 && nonfinite == 0;
+            let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
+            let tmax = times.iter().cloned().fold(0.0, f64::max);
+            let med = median(&mut times);
+            let rays = settings.pixel_count() as f64;
+            let tests = if accel == Accel::Array { rays * triangles as f64 / med } else { f64::NAN };
+            if args.json {
+                println!("{}", serde_json::json!({
+                    "scene": scene.source.display().to_string(), "triangles": triangles,
+                    "width": w, "height": h, "engine": "cpu", "accel": accel.name(), "threads": t,
+                    "bvh_preset": args.bvh_preset.name(), "load_seconds": load_seconds,
+                    "build_seconds": build_seconds, "render_seconds_median": med,
+                    "render_seconds_min": tmin, "render_seconds_max": tmax,
+                    "rays_per_second": if ok { rays / med } else { f64::NAN },
+                    "checked_pixels": checked, "mismatches": mismatches, "non_finite": nonfinite, "ok": ok,
+                }));
+            } else if ok {
+                println!("| {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} px identical |",
+                    accel.name(), t, med, tmin, tmax, rays / med / 1e6,
+                    if tests.is_nan() { "–".to_string() } else { format!("{:.3e}", tests) }, checked);
+            } else {
+                println!("| {} | {} | FAILED: {mismatches} of {checked} checked pixels differ, {nonfinite} non-finite | | | | | |",
+                    accel.name(), t);
+            }
+            if !ok {
+                bail!("benchmark result disagrees with the reference");
+            }
+        }
+    }
+    Ok(())
+}

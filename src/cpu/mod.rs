@@ -1,0 +1,227 @@
+//! The CPU engine: the reference ray caster, single- or multi-threaded, array or BVH.
+//!
+//! Work is split into 16×16 tiles spread over a rayon pool of exactly `threads` threads; each
+//! pixel depends only on its own ray, so the image is bit-identical for any thread count.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::accel::bvh::BvhPreset;
+use crate::accel::{Hit, SceneGeometry};
+use crate::camera::{Camera, CameraFrame, Ray};
+use crate::error::{Error, Result};
+use crate::image::RadianceImage;
+use crate::scene::Scene;
+use crate::settings::{Accel, RenderSettings};
+use crate::shading::{self, SurfacePoint};
+
+/// Tile edge in pixels.
+pub const TILE: u32 = 16;
+
+/// Everything the debug trace of one pixel reports.
+#[derive(Clone, Debug)]
+pub struct PixelTrace {
+    pub pixel: (u32, u32),
+    pub ray: Ray,
+    pub hit: Option<Hit>,
+    pub surface: Option<SurfacePoint>,
+    /// One term per light, in scene order.
+    pub light_terms: Vec<Vec3>,
+    pub radiance: Vec3,
+}
+
+/// The CPU ray caster. Give it a scene with [`RayTracer::set_scene`], then render.
+pub struct RayTracer {
+    preset: BvhPreset,
+    geom: Option<SceneGeometry>,
+}
+
+impl Default for RayTracer {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl RayTracer {
+    pub fn new() -> Self {
+        Self::with_preset(BvhPreset::Fast)
+    }
+
+    /// A ray tracer whose BVH is built with `preset`.
+    pub fn with_preset(preset: BvhPreset) -> Self {
+        RayTracer {
+            preset,
+            geom: None,
+        }
+    }
+
+    /// Prepares `scene` (builds the BVH); returns the triangle count.
+    pub fn set_scene(&mut self, scene: &Scene) -> usize {
+        self.geom = Some(SceneGeometry::new(scene, self.preset));
+        scene.triangles.len()
+    }
+
+    /// Uses already prepared geometry (shared with another engine).
+    pub fn set_geometry(&mut self, geom: SceneGeometry) -> usize {
+        let n = geom.scene_triangles;
+        self.geom = Some(geom);
+        n
+    }
+
+    pub fn geometry(&self) -> Option<&SceneGeometry> {
+        self.geom.as_ref()
+    }
+
+    fn geom(&self) -> Result<&SceneGeometry> {
+        self.geom
+            .as_ref()
+            .ok_or_else(|| Error::Invalid("no scene set on the ray tracer".into()))
+    }
+
+    /// Renders the image (or, with `pixel`, only that pixel; the rest stay black).
+    pub fn render(
+        &self,
+        settings: &RenderSettings,
+        camera: &Camera,
+        pixel: Option<(u32, u32)>,
+    ) -> Result<RadianceImage> {
+        self.render_with_progress(settings, camera, pixel, &|_| {})
+    }
+
+    /// As [`RayTracer::render`], calling `progress(pixels_done)` after each tile.
+    pub fn render_with_progress(
+        &self,
+        settings: &RenderSettings,
+        camera: &Camera,
+        pixel: Option<(u32, u32)>,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<RadianceImage> {
+        settings.validate()?;
+        camera.validate().map_err(Error::Invalid)?;
+        let geom = self.geom()?;
+        let frame = camera.frame(settings.width, settings.height);
+        let mut image = RadianceImage::new(settings.width, settings.height);
+        if let Some((x, y)) = pixel {
+            check_pixel(settings, x, y)?;
+            let i = (y * settings.width + x) as usize;
+            image.pixels[i] = trace_pixel(geom, &frame, settings.accel, x, y);
+            return Ok(image);
+        }
+        let tiles = tiles(settings.width, settings.height);
+        let trace_tile = |&(x0, y0, x1, y1): &(u32, u32, u32, u32)| {
+            let mut out = vec![Vec3::ZERO; ((x1 - x0) * (y1 - y0)) as usize];
+            trace_region(geom, &frame, settings.accel, (x0, y0, x1, y1), &mut out);
+            progress(out.len() as u64);
+            out
+        };
+        let results: Vec<Vec<Vec3>> = if settings.threads == 1 {
+            tiles.iter().map(trace_tile).collect()
+        } else {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(settings.threads)
+                .build()
+                .map_err(|e| Error::Invalid(format!("cannot start {} threads: {e}", settings.threads)))?;
+            pool.install(|| tiles.par_iter().map(trace_tile).collect())
+        };
+        for (&(x0, y0, x1, y1), out) in tiles.iter().zip(results) {
+            let w = (x1 - x0) as usize;
+            for y in y0..y1 {
+                let row = (y - y0) as usize * w;
+                let dst = (y * settings.width + x0) as usize;
+                image.pixels[dst..dst + w].copy_from_slice(&out[row..row + w]);
+            }
+        }
+        Ok(image)
+    }
+
+    /// Radiance along one ray. `bounces_left` is reserved for indirect light; direct-only
+    /// shading ignores it.
+    pub fn trace_ray(&self, ray: &Ray, accel: Accel, bounces_left: u32) -> Result<Vec3> {
+        Ok(trace_ray(self.geom()?, ray, accel, bounces_left))
+    }
+
+    /// The full debug trace of one pixel.
+    pub fn debug_pixel(
+        &self,
+        settings: &RenderSettings,
+        camera: &Camera,
+        x: u32,
+        y: u32,
+    ) -> Result<PixelTrace> {
+        settings.validate()?;
+        camera.validate().map_err(Error::Invalid)?;
+        check_pixel(settings, x, y)?;
+        let geom = self.geom()?;
+        let ray = camera.frame(settings.width, settings.height).ray(x, y);
+        let hit = geom.closest_hit(&ray, settings.accel);
+        let surface = hit.map(|h| shading::surface_point(geom, &h, &ray));
+        let light_terms: Vec<Vec3> = match &surface {
+            Some(s) => geom.lights.iter().map(|l| shading::light_term(l, s)).collect(),
+            None => vec![],
+        };
+        let radiance = match &surface {
+            Some(s) => shading::shade(geom, s),
+            None => geom.background,
+        };
+        Ok(PixelTrace {
+            pixel: (x, y),
+            ray,
+            hit,
+            surface,
+            light_terms,
+            radiance,
+        })
+    }
+}
+
+fn check_pixel(settings: &RenderSettings, x: u32, y: u32) -> Result<()> {
+    if x >= settings.width || y >= settings.height {
+        return Err(Error::Invalid(format!(
+            "pixel ({x}, {y}) is outside the {}x{} image",
+            settings.width, settings.height
+        )));
+    }
+    Ok(())
+}
+
+/// The image split into tiles (x0, y0, x1, y1), row-major.
+pub fn tiles(width: u32, height: u32) -> Vec<(u32, u32, u32, u32)> {
+    let mut v = Vec::new();
+    for y0 in (0..height).step_by(TILE as usize) {
+        for x0 in (0..width).step_by(TILE as usize) {
+            v.push((x0, y0, (x0 + TILE).min(width), (y0 + TILE).min(height)));
+        }
+    }
+    v
+}
+
+/// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide).
+pub fn trace_region(
+    geom: &SceneGeometry,
+    frame: &CameraFrame,
+    accel: Accel,
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+    out: &mut [Vec3],
+) {
+    let w = (x1 - x0) as usize;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            out[(y - y0) as usize * w + (x - x0) as usize] = trace_pixel(geom, frame, accel, x, y);
+        }
+    }
+}
+
+/// Radiance of pixel (x, y).
+#[inline]
+pub fn trace_pixel(geom: &SceneGeometry, frame: &CameraFrame, accel: Accel, x: u32, y: u32) -> Vec3 {
+    trace_ray(geom, &frame.ray(x, y), accel, 0)
+}
+
+/// Radiance along `ray`: direct light at the closest hit, or the background.
+#[inline]
+pub fn trace_ray(geom: &SceneGeometry, ray: &Ray, accel: Accel, _bounces_left: u32) -> Vec3 {
+    match geom.closest_hit(ray, accel) {
+        Some(hit) => shading::shade(geom, &shading::surface_point(geom, &hit, ray)),
+        None => geom.background,
+    }
+}

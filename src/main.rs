@@ -1,0 +1,396 @@
+//! The `eyerays` command line: render, info, bench.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::{Args, Parser, Subcommand};
+use glam::Vec3;
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::SceneGeometry;
+use eyerays::camera::Camera;
+use eyerays::cpu::RayTracer;
+use eyerays::scene::{Light, Scene};
+use eyerays::settings::{parse_size, Accel, RenderSettings};
+
+mod bench;
+
+#[derive(Parser)]
+#[command(name = "eyerays", version, about = "A reference ray caster for glTF 2.0 scenes (CPU and Vulkan engines)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to PNG (8-bit sRGB) or EXR (linear f32).
+    Render(RenderArgs),
+    /// Describe a scene: triangles, bounds, materials, lights, cameras, bytes.
+    Info {
+        /// A .gltf, .glb or .toml scene manifest.
+        scene: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Time renders and check each against the reference (see docs/benchmarks.md).
+    Bench(bench::BenchArgs),
+}
+
+#[derive(Args, Clone)]
+pub(crate) struct SceneArgs {
+    /// A .gltf, .glb or .toml scene manifest (default: the built-in Cornell box).
+    pub scene: Option<PathBuf>,
+    /// Use camera N of the scene (default: the first, or one framing the scene).
+    #[arg(long)]
+    pub camera: Option<usize>,
+    /// Override the camera's eye position.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub eye: Option<Vec3>,
+    /// Override the camera's target point.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub target: Option<Vec3>,
+    /// Override the camera's up vector.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub up: Option<Vec3>,
+    /// Override the vertical field of view, degrees.
+    #[arg(long)]
+    pub vfov: Option<f32>,
+    /// Replace the scene's lights by point lights x,y,z,r,g,b (power in watts); repeatable.
+    #[arg(long = "light", value_parser = parse_light, allow_hyphen_values = true)]
+    pub lights: Vec<Light>,
+    /// Radiance of rays that hit nothing, r,g,b.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub background: Option<Vec3>,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Output file, .png or .exr (default eyerays.png; with --pixel nothing is written unless given).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Image size WxH; the course sizes are 256x128, 320x200, 640x400, 1280x720.
+    #[arg(long, default_value = "640x400", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Worker threads (1 = single-threaded; default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Closest-hit acceleration.
+    #[arg(long, default_value = "bvh")]
+    accel: Accel,
+    /// BVH build preset: fastest, very-fast, fast, medium, slow.
+    #[arg(long, default_value = "fast")]
+    bvh_preset: BvhPreset,
+    /// Trace only pixel x,y and print every step of it.
+    #[arg(long, value_parser = parse_pixel)]
+    pixel: Option<(u32, u32)>,
+    /// Print one JSON object with the figures of the run.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_floats<const N: usize>(s: &str) -> std::result::Result<[f32; N], String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|c| c.trim().parse::<f32>().map_err(|_| format!("'{c}' is not a number")))
+        .collect::<std::result::Result<_, _>>()?;
+    let arr: [f32; N] = v
+        .try_into()
+        .map_err(|v: Vec<f32>| format!("expected {N} comma-separated numbers, got {}", v.len()))?;
+    if arr.iter().any(|x| !x.is_finite()) {
+        return Err("numbers must be finite".into());
+    }
+    Ok(arr)
+}
+
+fn parse_vec3(s: &str) -> std::result::Result<Vec3, String> {
+    parse_floats::<3>(s).map(Vec3::from)
+}
+
+fn parse_light(s: &str) -> std::result::Result<Light, String> {
+    let v = parse_floats::<6>(s)?;
+    Ok(Light::point(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])))
+}
+
+fn parse_pixel(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (x, y) = s.split_once(',').ok_or("pixel is x,y")?;
+    Ok((
+        x.trim().parse().map_err(|_| format!("bad x '{x}'"))?,
+        y.trim().parse().map_err(|_| format!("bad y '{y}'"))?,
+    ))
+}
+
+impl SceneArgs {
+    /// Loads the scene and applies the light and background overrides.
+    pub fn load(&self) -> Result<Scene> {
+        let mut scene = match &self.scene {
+            Some(p) => Scene::load(p)?,
+            None => Scene::cornell_box(),
+        };
+        for w in &scene.warnings {
+            eprintln!("eyerays: warning: {w}");
+        }
+        if !self.lights.is_empty() {
+            scene.lights = self.lights.clone();
+        }
+        if let Some(bg) = self.background {
+            scene.background = bg;
+        }
+        Ok(scene)
+    }
+
+    /// The chosen camera with the command-line overrides applied.
+    pub fn camera(&self, scene: &Scene) -> Result<Camera> {
+        let mut c = scene.camera(self.camera)?;
+        if let Some(e) = self.eye {
+            c.eye = e;
+        }
+        if let Some(t) = self.target {
+            c.target = t;
+        }
+        if let Some(u) = self.up {
+            c.up = u;
+        }
+        if let Some(f) = self.vfov {
+            c.vfov = f.to_radians();
+        }
+        c.validate().map_err(anyhow::Error::msg)?;
+        Ok(c)
+    }
+}
+
+pub(crate) fn default_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let scene = args.scene.load()?;
+    let load_seconds = t0.elapsed().as_secs_f64();
+    let camera = args.scene.camera(&scene)?;
+    let (width, height) = args.size;
+    let settings = RenderSettings::new(width, height, args.threads.unwrap_or_else(default_threads), args.accel);
+    settings.validate()?;
+    let output = match (&args.output, args.pixel) {
+        (Some(o), _) => Some(o.clone()),
+        (None, None) => Some(PathBuf::from("eyerays.png")),
+        (None, Some(_)) => None,
+    };
+    if let Some(o) = &output {
+        check_output_path(o)?;
+    }
+
+    let geom = SceneGeometry::new(&scene, args.bvh_preset);
+    let build_seconds = geom.build_seconds;
+    let mut rt = RayTracer::with_preset(args.bvh_preset);
+    let triangles = rt.set_geometry(geom);
+
+    if let Some((x, y)) = args.pixel {
+        let trace = rt.debug_pixel(&settings, &camera, x, y)?;
+        print_trace(&trace, &scene);
+    }
+
+    let t1 = Instant::now();
+    let image = if args.pixel.is_some() {
+        rt.render(&settings, &camera, args.pixel)?
+    } else {
+        let bar = Progress::new(settings.pixel_count());
+        let img = rt.render_with_progress(&settings, &camera, None, &|n| bar.inc(n))?;
+        bar.finish();
+        img
+    };
+    let render_seconds = t1.elapsed().as_secs_f64();
+    let rays = if args.pixel.is_some() { 1 } else { settings.pixel_count() };
+    if let Some(o) = &output {
+        image.save(o)?;
+    }
+    if args.json {
+        let j = serde_json::json!({
+            "scene": scene.source.display().to_string(),
+            "triangles": triangles,
+            "width": width,
+            "height": height,
+            "engine": "cpu",
+            "accel": settings.accel.name(),
+            "bvh_preset": args.bvh_preset.name(),
+            "threads": settings.threads,
+            "load_seconds": load_seconds,
+            "build_seconds": build_seconds,
+            "render_seconds": render_seconds,
+            "rays_per_second": rays as f64 / render_seconds.max(1e-12),
+            "non_finite_pixels": image.non_finite_count(),
+            "output": output.as_ref().map(|o| o.display().to_string()),
+        });
+        println!("{j}");
+    } else if let Some(o) = &output {
+        eprintln!(
+            "eyerays: {}x{} {} triangles, {} {} thread(s): render {:.3} s ({:.2} Mrays/s) -> {}",
+            width,
+            height,
+            triangles,
+            settings.accel.name(),
+            settings.threads,
+            render_seconds,
+            rays as f64 / render_seconds.max(1e-12) / 1e6,
+            o.display()
+        );
+    }
+    Ok(())
+}
+
+/// Fails early (before any work) when the output cannot be written.
+fn check_output_path(o: &Path) -> Result<()> {
+    let ext = o.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    if !matches!(ext.as_deref(), Some("png") | Some("exr")) {
+        bail!("{}: unknown output format (expected .png or .exr)", o.display());
+    }
+    let dir = o.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!("{}: output directory does not exist", o.display());
+    }
+    Ok(())
+}
+
+fn print_trace(t: &eyerays::cpu::PixelTrace, scene: &Scene) {
+    println!("pixel ({}, {})", t.pixel.0, t.pixel.1);
+    println!("  ray origin {:?} direction {:?}", t.ray.origin.to_array(), t.ray.dir.to_array());
+    match (&t.hit, &t.surface) {
+        (Some(h), Some(s)) => {
+            println!(
+                "  hit t = {} triangle {} barycentrics [{}, {}, {}]",
+                h.t, h.prim, h.bary[0], h.bary[1], h.bary[2]
+            );
+            println!("  position {:?}", s.position.to_array());
+            println!("  normal {:?} (facing the ray origin)", s.normal.to_array());
+            println!("  reflectance k {:?}", s.albedo.to_array());
+            for (i, term) in t.light_terms.iter().enumerate() {
+                let l = &scene.lights[i];
+                println!(
+                    "  light {i} at {:?} power {:?}: {:?}",
+                    l.position.to_array(),
+                    l.power.to_array(),
+                    term.to_array()
+                );
+            }
+        }
+        _ => println!("  miss: background"),
+    }
+    println!("  radiance {:?}", t.radiance.to_array());
+}
+
+fn info(path: &Path, json: bool) -> Result<()> {
+    let scene = Scene::load(path)?;
+    for w in &scene.warnings {
+        eprintln!("eyerays: warning: {w}");
+    }
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let b = scene.bounds();
+    let bytes = geom.bytes();
+    let n = scene.triangles.len().max(1) as f64;
+    let j = serde_json::json!({
+        "scene": path.display().to_string(),
+        "triangles": scene.triangles.len(),
+        "bounds_min": b.min.to_array(),
+        "bounds_max": b.max.to_array(),
+        "materials": scene.materials.len(),
+        "textures": 0,
+        "lights": scene.lights.len(),
+        "cameras": scene.cameras.len(),
+        "source_bytes": scene.source_bytes,
+        "bytes": {
+            "triangles": bytes.triangles,
+            "shading": bytes.shading,
+            "bvh": bytes.bvh,
+            "materials": bytes.materials,
+            "lights": bytes.lights,
+            "total": bytes.total(),
+        },
+        "bytes_per_triangle": bytes.total() as f64 / n,
+        "bvh_nodes": geom.nodes.len(),
+        "bvh_depth": geom.bvh_depth,
+    });
+    if json {
+        println!("{j}");
+    } else {
+        println!("scene      {}", path.display());
+        println!("triangles  {}", scene.triangles.len());
+        println!("bounds     {:?} .. {:?}", b.min.to_array(), b.max.to_array());
+        println!("materials  {}", scene.materials.len());
+        for (i, m) in scene.materials.iter().enumerate() {
+            println!("  {i}: {} base colour {:?} {:?}", m.name, m.base_color, m.alpha_mode);
+        }
+        println!("textures   0");
+        println!("lights     {}", scene.lights.len());
+        for (i, l) in scene.lights.iter().enumerate() {
+            println!("  {i}: {:?} at {:?} power {:?} W", l.kind, l.position.to_array(), l.power.to_array());
+        }
+        println!("cameras    {}", scene.cameras.len());
+        println!("source     {} bytes of buffers", scene.source_bytes);
+        println!(
+            "prepared   {} bytes: triangles {}, shading {}, bvh {} ({} nodes, depth {}), materials {}, lights {} ({:.1} bytes/triangle)",
+            bytes.total(),
+            bytes.triangles,
+            bytes.shading,
+            bytes.bvh,
+            geom.nodes.len(),
+            geom.bvh_depth,
+            bytes.materials,
+            bytes.lights,
+            bytes.total() as f64 / n
+        );
+    }
+    Ok(())
+}
+
+/// A progress bar on stderr, shown only on a terminal and only once a render passes a second.
+pub(crate) struct Progress {
+    bar: indicatif::ProgressBar,
+    start: Instant,
+    tty: bool,
+    shown: std::sync::atomic::AtomicBool,
+}
+
+impl Progress {
+    pub fn new(total: u64) -> Self {
+        let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::hidden());
+        Progress {
+            bar,
+            start: Instant::now(),
+            tty: std::io::stderr().is_terminal(),
+            shown: false.into(),
+        }
+    }
+
+    pub fn inc(&self, n: u64) {
+        self.bar.inc(n);
+        use std::sync::atomic::Ordering;
+        if self.tty && self.start.elapsed().as_secs_f32() > 1.0 && !self.shown.swap(true, Ordering::Relaxed) {
+            self.bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+fn main() {
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("eyerays: internal error (please report): {info}");
+    }));
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(a) => render(a),
+        Command::Info { scene, json } => info(&scene, json),
+        Command::Bench(a) => bench::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("eyerays: error: {e:#}");
+        std::process::exit(1);
+    }
+}

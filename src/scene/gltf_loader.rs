@@ -1,0 +1,447 @@
+//! glTF 2.0 loading (`.gltf` with external or `data:` buffers, and `.glb`) into a [`Scene`].
+//!
+//! Parsing and schema validation come from the `gltf` crate; buffers and accessors are read
+//! here with every offset, stride and count checked against the real bytes before anything is
+//! allocated from them, so a malformed file is an error naming the element, never a panic.
+
+use std::path::{Path, PathBuf};
+
+use base64::Engine as _;
+use glam::{Mat3, Mat4, Vec3, Vec4Swizzles};
+use gltf::json::validation::Validate;
+
+use super::{AlphaMode, Light, LightKind, Material, Scene, Triangle};
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+
+/// Extensions eyerays can honour when a file lists them as required.
+pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] = &["KHR_lights_punctual", "KHR_texture_transform"];
+
+/// Deepest node hierarchy accepted (also bounds the loader's recursion).
+pub const MAX_NODE_DEPTH: usize = 256;
+
+/// Loads a `.gltf` or `.glb` file.
+pub fn load(path: &Path) -> Result<Scene> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    load_from_bytes(&bytes, path, path.parent())
+}
+
+/// Loads glTF from memory; `base_dir` resolves relative buffer URIs (none: only `data:`/GLB).
+pub fn load_from_bytes(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> Result<Scene> {
+    let gltf = gltf::Gltf::from_slice_without_validation(bytes)
+        .map_err(|e| Error::gltf(path, "file", format!("not a readable glTF: {e}")))?;
+    let root = gltf.document.as_json();
+    for (i, ext) in root.extensions_required.iter().enumerate() {
+        if !SUPPORTED_REQUIRED_EXTENSIONS.contains(&ext.as_str()) {
+            return Err(Error::gltf(
+                path,
+                format!("extensionsRequired[{i}]"),
+                format!("required extension {ext} is not supported"),
+            ));
+        }
+    }
+    let mut first_error = None;
+    root.validate(root, gltf::json::Path::new, &mut |p, e| {
+        if first_error.is_none() {
+            first_error = Some((p().to_string(), e.to_string()));
+        }
+    });
+    if let Some((element, message)) = first_error {
+        return Err(Error::gltf(path, element, message));
+    }
+    let buffers = load_buffers(&gltf, path, base_dir)?;
+    let mut loader = Loader {
+        path,
+        buffers: &buffers,
+        scene: Scene {
+            source: path.to_path_buf(),
+            triangles: vec![],
+            materials: gltf.document.materials().map(material).collect(),
+            lights: vec![],
+            cameras: vec![],
+            background: Vec3::ZERO,
+            source_bytes: buffers.iter().map(|b| b.len() as u64).sum(),
+            warnings: vec![],
+        },
+        default_material: None,
+    };
+    let scene = gltf
+        .document
+        .default_scene()
+        .or_else(|| gltf.document.scenes().next());
+    if let Some(scene) = scene {
+        let mut on_path = vec![false; gltf.document.nodes().len()];
+        for node in scene.nodes() {
+            loader.visit(&node, Mat4::IDENTITY, &mut on_path, 0)?;
+        }
+    }
+    Ok(loader.scene)
+}
+
+fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Result<Vec<Vec<u8>>> {
+    let mut out = Vec::new();
+    for buffer in gltf.document.buffers() {
+        let element = format!("buffers[{}]", buffer.index());
+        let data = match buffer.source() {
+            gltf::buffer::Source::Bin => gltf
+                .blob
+                .clone()
+                .ok_or_else(|| Error::gltf(path, &element, "refers to a GLB BIN chunk the file does not have"))?,
+            gltf::buffer::Source::Uri(uri) => read_uri(uri, path, base_dir, &element)?,
+        };
+        let declared = buffer.length();
+        if data.len() < declared {
+            return Err(Error::gltf(
+                path,
+                &element,
+                format!("declares {declared} bytes but holds {}", data.len()),
+            ));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// Reads a `data:` URI or a file relative to `base_dir`.
+pub(crate) fn read_uri(uri: &str, path: &Path, base_dir: Option<&Path>, element: &str) -> Result<Vec<u8>> {
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let (_, payload) = rest
+            .split_once(";base64,")
+            .ok_or_else(|| Error::gltf(path, element, "data: URI is not base64"))?;
+        return base64::engine::general_purpose::STANDARD
+            .decode(payload)
+            .map_err(|e| Error::gltf(path, element, format!("bad base64 in data: URI: {e}")));
+    }
+    if uri.contains("://") {
+        return Err(Error::gltf(path, element, format!("URI '{uri}' is not a local file")));
+    }
+    let dir = base_dir.ok_or_else(|| {
+        Error::gltf(path, element, format!("external file '{uri}' cannot be resolved here"))
+    })?;
+    let file: PathBuf = dir.join(percent_decode(uri));
+    std::fs::read(&file).map_err(|e| {
+        Error::gltf(path, element, format!("cannot read '{}': {e}", file.display()))
+    })
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let Ok(v) = u8::from_str_radix(&s[i + 1..i + 3], 16) {
+                out.push(v);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+fn material(m: gltf::Material) -> Material {
+    let pbr = m.pbr_metallic_roughness();
+    Material {
+        name: m
+            .name()
+            .map(str::to_owned)
+            .unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0))),
+        base_color: pbr.base_color_factor(),
+        alpha_mode: match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => AlphaMode::Mask,
+            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+        },
+        alpha_cutoff: m.alpha_cutoff().unwrap_or(0.5),
+        double_sided: m.double_sided(),
+    }
+}
+
+struct Loader<'a> {
+    path: &'a Path,
+    buffers: &'a [Vec<u8>],
+    scene: Scene,
+    default_material: Option<u32>,
+}
+
+impl Loader<'_> {
+    fn err(&self, element: impl Into<String>, message: impl Into<String>) -> Error {
+        Error::gltf(self.path, element, message)
+    }
+
+    fn visit(&mut self, node: &gltf::Node, parent: Mat4, on_path: &mut [bool], depth: usize) -> Result<()> {
+        let i = node.index();
+        if on_path[i] {
+            return Err(self.err(format!("nodes[{i}]"), "node hierarchy has a cycle"));
+        }
+        if depth >= MAX_NODE_DEPTH {
+            return Err(self.err(
+                format!("nodes[{i}]"),
+                format!("node hierarchy deeper than {MAX_NODE_DEPTH}"),
+            ));
+        }
+        on_path[i] = true;
+        let world_from_object = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if !world_from_object.is_finite() {
+            return Err(self.err(format!("nodes[{i}]"), "transform is not finite"));
+        }
+        if let Some(mesh) = node.mesh() {
+            self.mesh(&mesh, &world_from_object)?;
+        }
+        if let Some(light) = node.light() {
+            self.light(&light, &world_from_object, i);
+        }
+        if let Some(camera) = node.camera() {
+            self.camera(&camera, &world_from_object, i);
+        }
+        for child in node.children() {
+            self.visit(&child, world_from_object, on_path, depth + 1)?;
+        }
+        on_path[i] = false;
+        Ok(())
+    }
+
+    fn light(&mut self, light: &gltf::khr_lights_punctual::Light, m: &Mat4, node: usize) {
+        let position = m.w_axis.xyz();
+        let direction = m.transform_vector3(-Vec3::Z).normalize_or_zero();
+        // Candela to watts: Φ = 4π · intensity · colour.
+        let power = Vec3::from(light.color()) * light.intensity() * 4.0 * std::f32::consts::PI;
+        let kind = match light.kind() {
+            gltf::khr_lights_punctual::Kind::Point => LightKind::Point,
+            gltf::khr_lights_punctual::Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } => LightKind::SmoothSpot {
+                direction,
+                inner: inner_cone_angle,
+                outer: outer_cone_angle,
+            },
+            gltf::khr_lights_punctual::Kind::Directional => {
+                self.scene.warnings.push(format!(
+                    "nodes[{node}]: directional light skipped (only point and spot lights are supported)"
+                ));
+                return;
+            }
+        };
+        self.scene.lights.push(Light {
+            position,
+            power,
+            kind,
+        });
+    }
+
+    fn camera(&mut self, camera: &gltf::Camera, m: &Mat4, node: usize) {
+        match camera.projection() {
+            gltf::camera::Projection::Perspective(p) => {
+                let eye = m.w_axis.xyz();
+                let forward = m.transform_vector3(-Vec3::Z).normalize_or_zero();
+                let up = m.transform_vector3(Vec3::Y).normalize_or_zero();
+                self.scene.cameras.push(Camera {
+                    eye,
+                    target: eye + forward,
+                    up,
+                    vfov: p.yfov(),
+                });
+            }
+            gltf::camera::Projection::Orthographic(_) => self.scene.warnings.push(format!(
+                "nodes[{node}]: orthographic camera skipped (only perspective cameras are supported)"
+            )),
+        }
+    }
+
+    fn material_index(&mut self, m: Option<usize>) -> u32 {
+        match m {
+            Some(i) => i as u32,
+            None => *self.default_material.get_or_insert_with(|| {
+                self.scene.materials.push(Material::default());
+                (self.scene.materials.len() - 1) as u32
+            }),
+        }
+    }
+
+    fn mesh(&mut self, mesh: &gltf::Mesh, world_from_object: &Mat4) -> Result<()> {
+        let normal_from_object = Mat3::from_mat4(*world_from_object).inverse().transpose();
+        for prim in mesh.primitives() {
+            let element = format!("meshes[{}].primitives[{}]", mesh.index(), prim.index());
+            use gltf::mesh::Mode;
+            let mode = prim.mode();
+            if matches!(mode, Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip) {
+                self.scene
+                    .warnings
+                    .push(format!("{element}: {mode:?} primitive skipped (not triangles)"));
+                continue;
+            }
+            let pos_acc = prim
+                .get(&gltf::Semantic::Positions)
+                .ok_or_else(|| self.err(&element, "has no POSITION attribute"))?;
+            let positions = self.read_vec3(&pos_acc)?;
+            if let Some(bad) = positions.iter().position(|p| !p.is_finite()) {
+                return Err(self.err(
+                    format!("accessors[{}]", pos_acc.index()),
+                    format!("POSITION {bad} is not finite"),
+                ));
+            }
+            let normals = match prim.get(&gltf::Semantic::Normals) {
+                Some(acc) => {
+                    let n = self.read_vec3(&acc)?;
+                    if n.len() != positions.len() {
+                        return Err(self.err(&element, "NORMAL and POSITION counts differ"));
+                    }
+                    Some(n)
+                }
+                None => None,
+            };
+            let indices: Vec<u32> = match prim.indices() {
+                Some(acc) => self.read_indices(&acc, positions.len(), &element)?,
+                None => (0..positions.len() as u32).collect(),
+            };
+            let tris = assemble(mode, &indices);
+            if mode == Mode::Triangles && indices.len() % 3 != 0 {
+                self.scene.warnings.push(format!(
+                    "{element}: {} trailing indices ignored (count not a multiple of 3)",
+                    indices.len() % 3
+                ));
+            }
+            let material = self.material_index(prim.material().index());
+            self.scene.triangles.reserve(tris.len());
+            for [a, b, c] in tris {
+                let p = [a, b, c].map(|i| world_from_object.transform_point3(positions[i as usize]));
+                let geometric = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                let n = match &normals {
+                    Some(n) => [a, b, c].map(|i| {
+                        let v = (normal_from_object * n[i as usize]).normalize_or_zero();
+                        if v == Vec3::ZERO || !v.is_finite() {
+                            geometric
+                        } else {
+                            v
+                        }
+                    }),
+                    None => [geometric; 3],
+                };
+                self.scene.triangles.push(Triangle {
+                    positions: p,
+                    normals: n,
+                    material,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn read_vec3(&self, acc: &gltf::Accessor) -> Result<Vec<Vec3>> {
+        use gltf::accessor::{DataType, Dimensions};
+        if acc.dimensions() != Dimensions::Vec3 || acc.data_type() != DataType::F32 {
+            return Err(self.err(
+                format!("accessors[{}]", acc.index()),
+                "expected a float VEC3 accessor",
+            ));
+        }
+        let bytes = self.accessor_bytes(acc)?;
+        Ok(bytes
+            .map(|b| {
+                Vec3::new(
+                    f32::from_le_bytes(b[0..4].try_into().unwrap()),
+                    f32::from_le_bytes(b[4..8].try_into().unwrap()),
+                    f32::from_le_bytes(b[8..12].try_into().unwrap()),
+                )
+            })
+            .collect())
+    }
+
+    fn read_indices(&self, acc: &gltf::Accessor, vertex_count: usize, element: &str) -> Result<Vec<u32>> {
+        use gltf::accessor::DataType;
+        let dt = acc.data_type();
+        let bytes = self.accessor_bytes(acc)?;
+        let idx: Vec<u32> = match dt {
+            DataType::U8 => bytes.map(|b| b[0] as u32).collect(),
+            DataType::U16 => bytes.map(|b| u16::from_le_bytes([b[0], b[1]]) as u32).collect(),
+            DataType::U32 => bytes.map(|b| u32::from_le_bytes(b[0..4].try_into().unwrap())).collect(),
+            _ => {
+                return Err(self.err(
+                    format!("accessors[{}]", acc.index()),
+                    "indices must be unsigned integers",
+                ))
+            }
+        };
+        if let Some((k, &i)) = idx.iter().enumerate().find(|(_, &i)| i as usize >= vertex_count) {
+            return Err(self.err(
+                format!("{element}.indices"),
+                format!("index {i} at position {k} is out of range ({vertex_count} vertices)"),
+            ));
+        }
+        Ok(idx)
+    }
+
+    /// The elements of an accessor as byte slices, after checking the whole range lies inside
+    /// its buffer view and buffer.
+    fn accessor_bytes<'b>(&'b self, acc: &gltf::Accessor) -> Result<impl Iterator<Item = &'b [u8]> + 'b> {
+        let element = format!("accessors[{}]", acc.index());
+        if acc.sparse().is_some() {
+            return Err(self.err(&element, "sparse accessors are not supported"));
+        }
+        let view = acc
+            .view()
+            .ok_or_else(|| self.err(&element, "has no bufferView"))?;
+        let elem = acc.size();
+        let stride = view.stride().unwrap_or(elem);
+        if stride < elem {
+            return Err(self.err(&element, format!("byteStride {stride} is smaller than the element ({elem} bytes)")));
+        }
+        let buffer = &self.buffers[view.buffer().index()];
+        let view_end = view
+            .offset()
+            .checked_add(view.length())
+            .filter(|&e| e <= buffer.len())
+            .ok_or_else(|| {
+                self.err(
+                    format!("bufferViews[{}]", view.index()),
+                    format!("extends past the end of buffers[{}] ({} bytes)", view.buffer().index(), buffer.len()),
+                )
+            })?;
+        let count = acc.count();
+        let start = view.offset() + acc.offset();
+        let needed = if count == 0 {
+            Some(start)
+        } else {
+            (count - 1)
+                .checked_mul(stride)
+                .and_then(|s| s.checked_add(start))
+                .and_then(|s| s.checked_add(elem))
+        };
+        match needed {
+            Some(end) if end <= view_end => {}
+            _ => {
+                return Err(self.err(
+                    &element,
+                    format!("{count} elements do not fit in bufferViews[{}]", view.index()),
+                ))
+            }
+        }
+        let data = &buffer[..];
+        Ok((0..count).map(move |i| &data[start + i * stride..start + i * stride + elem]))
+    }
+}
+
+/// Triangle vertex indices for a triangle list, strip or fan.
+fn assemble(mode: gltf::mesh::Mode, idx: &[u32]) -> Vec<[u32; 3]> {
+    use gltf::mesh::Mode;
+    match mode {
+        Mode::Triangles => idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        Mode::TriangleStrip => (0..idx.len().saturating_sub(2))
+            .map(|i| {
+                if i % 2 == 0 {
+                    [idx[i], idx[i + 1], idx[i + 2]]
+                } else {
+                    [idx[i + 1], idx[i], idx[i + 2]]
+                }
+            })
+            .collect(),
+        Mode::TriangleFan => (1..idx.len().saturating_sub(1))
+            .map(|i| [idx[i], idx[i + 1], idx[0]])
+            .collect(),
+        _ => vec![],
+    }
+}

@@ -1,0 +1,206 @@
+//! The scene model: world-space triangles with only what shading needs, materials, lights, cameras.
+//!
+//! Loaders ([`gltf_loader`], [`manifest`]) produce a [`Scene`]; engines consume it.
+
+pub mod gltf_loader;
+pub mod manifest;
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec3;
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+
+/// The default scene (our Cornell box), embedded in the binary.
+pub const CORNELL_BOX_GLTF: &str = include_str!("../../scenes/cornell-box.gltf");
+
+/// A triangle in world space with its shading normals and material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Triangle {
+    pub positions: [Vec3; 3],
+    /// Unit shading normals at the vertices (the geometric normal where the mesh has none).
+    pub normals: [Vec3; 3],
+    pub material: u32,
+}
+
+impl Triangle {
+    /// Unnormalised geometric normal (v1 − v0) × (v2 − v0).
+    pub fn geometric_normal(&self) -> Vec3 {
+        let [a, b, c] = self.positions;
+        (b - a).cross(c - a)
+    }
+}
+
+/// How a material treats base-colour alpha (glTF `alphaMode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AlphaMode {
+    Opaque,
+    Mask,
+    Blend,
+}
+
+/// A Lambertian material: reflectance k = base colour (linear RGB).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    /// Linear RGBA base colour factor.
+    pub base_color: [f32; 4],
+    pub alpha_mode: AlphaMode,
+    pub alpha_cutoff: f32,
+    pub double_sided: bool,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material {
+            name: "default".into(),
+            base_color: [1.0; 4],
+            alpha_mode: AlphaMode::Opaque,
+            alpha_cutoff: 0.5,
+            double_sided: false,
+        }
+    }
+}
+
+/// The emission profile of a punctual light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LightKind {
+    /// Isotropic point light.
+    Point,
+    /// Full power inside the cone of `half_angle` radians around `direction`, zero outside
+    /// (the course's spot light).
+    HardSpot { direction: Vec3, half_angle: f32 },
+    /// The glTF spot: smooth falloff between `inner` and `outer` cone angles (radians).
+    SmoothSpot {
+        direction: Vec3,
+        inner: f32,
+        outer: f32,
+    },
+}
+
+/// A punctual light of total power `power` watts per channel, as if it radiated in all
+/// directions (a spot light masks that isotropic emission; it does not concentrate it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Light {
+    pub position: Vec3,
+    pub power: Vec3,
+    pub kind: LightKind,
+}
+
+impl Light {
+    pub fn point(position: Vec3, power: Vec3) -> Self {
+        Light {
+            position,
+            power,
+            kind: LightKind::Point,
+        }
+    }
+}
+
+/// World-space axis-aligned bounds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Bounds {
+    pub const EMPTY: Bounds = Bounds {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    pub fn grow(&mut self, p: Vec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x
+    }
+
+    pub fn center(&self) -> Vec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    pub fn diagonal(&self) -> Vec3 {
+        self.max - self.min
+    }
+}
+
+/// A loaded scene: flattened world-space triangles, materials, lights and cameras.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Where it came from (a file, or `<built-in cornell-box>`).
+    pub source: PathBuf,
+    pub triangles: Vec<Triangle>,
+    pub materials: Vec<Material>,
+    pub lights: Vec<Light>,
+    /// Cameras in file order; `None` entries never appear.
+    pub cameras: Vec<Camera>,
+    /// Radiance returned by rays that hit nothing.
+    pub background: Vec3,
+    /// Bytes of the source files' buffers (geometry as stored on disk).
+    pub source_bytes: u64,
+    /// Things skipped while loading (lines, directional lights, …), for the user to see.
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Loads a `.gltf`, `.glb` or `.toml` scene manifest.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("toml") => manifest::load(path),
+            Some("gltf") | Some("glb") => gltf_loader::load(path),
+            _ => Err(Error::gltf(
+                path,
+                "file",
+                "unknown scene type (expected .gltf, .glb or .toml)",
+            )),
+        }
+    }
+
+    /// The built-in default scene (the Cornell box).
+    pub fn cornell_box() -> Scene {
+        gltf_loader::load_from_bytes(
+            CORNELL_BOX_GLTF.as_bytes(),
+            Path::new("<built-in cornell-box>"),
+            None,
+        )
+        .expect("the embedded Cornell box is valid")
+    }
+
+    pub fn bounds(&self) -> Bounds {
+        let mut b = Bounds::EMPTY;
+        for t in &self.triangles {
+            for p in t.positions {
+                b.grow(p);
+            }
+        }
+        b
+    }
+
+    /// The camera to render with: `index` if given, else the scene's first, else one that frames
+    /// the bounds.
+    pub fn camera(&self, index: Option<usize>) -> Result<Camera> {
+        match index {
+            Some(i) => self.cameras.get(i).copied().ok_or_else(|| {
+                Error::Invalid(format!(
+                    "{}: camera {i} does not exist (the scene has {})",
+                    self.source.display(),
+                    self.cameras.len()
+                ))
+            }),
+            None => Ok(self
+                .cameras
+                .first()
+                .copied()
+                .unwrap_or_else(|| Camera::framing(&self.bounds()))),
+        }
+    }
+}

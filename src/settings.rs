@@ -1,0 +1,109 @@
+//! Render settings: the course's settings object (size, threading, acceleration).
+
+use crate::error::{Error, Result};
+
+/// How closest-hit queries find triangles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Accel {
+    /// Test every triangle (the reference; O(n) per ray).
+    Array,
+    /// Walk the bounding volume hierarchy.
+    Bvh,
+}
+
+impl Accel {
+    pub fn name(self) -> &'static str {
+        match self {
+            Accel::Array => "array",
+            Accel::Bvh => "bvh",
+        }
+    }
+}
+
+impl std::str::FromStr for Accel {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "array" => Ok(Accel::Array),
+            "bvh" => Ok(Accel::Bvh),
+            _ => Err(format!("unknown accel '{s}' (expected bvh or array)")),
+        }
+    }
+}
+
+/// The four resolutions of the course assignment.
+pub const NAMED_RESOLUTIONS: [(u32, u32); 4] = [(256, 128), (320, 200), (640, 400), (1280, 720)];
+
+/// Largest width or height accepted (keeps image allocations bounded).
+pub const MAX_DIMENSION: u32 = 16384;
+
+/// What to render and how: size, thread count (1 = single-threaded) and acceleration structure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Worker threads; 1 renders on the calling thread.
+    pub threads: usize,
+    pub accel: Accel,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 640,
+            height: 400,
+            threads: 1,
+            accel: Accel::Bvh,
+        }
+    }
+}
+
+impl RenderSettings {
+    pub fn new(width: u32, height: u32, threads: usize, accel: Accel) -> Self {
+        RenderSettings {
+            width,
+            height,
+            threads,
+            accel,
+        }
+    }
+
+    /// Checks size and thread count.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::Invalid(format!(
+                "image size {}x{} is empty",
+                self.width, self.height
+            )));
+        }
+        if self.width > MAX_DIMENSION || self.height > MAX_DIMENSION {
+            return Err(Error::Invalid(format!(
+                "image size {}x{} exceeds the {MAX_DIMENSION} pixel limit per side",
+                self.width, self.height
+            )));
+        }
+        if self.threads == 0 {
+            return Err(Error::Invalid("thread count must be at least 1".into()));
+        }
+        Ok(())
+    }
+
+    pub fn pixel_count(&self) -> u64 {
+        self.width as u64 * self.height as u64
+    }
+}
+
+/// Parses `WxH` (e.g. `640x400`).
+pub fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("size '{s}' is not WxH (e.g. 640x400)"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("bad width in '{s}'"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("bad height in '{s}'"))?;
+    if w == 0 || h == 0 || w > MAX_DIMENSION || h > MAX_DIMENSION {
+        return Err(format!(
+            "size '{s}' must be between 1 and {MAX_DIMENSION} per side"
+        ));
+    }
+    Ok((w, h))
+}
