@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The full test suite. Vulkan tests run on lavapipe and fail (never skip) without it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export EYERAYS_SCENE_PATH="${EYERAYS_SCENE_PATH:-$(cd .. && pwd)/shared/scenes}"
+if [ ! -f "$EYERAYS_SCENE_PATH/README.md" ]; then
+  echo "ci/test.sh: shared scenes not found at $EYERAYS_SCENE_PATH" >&2
+  exit 1
+fi
+if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
+  echo "ci/test.sh: lavapipe (mesa-vulkan-drivers) is not installed; run ci/install-deps.sh" >&2
+  exit 1
+fi
+# Pin the Vulkan tests to lavapipe so results do not depend on the machine's GPU.
+export EYERAYS_REQUIRE_VULKAN=1
+cargo test --locked -- --test-threads=2

@@ -1,0 +1,160 @@
+//! Bad input through the CLI: a one-line error naming the file and element, exit code 1
+//! (2 for usage), no panic, no output file.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+use serde_json::json;
+
+fn eyerays(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(args)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    (out.status.code().unwrap_or(-1), stderr)
+}
+
+/// Renders `scene` and expects a clean failure mentioning every `needle`.
+fn expect_failure(scene: &Path, needles: &[&str], tmp: &common::TempDir) {
+    let out = tmp.path("out.png");
+    let (code, err) = eyerays(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--size", "8x8"]);
+    assert_eq!(code, 1, "{}: {err}", scene.display());
+    assert!(!err.contains("panicked") && !err.contains("internal error"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(err.contains(&*scene.file_name().unwrap().to_string_lossy()), "names the file: {err}");
+    for n in needles {
+        assert!(err.contains(n), "'{n}' missing from: {err}");
+    }
+    assert!(!out.exists(), "no output file on failure");
+    let leftovers: Vec<_> = std::fs::read_dir(&tmp.0).unwrap().flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    assert!(leftovers.is_empty(), "no temporary files left");
+}
+
+const TRI: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+#[test]
+fn missing_file() {
+    let tmp = common::TempDir::new("missing");
+    expect_failure(&tmp.path("nope.gltf"), &["No such file"], &tmp);
+}
+
+#[test]
+fn not_gltf() {
+    let tmp = common::TempDir::new("notgltf");
+    let p = tmp.path("junk.gltf");
+    std::fs::write(&p, "this is not json").unwrap();
+    expect_failure(&p, &["not a readable glTF"], &tmp);
+    let p = tmp.path("junk.glb");
+    std::fs::write(&p, b"glTX\x02\0\0\0").unwrap();
+    expect_failure(&p, &["not a readable glTF"], &tmp);
+}
+
+#[test]
+fn truncated_glb() {
+    let tmp = common::TempDir::new("trunc");
+    let src = std::fs::read(common::shared_scenes().join("Duck/glTF-Binary/Duck.glb")).unwrap();
+    for keep in [10, src.len() / 2, src.len() - 1] {
+        let p = tmp.path("duck.glb");
+        std::fs::write(&p, &src[..keep]).unwrap();
+        expect_failure(&p, &[], &tmp);
+    }
+}
+
+#[test]
+fn index_out_of_range() {
+    let tmp = common::TempDir::new("index");
+    let p = tmp.path("idx.gltf");
+    let text = common::gltf_json(&TRI, Some(&[0, 1, 7]), json!([{"mesh": 0}]), &[0], json!({}));
+    std::fs::write(&p, text).unwrap();
+    expect_failure(&p, &["meshes[0].primitives[0].indices", "index 7"], &tmp);
+}
+
+#[test]
+fn unsupported_required_extension() {
+    let tmp = common::TempDir::new("ext");
+    let p = tmp.path("draco.gltf");
+    let extra = json!({"extensionsUsed": ["KHR_draco_mesh_compression"], "extensionsRequired": ["KHR_draco_mesh_compression"]});
+    std::fs::write(&p, common::gltf_json(&TRI, None, json!([{"mesh": 0}]), &[0], extra)).unwrap();
+    expect_failure(&p, &["extensionsRequired[0]", "KHR_draco_mesh_compression"], &tmp);
+}
+
+#[test]
+fn buffer_shorter_than_declared_and_missing_bin() {
+    let tmp = common::TempDir::new("short");
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(&TRI, None, json!([{"mesh": 0}]), &[0], json!({}))).unwrap();
+    v["buffers"][0]["byteLength"] = 1000.into();
+    let p = tmp.path("short.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    expect_failure(&p, &["buffers[0]"], &tmp);
+    v["buffers"][0]["uri"] = "missing.bin".into();
+    std::fs::write(&p, v.to_string()).unwrap();
+    expect_failure(&p, &["buffers[0]", "missing.bin"], &tmp);
+}
+
+#[test]
+fn cyclic_node_graph() {
+    let tmp = common::TempDir::new("cycle");
+    let p = tmp.path("cycle.gltf");
+    let nodes = json!([{"mesh": 0, "children": [1]}, {"children": [0]}]);
+    std::fs::write(&p, common::gltf_json(&TRI, None, nodes, &[0], json!({}))).unwrap();
+    expect_failure(&p, &["nodes["], &tmp);
+}
+
+#[test]
+fn broken_manifests() {
+    let tmp = common::TempDir::new("manifest");
+    let p = tmp.path("bad.toml");
+    std::fs::write(&p, "model = \"x.gltf\"\ncolour = 3\n").unwrap();
+    expect_failure(&p, &["unknown field", "colour"], &tmp);
+    std::fs::write(&p, "model = \"x.gltf\"\n[camera]\neye = [1, 2]\ntarget = [0,0,0]\nup=[0,1,0]\nvfov=40\n").unwrap();
+    expect_failure(&p, &["line 3"], &tmp);
+    std::fs::write(&p, "model = \"nowhere.gltf\"\n").unwrap();
+    expect_failure(&p, &["model", "nowhere.gltf"], &tmp);
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for args in [&["render", "--size", "0x5"][..], &["render", "--accel", "kd"], &["render", "--light", "1,2,3"], &["frobnicate"]] {
+        let (code, err) = eyerays(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn an_existing_output_survives_a_failed_render() {
+    let tmp = common::TempDir::new("keep");
+    let out = tmp.path("keep.png");
+    std::fs::write(&out, b"precious").unwrap();
+    let (code, _) = eyerays(&["render", tmp.path("nope.gltf").to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert_eq!(std::fs::read(&out).unwrap(), b"precious");
+}
+
+#[test]
+fn render_and_info_succeed_with_json() {
+    let tmp = common::TempDir::new("ok");
+    let out = tmp.path("cb.png");
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(["render", "-o", out.to_str().unwrap(), "--size", "32x20", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in ["triangles", "width", "height", "engine", "accel", "threads", "load_seconds", "build_seconds", "render_seconds", "rays_per_second"] {
+        assert!(j.get(k).is_some(), "--json lacks {k}");
+    }
+    assert_eq!(j["triangles"], 30);
+    let img = image::open(&out).unwrap();
+    assert_eq!((img.width(), img.height()), (32, 20));
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(["info", common::repo().join("scenes/cornell-box.gltf").to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["triangles"], 30);
+    assert_eq!(j["lights"], 1);
+}

@@ -1,0 +1,127 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use eyerays::scene::{Material, Scene, Triangle};
+use glam::Vec3;
+
+/// `../shared/scenes` (or `EYERAYS_SCENE_PATH`'s first entry). Fails loudly when absent: CI
+/// must run these tests, never skip them.
+pub fn shared_scenes() -> PathBuf {
+    let dir = std::env::var_os("EYERAYS_SCENE_PATH")
+        .and_then(|v| std::env::split_paths(&v).next())
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes"));
+    assert!(
+        dir.join("README.md").is_file(),
+        "shared scenes not found at {} (set EYERAYS_SCENE_PATH)",
+        dir.display()
+    );
+    dir
+}
+
+/// Makes manifests that name shared models resolvable.
+pub fn set_scene_path() {
+    std::env::set_var("EYERAYS_SCENE_PATH", shared_scenes());
+}
+
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A scene from raw triangles with one white material and no lights.
+pub fn scene_from(tris: &[[Vec3; 3]]) -> Scene {
+    Scene {
+        source: "<test>".into(),
+        triangles: tris
+            .iter()
+            .map(|p| {
+                let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                Triangle {
+                    positions: *p,
+                    normals: [n; 3],
+                    material: 0,
+                }
+            })
+            .collect(),
+        materials: vec![Material::default()],
+        lights: vec![],
+        cameras: vec![],
+        background: Vec3::ZERO,
+        source_bytes: 0,
+        warnings: vec![],
+    }
+}
+
+/// A temporary directory removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(name: &str) -> TempDir {
+        let p = std::env::temp_dir().join(format!("eyerays-test-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+    pub fn path(&self, f: &str) -> PathBuf {
+        self.0.join(f)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A minimal glTF (JSON, `data:` buffer): one mesh of `positions` (and `indices`), with the
+/// given `nodes` and root `scene_nodes`. Extra top-level JSON members come from `extra`.
+pub fn gltf_json(
+    positions: &[[f32; 3]],
+    indices: Option<&[u32]>,
+    nodes: serde_json::Value,
+    scene_nodes: &[usize],
+    extra: serde_json::Value,
+) -> String {
+    use base64::Engine as _;
+    let mut blob: Vec<u8> = positions.iter().flatten().flat_map(|f| f.to_le_bytes()).collect();
+    let pos_len = blob.len();
+    let mut views = vec![serde_json::json!({"buffer": 0, "byteOffset": 0, "byteLength": pos_len})];
+    let mut min = [f32::INFINITY; 3];
+    let mut max = [f32::NEG_INFINITY; 3];
+    for p in positions {
+        for i in 0..3 {
+            min[i] = min[i].min(p[i]);
+            max[i] = max[i].max(p[i]);
+        }
+    }
+    let mut accessors = vec![serde_json::json!({"bufferView": 0, "componentType": 5126, "count": positions.len(), "type": "VEC3", "min": min, "max": max})];
+    let mut prim = serde_json::json!({"attributes": {"POSITION": 0}});
+    if let Some(idx) = indices {
+        let off = blob.len();
+        blob.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
+        views.push(serde_json::json!({"buffer": 0, "byteOffset": off, "byteLength": idx.len() * 4}));
+        accessors.push(serde_json::json!({"bufferView": 1, "componentType": 5125, "count": idx.len(), "type": "SCALAR"}));
+        prim["indices"] = 1.into();
+    }
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&blob)
+    );
+    let mut root = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": scene_nodes}],
+        "nodes": nodes,
+        "meshes": [{"primitives": [prim]}],
+        "buffers": [{"byteLength": blob.len(), "uri": uri}],
+        "bufferViews": views,
+        "accessors": accessors,
+    });
+    if let serde_json::Value::Object(m) = extra {
+        for (k, v) in m {
+            root[k] = v;
+        }
+    }
+    serde_json::to_string_pretty(&root).unwrap()
+}

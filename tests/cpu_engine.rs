@@ -1,0 +1,225 @@
+//! CPU engine: analytic radiance, spot cones, camera convention, determinism, array vs BVH.
+
+mod common;
+
+use std::f64::consts::PI;
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::camera::Camera;
+use eyerays::cpu::RayTracer;
+use eyerays::scene::{Light, LightKind, Scene};
+use eyerays::settings::{Accel, RenderSettings};
+use glam::Vec3;
+
+fn big_quad_z0() -> Vec<[Vec3; 3]> {
+    let s = 10.0;
+    vec![
+        [Vec3::new(-s, -s, 0.0), Vec3::new(s, -s, 0.0), Vec3::new(s, s, 0.0)],
+        [Vec3::new(-s, -s, 0.0), Vec3::new(s, s, 0.0), Vec3::new(-s, s, 0.0)],
+    ]
+}
+
+/// 3×3 image: pixel (1, 1) looks straight along the view axis.
+fn centre_radiance(scene: &Scene, camera: &Camera, accel: Accel) -> Vec3 {
+    let mut rt = RayTracer::new();
+    rt.set_scene(scene);
+    let img = rt
+        .render(&RenderSettings::new(3, 3, 1, accel), camera, None)
+        .unwrap();
+    img.get(1, 1)
+}
+
+#[test]
+fn lit_triangle_matches_the_formula() {
+    for (d, power, k) in [(2.0f32, 100.0f32, 0.5f32), (0.25, 3.0, 0.9), (40.0, 1e5, 0.2)] {
+        let mut scene = common::scene_from(&big_quad_z0());
+        scene.materials[0].base_color = [k, k, k, 1.0];
+        scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, d), Vec3::splat(power))];
+        let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0 * d), Vec3::ZERO, Vec3::Y, 40.0);
+        // L = Φ/(4π d²) · cos · k/π with cos = 1, evaluated in f64.
+        let expected = power as f64 / (4.0 * PI * (d as f64).powi(2)) * k as f64 / PI;
+        for accel in [Accel::Array, Accel::Bvh] {
+            let l = centre_radiance(&scene, &cam, accel);
+            for c in l.to_array() {
+                let rel = ((c as f64 - expected) / expected).abs();
+                assert!(rel < 1e-5, "d={d}: {c} vs {expected} (rel {rel:e})");
+            }
+        }
+    }
+}
+
+#[test]
+fn oblique_light_uses_the_cosine() {
+    let mut scene = common::scene_from(&big_quad_z0());
+    // Light at 60° from the normal, distance 2 from the origin.
+    let (d, theta) = (2.0f64, PI / 3.0);
+    let pos = Vec3::new((d * theta.sin()) as f32, 0.0, (d * theta.cos()) as f32);
+    scene.lights = vec![Light::point(pos, Vec3::splat(50.0))];
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 30.0);
+    let l = centre_radiance(&scene, &cam, Accel::Bvh);
+    let expected = 50.0 / (4.0 * PI * d * d) * theta.cos() / PI;
+    assert!(((l.x as f64 - expected) / expected).abs() < 1e-5, "{} vs {expected}", l.x);
+}
+
+#[test]
+fn back_face_is_lit_through_the_flipped_normal_and_light_behind_gives_zero() {
+    let mut scene = common::scene_from(&big_quad_z0());
+    // Camera and light both below the plane (the quad's normal is +z): the normal flips.
+    scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, -1.0), Vec3::splat(10.0))];
+    let cam = Camera::new(Vec3::new(0.0, 0.0, -3.0), Vec3::ZERO, Vec3::Y, 30.0);
+    let expected = 10.0 / (4.0 * PI) / PI;
+    let l = centre_radiance(&scene, &cam, Accel::Array);
+    assert!(((l.x as f64 - expected) / expected).abs() < 1e-5);
+    // Light on the other side from the camera: max(0, ω·n) = 0.
+    scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 1.0), Vec3::splat(10.0))];
+    assert_eq!(centre_radiance(&scene, &cam, Accel::Array), Vec3::ZERO);
+}
+
+#[test]
+fn hard_spot_cone_in_and_out() {
+    let mut scene = common::scene_from(&big_quad_z0());
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 30.0);
+    let light_pos = Vec3::new(0.0, 0.0, 2.0);
+    // Aimed 0.5 rad away from the origin: the origin is inside a 0.6 cone, outside a 0.4 one.
+    let aim = Vec3::new(2.0 * 0.5f32.tan(), 0.0, -2.0).normalize();
+    for (half, inside) in [(0.6f32, true), (0.4f32, false)] {
+        scene.lights = vec![Light {
+            position: light_pos,
+            power: Vec3::splat(100.0),
+            kind: LightKind::HardSpot {
+                direction: aim,
+                half_angle: half,
+            },
+        }];
+        let l = centre_radiance(&scene, &cam, Accel::Bvh);
+        if inside {
+            let expected = 100.0 / (4.0 * PI * 4.0) / PI;
+            assert!(((l.x as f64 - expected) / expected).abs() < 1e-5, "{l}");
+        } else {
+            assert_eq!(l, Vec3::ZERO);
+        }
+    }
+}
+
+#[test]
+fn smooth_spot_follows_the_gltf_falloff() {
+    let mut scene = common::scene_from(&big_quad_z0());
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 30.0);
+    // The origin is 0.5 rad off the axis; inner 0.3, outer 0.7.
+    let aim = Vec3::new(2.0 * 0.5f32.tan(), 0.0, -2.0).normalize();
+    scene.lights = vec![Light {
+        position: Vec3::new(0.0, 0.0, 2.0),
+        power: Vec3::splat(100.0),
+        kind: LightKind::SmoothSpot {
+            direction: aim,
+            inner: 0.3,
+            outer: 0.7,
+        },
+    }];
+    let l = centre_radiance(&scene, &cam, Accel::Bvh);
+    let (ci, co, cd) = (0.3f64.cos(), 0.7f64.cos(), 0.5f64.cos());
+    let a = ((cd - co) / (ci - co)).clamp(0.0, 1.0);
+    let expected = 100.0 / (4.0 * PI * 4.0) / PI * a * a;
+    assert!(((l.x as f64 - expected) / expected).abs() < 1e-4, "{} vs {expected}", l.x);
+}
+
+#[test]
+fn miss_returns_the_background() {
+    let mut scene = common::scene_from(&big_quad_z0());
+    scene.background = Vec3::new(0.1, 0.2, 0.3);
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 5.0), Vec3::new(0.0, 0.0, 10.0), Vec3::Y, 30.0);
+    for accel in [Accel::Array, Accel::Bvh] {
+        assert_eq!(centre_radiance(&scene, &cam, accel), Vec3::new(0.1, 0.2, 0.3));
+    }
+    let empty = common::scene_from(&[]);
+    assert_eq!(centre_radiance(&empty, &cam, Accel::Bvh), Vec3::ZERO);
+}
+
+#[test]
+fn camera_convention_centre_and_corner_rays() {
+    let cam = Camera::new(Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 2.0, -7.0), Vec3::Y, 90.0);
+    // Odd size: the centre pixel's ray is exactly forward.
+    let f = cam.frame(5, 3);
+    let r = f.ray(2, 1);
+    assert_eq!(r.origin, Vec3::new(1.0, 2.0, 3.0));
+    assert!((r.dir - Vec3::new(0.0, 0.0, -1.0)).length() < 1e-7);
+    // Corner pixel (0, 0) is top-left: x < 0 (right = forward × up = +x), y > 0.
+    let (w, h) = (640u32, 400u32);
+    let f = cam.frame(w, h);
+    let tan = (45f64).to_radians().tan();
+    for (x, y) in [(0u32, 0u32), (w - 1, 0), (0, h - 1), (w - 1, h - 1)] {
+        let u = (2.0 * (x as f64 + 0.5) / w as f64 - 1.0) * tan * (w as f64 / h as f64);
+        let v = (1.0 - 2.0 * (y as f64 + 0.5) / h as f64) * tan;
+        let d = [u, v, -1.0];
+        let n = (d[0] * d[0] + d[1] * d[1] + 1.0).sqrt();
+        let r = f.ray(x, y);
+        for i in 0..3 {
+            assert!((r.dir[i] as f64 - d[i] / n).abs() < 1e-6, "pixel ({x},{y})");
+        }
+    }
+    let tl = f.ray(0, 0).dir;
+    assert!(tl.x < 0.0 && tl.y > 0.0, "top-left ray points up-left: {tl}");
+}
+
+#[test]
+fn images_are_bit_identical_for_1_2_and_7_threads() {
+    let scene = Scene::cornell_box();
+    let cam = scene.camera(None).unwrap();
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    for accel in [Accel::Array, Accel::Bvh] {
+        let one = rt.render(&RenderSettings::new(97, 61, 1, accel), &cam, None).unwrap();
+        for t in [2, 7] {
+            let many = rt.render(&RenderSettings::new(97, 61, t, accel), &cam, None).unwrap();
+            assert!(one == many, "{t} threads differ ({accel:?})");
+        }
+    }
+}
+
+fn array_equals_bvh(scene: &Scene, w: u32, h: u32) {
+    let cam = scene.camera(None).unwrap();
+    for preset in BvhPreset::ALL {
+        let mut rt = RayTracer::with_preset(preset);
+        rt.set_scene(scene);
+        let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
+        let bvh = eyerays::accel::bvh::build(&verts, preset);
+        assert_eq!(bvh.validate(&verts), Ok(()), "{preset:?}");
+        let a = rt.render(&RenderSettings::new(w, h, 2, Accel::Array), &cam, None).unwrap();
+        let b = rt.render(&RenderSettings::new(w, h, 2, Accel::Bvh), &cam, None).unwrap();
+        let differ = a.pixels.iter().zip(&b.pixels).filter(|(x, y)| x != y).count();
+        assert_eq!(differ, 0, "{}: {preset:?}: {differ} pixels differ", scene.source.display());
+        assert_eq!(a.non_finite_count(), 0);
+    }
+}
+
+#[test]
+fn array_and_bvh_identical_on_the_cornell_box() {
+    array_equals_bvh(&Scene::cornell_box(), 160, 100);
+}
+
+#[test]
+fn array_and_bvh_identical_on_dabrovic_sponza() {
+    common::set_scene_path();
+    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    assert_eq!(scene.triangles.len(), 66450);
+    array_equals_bvh(&scene, 64, 32);
+}
+
+#[test]
+fn pixel_render_and_debug_trace_agree_with_the_full_image() {
+    let scene = Scene::cornell_box();
+    let cam = scene.camera(None).unwrap();
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    let s = RenderSettings::new(64, 40, 2, Accel::Bvh);
+    let full = rt.render(&s, &cam, None).unwrap();
+    let one = rt.render(&s, &cam, Some((30, 30))).unwrap();
+    assert_eq!(one.get(30, 30), full.get(30, 30));
+    assert_eq!(one.get(0, 0), Vec3::ZERO);
+    let tr = rt.debug_pixel(&s, &cam, 30, 30).unwrap();
+    assert_eq!(tr.radiance, full.get(30, 30));
+    assert!(tr.hit.is_some());
+    let sum = tr.light_terms.iter().fold(Vec3::ZERO, |a, &b| a + b);
+    assert_eq!(sum, tr.radiance);
+    assert!(rt.render(&s, &cam, Some((64, 0))).is_err());
+}
