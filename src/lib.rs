@@ -18,6 +18,7 @@ pub mod accel;
 pub mod camera;
 pub mod cpu;
 pub mod error;
+pub mod gpu;
 pub mod image;
 pub mod scene;
 pub mod settings;

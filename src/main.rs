@@ -38,6 +38,41 @@ enum Command {
     },
     /// Time renders and check each against the reference (see docs/benchmarks.md).
     Bench(bench::BenchArgs),
+    /// List Vulkan devices with the limits that matter to eyerays.
+    Devices {
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Which engine renders.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Engine {
+    Cpu,
+    Vulkan,
+    /// Vulkan when a device exists, else the CPU with a notice.
+    Auto,
+}
+
+#[derive(Args, Clone)]
+pub(crate) struct GpuArgs {
+    /// Vulkan device: index or part of its name (see `eyerays devices`).
+    #[arg(long)]
+    pub device: Option<eyerays::gpu::DeviceSelector>,
+    /// Enable the Vulkan validation layer (also EYERAYS_VALIDATION=1).
+    #[arg(long)]
+    pub validation: bool,
+}
+
+impl GpuArgs {
+    pub fn options(&self) -> eyerays::gpu::GpuOptions {
+        eyerays::gpu::GpuOptions {
+            device: self.device.clone(),
+            validation: self.validation,
+            storage_buffer_limit: None,
+        }
+    }
 }
 
 #[derive(Args, Clone)]
@@ -92,6 +127,11 @@ struct RenderArgs {
     /// Print one JSON object with the figures of the run.
     #[arg(long)]
     json: bool,
+    /// Rendering engine.
+    #[arg(long, value_enum, default_value = "cpu")]
+    engine: Engine,
+    #[command(flatten)]
+    gpu: GpuArgs,
 }
 
 fn parse_floats<const N: usize>(s: &str) -> std::result::Result<[f32; N], String> {
@@ -187,23 +227,59 @@ fn render(args: RenderArgs) -> Result<()> {
 
     let geom = SceneGeometry::new(&scene, args.bvh_preset);
     let build_seconds = geom.build_seconds;
-    let mut rt = RayTracer::with_preset(args.bvh_preset);
-    let triangles = rt.set_geometry(geom);
+    let triangles = scene.triangles.len();
 
-    if let Some((x, y)) = args.pixel {
-        let trace = rt.debug_pixel(&settings, &camera, x, y)?;
-        print_trace(&trace, &scene);
+    let mut gpu = None;
+    if args.engine != Engine::Cpu {
+        match eyerays::gpu::GpuEngine::new(&args.gpu.options()) {
+            Ok(g) => gpu = Some(g),
+            Err(e) if args.engine == Engine::Auto => {
+                eprintln!("eyerays: notice: no Vulkan engine ({e}); rendering on the CPU");
+            }
+            Err(e) => return Err(e.into()),
+        }
     }
-
-    let t1 = Instant::now();
-    let image = if args.pixel.is_some() {
-        rt.render(&settings, &camera, args.pixel)?
+    if args.pixel.is_some() && gpu.is_some() {
+        bail!("--pixel traces on the CPU engine only; use --engine cpu");
+    }
+    let mut extra = serde_json::Map::new();
+    let t1;
+    let image;
+    if let Some(g) = gpu.as_mut() {
+        let up = g.set_scene(&geom)?;
+        t1 = Instant::now();
+        let r = g.render(&settings, &camera)?;
+        image = r.image;
+        extra.insert("device".into(), g.device_info().name.clone().into());
+        extra.insert("upload_seconds".into(), up.upload_seconds.into());
+        extra.insert("upload_bytes".into(), up.bytes.into());
+        extra.insert("gpu_seconds".into(), r.gpu_seconds.into());
+        extra.insert("submissions".into(), r.submissions.into());
+        let msgs = g.validation_messages();
+        if g.validation_enabled() {
+            extra.insert("validation_messages".into(), msgs.len().into());
+        }
+        for m in &msgs {
+            eprintln!("eyerays: validation: {m}");
+        }
     } else {
-        let bar = Progress::new(settings.pixel_count());
-        let img = rt.render_with_progress(&settings, &camera, None, &|n| bar.inc(n))?;
-        bar.finish();
-        img
-    };
+        let mut rt = RayTracer::with_preset(args.bvh_preset);
+        rt.set_geometry(geom);
+        if let Some((x, y)) = args.pixel {
+            let trace = rt.debug_pixel(&settings, &camera, x, y)?;
+            print_trace(&trace, &scene);
+        }
+        t1 = Instant::now();
+        image = if args.pixel.is_some() {
+            rt.render(&settings, &camera, args.pixel)?
+        } else {
+            let bar = Progress::new(settings.pixel_count());
+            let img = rt.render_with_progress(&settings, &camera, None, &|n| bar.inc(n))?;
+            bar.finish();
+            img
+        };
+    }
+    let engine = if gpu.is_some() { "vulkan" } else { "cpu" };
     let render_seconds = t1.elapsed().as_secs_f64();
     let rays = if args.pixel.is_some() { 1 } else { settings.pixel_count() };
     if let Some(o) = &output {
@@ -215,10 +291,10 @@ fn render(args: RenderArgs) -> Result<()> {
             "triangles": triangles,
             "width": width,
             "height": height,
-            "engine": "cpu",
+            "engine": engine,
             "accel": settings.accel.name(),
             "bvh_preset": args.bvh_preset.name(),
-            "threads": settings.threads,
+            "threads": if gpu.is_some() { serde_json::Value::Null } else { settings.threads.into() },
             "load_seconds": load_seconds,
             "build_seconds": build_seconds,
             "render_seconds": render_seconds,
@@ -226,15 +302,23 @@ fn render(args: RenderArgs) -> Result<()> {
             "non_finite_pixels": image.non_finite_count(),
             "output": output.as_ref().map(|o| o.display().to_string()),
         });
+        let mut j = j;
+        if let serde_json::Value::Object(m) = &mut j {
+            m.extend(extra);
+        }
         println!("{j}");
     } else if let Some(o) = &output {
         eprintln!(
-            "eyerays: {}x{} {} triangles, {} {} thread(s): render {:.3} s ({:.2} Mrays/s) -> {}",
+            "eyerays: {}x{} {} triangles, {} {} {}: render {:.3} s ({:.2} Mrays/s) -> {}",
             width,
             height,
             triangles,
+            engine,
             settings.accel.name(),
-            settings.threads,
+            match &gpu {
+                Some(g) => g.device_info().name.clone(),
+                None => format!("{} thread(s)", settings.threads),
+            },
             render_seconds,
             rays as f64 / render_seconds.max(1e-12) / 1e6,
             o.display()
@@ -379,6 +463,47 @@ impl Progress {
     }
 }
 
+fn devices(json: bool) -> Result<()> {
+    let list = eyerays::gpu::list_devices()?;
+    if json {
+        let v: Vec<serde_json::Value> = list
+            .iter()
+            .map(|d| {
+                serde_json::json!({
+                    "index": d.index, "name": d.name, "type": d.device_type, "driver": d.driver,
+                    "api_version": d.api_version, "max_storage_buffer_range": d.max_storage_buffer_range,
+                    "max_push_constants_size": d.max_push_constants_size,
+                    "max_compute_work_group_count": d.max_compute_work_group_count,
+                    "max_compute_work_group_invocations": d.max_compute_work_group_invocations,
+                    "subgroup_size": d.subgroup_size, "shader_float64": d.shader_float64,
+                    "timestamp_period_ns": d.timestamp_period_ns, "compute_queue": d.has_compute_queue,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::Value::Array(v));
+        return Ok(());
+    }
+    if list.is_empty() {
+        println!("no Vulkan devices");
+    }
+    for d in &list {
+        println!("{}: {} ({}, Vulkan {}, driver {})", d.index, d.name, d.device_type, d.api_version, d.driver);
+        println!(
+            "   maxStorageBufferRange {} bytes ({:.0} MiB), maxPushConstantsSize {}, maxComputeWorkGroupCount {:?}, invocations {}, subgroup {}, shaderFloat64 {}, timestamps {} ns/tick, compute queue {}",
+            d.max_storage_buffer_range,
+            d.max_storage_buffer_range as f64 / (1u64 << 20) as f64,
+            d.max_push_constants_size,
+            d.max_compute_work_group_count,
+            d.max_compute_work_group_invocations,
+            d.subgroup_size,
+            d.shader_float64,
+            d.timestamp_period_ns,
+            d.has_compute_queue
+        );
+    }
+    Ok(())
+}
+
 fn main() {
     std::panic::set_hook(Box::new(|info| {
         eprintln!("eyerays: internal error (please report): {info}");
@@ -388,6 +513,7 @@ fn main() {
         Command::Render(a) => render(a),
         Command::Info { scene, json } => info(&scene, json),
         Command::Bench(a) => bench::run(a),
+        Command::Devices { json } => devices(json),
     };
     if let Err(e) = result {
         eprintln!("eyerays: error: {e:#}");

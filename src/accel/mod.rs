@@ -295,3 +295,38 @@ fn gpu_light(l: &crate::scene::Light) -> GpuLight {
         cos_inner,
     }
 }
+
+impl SceneGeometry {
+    /// Checks every index the kernels follow: node children, leaf ranges, material ids, and
+    /// that the per-triangle arrays agree in length.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.shading.len() != self.triangles.len() {
+            return Err("shading and triangle arrays differ in length".into());
+        }
+        if self.nodes.is_empty() {
+            return Err("BVH has no root".into());
+        }
+        if self.bvh_depth > MAX_DEPTH {
+            return Err(format!("BVH depth {} exceeds {MAX_DEPTH}", self.bvh_depth));
+        }
+        for (i, n) in self.nodes.iter().enumerate() {
+            for (child, count) in [(n.left_child, n.left_count), (n.right_child, n.right_count)] {
+                if child == INVALID_INDEX {
+                    continue;
+                }
+                let ok = if count == 0 {
+                    (child as usize) < self.nodes.len()
+                } else {
+                    child as u64 + count as u64 <= self.triangles.len() as u64
+                };
+                if !ok {
+                    return Err(format!("BVH node {i} points outside its arrays"));
+                }
+            }
+        }
+        if let Some(t) = self.triangles.iter().find(|t| t.material as usize >= self.materials.len()) {
+            return Err(format!("triangle {} uses material {} of {}", t.prim, t.material, self.materials.len()));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,88 @@
+// Host<->shader layouts and bindings. Every struct here has a #[repr(C)] twin of the same name
+// in src/accel/layout.rs (checked member by member by tests/layout.rs). Binding numbers are
+// written only here: the host reads them back from this file through naga's reflection.
+
+struct BvhNode {
+    left_min: vec3<f32>,
+    left_child: u32,
+    left_max: vec3<f32>,
+    left_count: u32,
+    right_min: vec3<f32>,
+    right_child: u32,
+    right_max: vec3<f32>,
+    right_count: u32,
+}
+
+struct GpuTriangle {
+    v0: vec3<f32>,
+    prim: u32,
+    v1: vec3<f32>,
+    material: u32,
+    v2: vec3<f32>,
+    _pad: u32,
+}
+
+struct GpuShading {
+    n0: vec3<f32>,
+    _pad0: u32,
+    n1: vec3<f32>,
+    _pad1: u32,
+    n2: vec3<f32>,
+    _pad2: u32,
+}
+
+struct GpuMaterial {
+    base_color: vec4<f32>,
+    alpha_cutoff: f32,
+    alpha_mode: u32,
+    texture: u32,
+    _pad: u32,
+}
+
+struct GpuLight {
+    position: vec3<f32>,
+    kind: u32,
+    power: vec3<f32>,
+    cos_outer: f32,
+    direction: vec3<f32>,
+    cos_inner: f32,
+}
+
+// Per-dispatch constants (push constants): the camera frame exactly as the host computed it,
+// and the tile of pixels this dispatch covers.
+struct Params {
+    eye: vec3<f32>,
+    width: u32,
+    forward: vec3<f32>,
+    height: u32,
+    right: vec3<f32>,
+    tan_half: f32,
+    true_up: vec3<f32>,
+    aspect: f32,
+    background: vec3<f32>,
+    tri_count: u32,
+    tile_x: u32,
+    tile_y: u32,
+    tile_w: u32,
+    tile_h: u32,
+    light_count: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+const INVALID_INDEX: u32 = 0xffffffffu;
+const LIGHT_HARD_SPOT: u32 = 1u;
+const LIGHT_SMOOTH_SPOT: u32 = 2u;
+const MAX_DEPTH: u32 = 64u;
+const F32_MAX: f32 = 3.40282347e38;
+
+@group(0) @binding(0) var<storage, read> nodes: array<BvhNode>;
+@group(0) @binding(1) var<storage, read> triangles: array<GpuTriangle>;
+@group(0) @binding(2) var<storage, read> shading: array<GpuShading>;
+@group(0) @binding(3) var<storage, read> materials: array<GpuMaterial>;
+@group(0) @binding(4) var<storage, read> lights: array<GpuLight>;
+@group(0) @binding(5) var<storage, read_write> radiance: array<vec4<f32>>;
+@group(0) @binding(6) var<storage, read_write> hit_ids: array<u32>;
+
+var<push_constant> params: Params;

@@ -1,0 +1,31 @@
+// One invocation per pixel of the current tile: the eye ray of the camera convention, the
+// closest hit (array loop or BVH walk, chosen by the USE_BVH override), direct shading.
+
+override USE_BVH: bool = true;
+
+@compute @workgroup_size(8, 8, 1)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.tile_w || gid.y >= params.tile_h {
+        return;
+    }
+    let x = params.tile_x + gid.x;
+    let y = params.tile_y + gid.y;
+    let u = (2.0 * (f32(x) + 0.5) / f32(params.width) - 1.0) * params.tan_half * params.aspect;
+    let v = (1.0 - 2.0 * (f32(y) + 0.5) / f32(params.height)) * params.tan_half;
+    let d = params.forward + u * params.right + v * params.true_up;
+    let dir = d / length(d);
+    let r = make_sheared(params.eye, dir);
+    var hit: Hit;
+    if USE_BVH {
+        hit = closest_hit_bvh(r, dir);
+    } else {
+        hit = closest_hit_array(r);
+    }
+    var l = params.background;
+    if hit.found {
+        l = shade_hit(hit, dir);
+    }
+    let i = y * params.width + x;
+    radiance[i] = vec4<f32>(l, 1.0);
+    hit_ids[i] = hit.prim;
+}

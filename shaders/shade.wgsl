@@ -1,0 +1,57 @@
+// Direct Lambertian shading, the same steps as src/shading.rs:
+// L = sum_j Phi_j / (4 pi d^2) * max(0, w_i . n) * k / pi, n flipped to face the ray origin.
+
+const PI: f32 = 3.14159265358979;
+const FRAC_1_PI: f32 = 0.318309886183791;
+
+fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
+    let cd = dot(to_point, l.direction);
+    if l.kind == LIGHT_HARD_SPOT {
+        return select(0.0, 1.0, cd >= l.cos_outer);
+    }
+    if l.kind == LIGHT_SMOOTH_SPOT {
+        let scale = 1.0 / max(l.cos_inner - l.cos_outer, 0.001);
+        let offset = -l.cos_outer * scale;
+        let a = clamp(cd * scale + offset, 0.0, 1.0);
+        return a * a;
+    }
+    return 1.0;
+}
+
+fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
+    let tri = triangles[hit.slot];
+    let sh = shading[hit.slot];
+    let b = hit.bary;
+    let p = b.x * tri.v0 + b.y * tri.v1 + b.z * tri.v2;
+    var n = b.x * sh.n0 + b.y * sh.n1 + b.z * sh.n2;
+    let len = length(n);
+    if len > 0.0 && len <= F32_MAX {
+        n = n / len;
+    } else {
+        n = cross(tri.v1 - tri.v0, tri.v2 - tri.v0);
+        let g = length(n);
+        n = select(-dir, n / g, g > 0.0 && g <= F32_MAX);
+    }
+    if dot(n, dir) > 0.0 {
+        n = -n;
+    }
+    let k = materials[tri.material].base_color.xyz;
+    var sum = vec3<f32>(0.0);
+    for (var i = 0u; i < params.light_count; i++) {
+        let l = lights[i];
+        let lv = l.position - p;
+        let d2 = dot(lv, lv);
+        if !(d2 > 0.0 && d2 <= F32_MAX) {
+            continue;
+        }
+        let d = sqrt(d2);
+        let wi = lv / d;
+        let c = max(dot(wi, n), 0.0);
+        if c <= 0.0 {
+            continue;
+        }
+        let scale = c * spot_factor(l, -wi) / (4.0 * PI * d2);
+        sum += l.power * scale * (k * FRAC_1_PI);
+    }
+    return sum;
+}

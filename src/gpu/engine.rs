@@ -1,0 +1,509 @@
+//! The compute engine: uploads a [`SceneGeometry`] and renders it with the WGSL kernel.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use ash::vk;
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+use super::buffer::Buffer;
+use super::context::{vk_err, Context, DeviceInfo, DeviceSelector};
+use super::shader;
+use crate::accel::SceneGeometry;
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::image::RadianceImage;
+use crate::settings::{Accel, RenderSettings};
+
+/// Workgroup edge (the kernel's `@workgroup_size(8, 8, 1)`).
+pub const WORKGROUP: u32 = 8;
+
+/// Ray–triangle tests one array-loop submission may do; larger images are tiled so that no
+/// submission runs long enough to trip a desktop GPU's watchdog.
+pub const ARRAY_TESTS_PER_SUBMISSION: u64 = 1 << 28;
+
+/// Pixels per BVH submission.
+pub const BVH_PIXELS_PER_SUBMISSION: u64 = 1 << 20;
+
+/// The kernel's push constants (112 bytes); twin of `Params` in `shaders/common.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Params {
+    pub eye: [f32; 3],
+    pub width: u32,
+    pub forward: [f32; 3],
+    pub height: u32,
+    pub right: [f32; 3],
+    pub tan_half: f32,
+    pub true_up: [f32; 3],
+    pub aspect: f32,
+    pub background: [f32; 3],
+    pub tri_count: u32,
+    pub tile_x: u32,
+    pub tile_y: u32,
+    pub tile_w: u32,
+    pub tile_h: u32,
+    pub light_count: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
+}
+const _: () = assert!(std::mem::size_of::<Params>() == 112);
+
+/// How to open the engine.
+#[derive(Clone, Debug, Default)]
+pub struct GpuOptions {
+    /// Which device (default: discrete GPUs first).
+    pub device: Option<DeviceSelector>,
+    /// Enable VK_LAYER_KHRONOS_validation (also `EYERAYS_VALIDATION=1`).
+    pub validation: bool,
+    /// Treat the device's maxStorageBufferRange as at most this many bytes (tests use it to
+    /// exercise the limit without a huge scene).
+    pub storage_buffer_limit: Option<u64>,
+}
+
+/// Timings of one upload.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UploadStats {
+    pub upload_seconds: f64,
+    pub bytes: u64,
+}
+
+/// The result of one render.
+#[derive(Clone, Debug)]
+pub struct GpuRender {
+    pub image: RadianceImage,
+    /// Scene triangle index hit by each pixel, `u32::MAX` for a miss.
+    pub hit_ids: Vec<u32>,
+    /// Sum of the dispatches' GPU time from timestamp queries (None if unsupported).
+    pub gpu_seconds: Option<f64>,
+    pub submissions: u32,
+}
+
+struct SceneBuffers {
+    buffers: Vec<(&'static str, Buffer)>,
+    tri_count: u32,
+    light_count: u32,
+    background: Vec3,
+}
+
+/// The Vulkan engine: the device context and everything created on it.
+pub struct GpuEngine {
+    bindings: BTreeMap<String, shader::BindingInfo>,
+    set_layout: vk::DescriptorSetLayout,
+    pipeline_layout: vk::PipelineLayout,
+    pipelines: [vk::Pipeline; 2],
+    descriptor_pool: vk::DescriptorPool,
+    set: vk::DescriptorSet,
+    query_pool: Option<vk::QueryPool>,
+    scene: Option<SceneBuffers>,
+    output: Option<(Buffer, Buffer, u64)>,
+    storage_limit: u64,
+    // Declared last: dropped after `Drop::drop` has destroyed everything above.
+    ctx: Context,
+}
+
+impl GpuEngine {
+    pub fn new(options: &GpuOptions) -> Result<GpuEngine> {
+        let validation = options.validation
+            || std::env::var("EYERAYS_VALIDATION").map(|v| v == "1").unwrap_or(false);
+        let ctx = Context::new(options.device.as_ref(), validation)?;
+        let (module, _) = shader::parse()?;
+        let bindings = shader::bindings(&module);
+        let storage_limit = options
+            .storage_buffer_limit
+            .map_or(ctx.info.max_storage_buffer_range, |l| l.min(ctx.info.max_storage_buffer_range));
+        if ctx.info.max_push_constants_size < std::mem::size_of::<Params>() as u32 {
+            return Err(Error::Gpu(format!(
+                "{}: maxPushConstantsSize {} is below the kernel's {} bytes",
+                ctx.info.name,
+                ctx.info.max_push_constants_size,
+                std::mem::size_of::<Params>()
+            )));
+        }
+        let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
+            .values()
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b.binding)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let mut engine = GpuEngine {
+            bindings,
+            set_layout: vk::DescriptorSetLayout::null(),
+            pipeline_layout: vk::PipelineLayout::null(),
+            pipelines: [vk::Pipeline::null(); 2],
+            descriptor_pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+            query_pool: None,
+            scene: None,
+            output: None,
+            storage_limit,
+            ctx,
+        };
+        // From here `engine`'s Drop cleans up whatever was created if a step fails.
+        let d = engine.ctx.device.clone();
+        unsafe {
+            engine.set_layout = d
+                .create_descriptor_set_layout(
+                    &vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings),
+                    None,
+                )
+                .map_err(vk_err("vkCreateDescriptorSetLayout"))?;
+            let ranges = [vk::PushConstantRange::default()
+                .stage_flags(vk::ShaderStageFlags::COMPUTE)
+                .size(std::mem::size_of::<Params>() as u32)];
+            let set_layouts = [engine.set_layout];
+            engine.pipeline_layout = d
+                .create_pipeline_layout(
+                    &vk::PipelineLayoutCreateInfo::default()
+                        .set_layouts(&set_layouts)
+                        .push_constant_ranges(&ranges),
+                    None,
+                )
+                .map_err(vk_err("vkCreatePipelineLayout"))?;
+            for (i, use_bvh) in [false, true].into_iter().enumerate() {
+                let spirv = shader::compile(use_bvh, engine.ctx.info.shader_float64)?;
+                let sm = d
+                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&spirv), None)
+                    .map_err(vk_err("vkCreateShaderModule"))?;
+                let stage = vk::PipelineShaderStageCreateInfo::default()
+                    .stage(vk::ShaderStageFlags::COMPUTE)
+                    .module(sm)
+                    .name(c"main");
+                let info = [vk::ComputePipelineCreateInfo::default()
+                    .stage(stage)
+                    .layout(engine.pipeline_layout)];
+                let p = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+                d.destroy_shader_module(sm, None);
+                engine.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
+            }
+            let sizes = [vk::DescriptorPoolSize::default()
+                .ty(vk::DescriptorType::STORAGE_BUFFER)
+                .descriptor_count(engine.bindings.len() as u32)];
+            engine.descriptor_pool = d
+                .create_descriptor_pool(
+                    &vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes),
+                    None,
+                )
+                .map_err(vk_err("vkCreateDescriptorPool"))?;
+            engine.set = d
+                .allocate_descriptor_sets(
+                    &vk::DescriptorSetAllocateInfo::default()
+                        .descriptor_pool(engine.descriptor_pool)
+                        .set_layouts(&set_layouts),
+                )
+                .map_err(vk_err("vkAllocateDescriptorSets"))?[0];
+            if engine.ctx.timestamps {
+                engine.query_pool = Some(
+                    d.create_query_pool(
+                        &vk::QueryPoolCreateInfo::default()
+                            .query_type(vk::QueryType::TIMESTAMP)
+                            .query_count(2),
+                        None,
+                    )
+                    .map_err(vk_err("vkCreateQueryPool"))?,
+                );
+            }
+        }
+        Ok(engine)
+    }
+
+    pub fn device_info(&self) -> &DeviceInfo {
+        &self.ctx.info
+    }
+
+    /// Messages from the validation layer so far.
+    pub fn validation_messages(&self) -> Vec<String> {
+        self.ctx.validation_messages()
+    }
+
+    pub fn validation_enabled(&self) -> bool {
+        self.ctx.validation_enabled()
+    }
+
+    /// The storage-buffer size limit in force (the device's, or a lower forced one).
+    pub fn storage_buffer_limit(&self) -> u64 {
+        self.storage_limit
+    }
+
+    fn check_size(&self, what: &str, bytes: u64) -> Result<()> {
+        if bytes > self.storage_limit {
+            return Err(Error::Gpu(format!(
+                "{}: the scene's {what} buffer needs {bytes} bytes ({:.1} MiB) but maxStorageBufferRange is {} bytes ({:.1} MiB); render this scene with --engine cpu",
+                self.ctx.info.name,
+                bytes as f64 / (1 << 20) as f64,
+                self.storage_limit,
+                self.storage_limit as f64 / (1 << 20) as f64
+            )));
+        }
+        Ok(())
+    }
+
+    /// Uploads the prepared scene (triangles in BVH leaf order, shading, nodes, materials,
+    /// lights) after checking its indices and every byte length against the device limits.
+    pub fn set_scene(&mut self, geom: &SceneGeometry) -> Result<UploadStats> {
+        geom.validate().map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
+        let start = Instant::now();
+        let arrays: [(&'static str, &[u8]); 5] = [
+            ("nodes", bytemuck::cast_slice(&geom.nodes)),
+            ("triangles", bytemuck::cast_slice(&geom.triangles)),
+            ("shading", bytemuck::cast_slice(&geom.shading)),
+            ("materials", bytemuck::cast_slice(&geom.materials)),
+            ("lights", bytemuck::cast_slice(&geom.lights)),
+        ];
+        for (name, bytes) in &arrays {
+            self.check_size(name, bytes.len() as u64)?;
+        }
+        self.drop_scene();
+        let mut buffers = Vec::new();
+        let mut total = 0;
+        for (name, bytes) in arrays {
+            let created = Buffer::new(&self.ctx, bytes.len() as u64, vk::BufferUsageFlags::STORAGE_BUFFER, false);
+            let b = match created {
+                Ok(b) => b,
+                Err(e) => {
+                    for (_, b) in &buffers {
+                        unsafe { Buffer::destroy(b, &self.ctx.device) };
+                    }
+                    return Err(e);
+                }
+            };
+            let up = b.upload(&self.ctx, bytes);
+            buffers.push((name, b));
+            if let Err(e) = up {
+                for (_, b) in &buffers {
+                    unsafe { Buffer::destroy(b, &self.ctx.device) };
+                }
+                return Err(e);
+            }
+            total += bytes.len() as u64;
+        }
+        self.scene = Some(SceneBuffers {
+            buffers,
+            tri_count: geom.triangles.len() as u32,
+            light_count: geom.lights.len() as u32,
+            background: geom.background,
+        });
+        Ok(UploadStats {
+            upload_seconds: start.elapsed().as_secs_f64(),
+            bytes: total,
+        })
+    }
+
+    fn drop_scene(&mut self) {
+        if let Some(s) = self.scene.take() {
+            unsafe {
+                let _ = self.ctx.device.device_wait_idle();
+                for (_, b) in &s.buffers {
+                    b.destroy(&self.ctx.device);
+                }
+            }
+        }
+    }
+
+    fn ensure_output(&mut self, pixels: u64) -> Result<()> {
+        self.check_size("radiance", pixels * 16)?;
+        if matches!(&self.output, Some((_, _, cap)) if *cap >= pixels) {
+            return Ok(());
+        }
+        if let Some((r, h, _)) = self.output.take() {
+            unsafe {
+                let _ = self.ctx.device.device_wait_idle();
+                r.destroy(&self.ctx.device);
+                h.destroy(&self.ctx.device);
+            }
+        }
+        let r = Buffer::new(&self.ctx, pixels * 16, vk::BufferUsageFlags::STORAGE_BUFFER, true)?;
+        let h = match Buffer::new(&self.ctx, pixels * 4, vk::BufferUsageFlags::STORAGE_BUFFER, true) {
+            Ok(h) => h,
+            Err(e) => {
+                unsafe { r.destroy(&self.ctx.device) };
+                return Err(e);
+            }
+        };
+        self.output = Some((r, h, pixels));
+        Ok(())
+    }
+
+    fn write_descriptors(&self) {
+        let scene = self.scene.as_ref().expect("scene set");
+        let (r, h, _) = self.output.as_ref().expect("output allocated");
+        let mut all: Vec<(&str, &Buffer)> = scene.buffers.iter().map(|(n, b)| (*n, b)).collect();
+        all.push(("radiance", r));
+        all.push(("hit_ids", h));
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = all
+            .iter()
+            .map(|(_, b)| [vk::DescriptorBufferInfo::default().buffer(b.buffer).offset(0).range(b.size)])
+            .collect();
+        let writes: Vec<vk::WriteDescriptorSet> = all
+            .iter()
+            .zip(&infos)
+            .map(|((name, _), info)| {
+                let binding = self.bindings.get(*name).unwrap_or_else(|| panic!("kernel declares no binding '{name}'"));
+                vk::WriteDescriptorSet::default()
+                    .dst_set(self.set)
+                    .dst_binding(binding.binding)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(info)
+            })
+            .collect();
+        assert_eq!(writes.len(), self.bindings.len(), "every kernel binding is written");
+        // SAFETY: the set is not in use (every submission is waited for).
+        unsafe { self.ctx.device.update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// Renders the uploaded scene.
+    pub fn render(&mut self, settings: &RenderSettings, camera: &Camera) -> Result<GpuRender> {
+        settings.validate()?;
+        camera.validate().map_err(Error::Invalid)?;
+        let (tri_count, light_count, background) = match &self.scene {
+            Some(s) => (s.tri_count, s.light_count, s.background),
+            None => return Err(Error::Invalid("no scene uploaded to the Vulkan engine".into())),
+        };
+        let (w, h) = (settings.width, settings.height);
+        let pixels = w as u64 * h as u64;
+        self.ensure_output(pixels)?;
+        self.write_descriptors();
+        let f = camera.frame(w, h);
+        let base = Params {
+            eye: f.eye.into(),
+            width: w,
+            forward: f.forward.into(),
+            height: h,
+            right: f.right.into(),
+            tan_half: f.tan_half,
+            true_up: f.true_up.into(),
+            aspect: f.aspect,
+            background: background.into(),
+            tri_count,
+            tile_x: 0,
+            tile_y: 0,
+            tile_w: 0,
+            tile_h: 0,
+            light_count,
+            _pad0: 0,
+            _pad1: 0,
+            _pad2: 0,
+        };
+        let tile_pixels = match settings.accel {
+            Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64).max(1)).max(64),
+            Accel::Bvh => BVH_PIXELS_PER_SUBMISSION,
+        };
+        let side = ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);
+        let pipeline = self.pipelines[(settings.accel == Accel::Bvh) as usize];
+        let mut gpu_ns = 0f64;
+        let mut submissions = 0;
+        let valid_bits_mask = u64::MAX;
+        for ty in (0..h).step_by(side as usize) {
+            for tx in (0..w).step_by(side as usize) {
+                let p = Params {
+                    tile_x: tx,
+                    tile_y: ty,
+                    tile_w: side.min(w - tx),
+                    tile_h: side.min(h - ty),
+                    ..base
+                };
+                let groups = (p.tile_w.div_ceil(WORKGROUP), p.tile_h.div_ceil(WORKGROUP));
+                let qp = self.query_pool;
+                self.ctx.submit_and_wait(|d, cmd| unsafe {
+                    if let Some(q) = qp {
+                        d.cmd_reset_query_pool(cmd, q, 0, 2);
+                        d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
+                    }
+                    d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
+                    d.cmd_bind_descriptor_sets(
+                        cmd,
+                        vk::PipelineBindPoint::COMPUTE,
+                        self.pipeline_layout,
+                        0,
+                        &[self.set],
+                        &[],
+                    );
+                    d.cmd_push_constants(
+                        cmd,
+                        self.pipeline_layout,
+                        vk::ShaderStageFlags::COMPUTE,
+                        0,
+                        bytemuck::bytes_of(&p),
+                    );
+                    d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+                    if let Some(q) = qp {
+                        d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, q, 1);
+                    }
+                    let barrier = [vk::MemoryBarrier::default()
+                        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                        .dst_access_mask(vk::AccessFlags::HOST_READ)];
+                    d.cmd_pipeline_barrier(
+                        cmd,
+                        vk::PipelineStageFlags::COMPUTE_SHADER,
+                        vk::PipelineStageFlags::HOST,
+                        vk::DependencyFlags::empty(),
+                        &barrier,
+                        &[],
+                        &[],
+                    );
+                })?;
+                submissions += 1;
+                if let Some(q) = self.query_pool {
+                    let mut ts = [0u64; 2];
+                    unsafe {
+                        self.ctx
+                            .device
+                            .get_query_pool_results(q, 0, &mut ts, vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT)
+                            .map_err(vk_err("vkGetQueryPoolResults"))?;
+                    }
+                    gpu_ns += ((ts[1] & valid_bits_mask).wrapping_sub(ts[0] & valid_bits_mask)) as f64
+                        * self.ctx.info.timestamp_period_ns as f64;
+                }
+            }
+        }
+        let (rbuf, hbuf, _) = self.output.as_ref().expect("allocated");
+        let rad = rbuf.read(&self.ctx, (pixels * 16) as usize)?;
+        let ids = hbuf.read(&self.ctx, (pixels * 4) as usize)?;
+        let rad: &[[f32; 4]] = bytemuck::cast_slice(&rad);
+        let image = RadianceImage {
+            width: w,
+            height: h,
+            pixels: rad.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect(),
+        };
+        Ok(GpuRender {
+            image,
+            hit_ids: bytemuck::cast_slice(&ids).to_vec(),
+            gpu_seconds: self.query_pool.map(|_| gpu_ns * 1e-9),
+            submissions,
+        })
+    }
+}
+
+impl Drop for GpuEngine {
+    fn drop(&mut self) {
+        // SAFETY: wait idle, then destroy in reverse order of creation; `ctx` drops after this.
+        unsafe {
+            let d = &self.ctx.device;
+            let _ = d.device_wait_idle();
+            if let Some((r, h, _)) = self.output.take() {
+                h.destroy(d);
+                r.destroy(d);
+            }
+            if let Some(s) = self.scene.take() {
+                for (_, b) in s.buffers.iter().rev() {
+                    b.destroy(d);
+                }
+            }
+            if let Some(q) = self.query_pool.take() {
+                d.destroy_query_pool(q, None);
+            }
+            d.destroy_descriptor_pool(self.descriptor_pool, None);
+            for p in self.pipelines.iter().rev() {
+                d.destroy_pipeline(*p, None);
+            }
+            d.destroy_pipeline_layout(self.pipeline_layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}

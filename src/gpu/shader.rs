@@ -1,0 +1,113 @@
+//! WGSL → SPIR-V with naga, and the binding table read back from the WGSL itself.
+//!
+//! Bounds-check policy: `Restrict` for every access. The kernel only indexes arrays with
+//! indices the host has validated (BVH children, leaf ranges, material ids), so the clamp
+//! never fires on valid data; but if a corrupt upload slipped through, a clamped read keeps the
+//! device from faulting or reading another buffer — the cost (a `min` per access) was within
+//! run-to-run noise on lavapipe.
+
+use std::collections::BTreeMap;
+
+use naga::back::spv;
+use naga::proc::{BoundsCheckPolicies, BoundsCheckPolicy};
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+
+use crate::error::{Error, Result};
+
+/// The kernel's WGSL, in the order it is concatenated (the edge file comes first).
+pub const SOURCES: [(&str, &str); 4] = [
+    ("common.wgsl", include_str!("../../shaders/common.wgsl")),
+    ("intersect.wgsl", include_str!("../../shaders/intersect.wgsl")),
+    ("shade.wgsl", include_str!("../../shaders/shade.wgsl")),
+    ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
+];
+/// The exact edge function: f64 where the device has shaderFloat64, else an fma-based f32 one.
+pub const EDGE_F64: &str = include_str!("../../shaders/edge_f64.wgsl");
+pub const EDGE_F32: &str = include_str!("../../shaders/edge_f32.wgsl");
+
+/// The whole kernel source.
+pub fn kernel_source(float64: bool) -> String {
+    let edge = if float64 { EDGE_F64 } else { EDGE_F32 };
+    std::iter::once(edge)
+        .chain(SOURCES.iter().map(|(_, s)| *s))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Parses and validates the kernel (no overrides applied): for layout checks and reflection.
+pub fn parse() -> Result<(naga::Module, naga::valid::ModuleInfo)> {
+    parse_variant(true)
+}
+
+fn parse_variant(float64: bool) -> Result<(naga::Module, naga::valid::ModuleInfo)> {
+    let src = kernel_source(float64);
+    let module = naga::front::wgsl::parse_str(&src)
+        .map_err(|e| Error::Gpu(format!("WGSL parse error: {}", e.emit_to_string(&src))))?;
+    let info = validator()
+        .validate(&module)
+        .map_err(|e| Error::Gpu(format!("WGSL validation error: {}", e.emit_to_string(&src))))?;
+    Ok((module, info))
+}
+
+fn validator() -> Validator {
+    Validator::new(
+        ValidationFlags::all(),
+        Capabilities::PUSH_CONSTANT | Capabilities::FLOAT64,
+    )
+}
+
+/// A storage buffer the kernel declares: name → binding.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BindingInfo {
+    pub binding: u32,
+    pub read_only: bool,
+}
+
+/// The bindings of group 0, by variable name.
+pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
+    let mut out = BTreeMap::new();
+    for (_, var) in module.global_variables.iter() {
+        if let (Some(b), Some(name)) = (&var.binding, &var.name) {
+            assert_eq!(b.group, 0, "the kernel uses one descriptor set");
+            let read_only = match var.space {
+                naga::AddressSpace::Storage { access } => !access.contains(naga::StorageAccess::STORE),
+                _ => true,
+            };
+            out.insert(
+                name.clone(),
+                BindingInfo {
+                    binding: b.binding,
+                    read_only,
+                },
+            );
+        }
+    }
+    out
+}
+
+/// SPIR-V for the kernel with `USE_BVH` set; `float64` picks the exact edge function.
+pub fn compile(use_bvh: bool, float64: bool) -> Result<Vec<u32>> {
+    let (module, info) = parse_variant(float64)?;
+    let mut constants = naga::back::PipelineConstants::default();
+    constants.insert("USE_BVH".into(), if use_bvh { 1.0 } else { 0.0 });
+    let (module, info) = naga::back::pipeline_constants::process_overrides(&module, &info, None, &constants)
+        .map_err(|e| Error::Gpu(format!("WGSL override error: {e}")))?;
+    let policy = BoundsCheckPolicies {
+        index: BoundsCheckPolicy::Restrict,
+        buffer: BoundsCheckPolicy::Restrict,
+        image_load: BoundsCheckPolicy::Restrict,
+        binding_array: BoundsCheckPolicy::Restrict,
+    };
+    let options = spv::Options {
+        lang_version: (1, 0),
+        flags: spv::WriterFlags::empty(),
+        bounds_check_policies: policy,
+        ..Default::default()
+    };
+    let pipeline = spv::PipelineOptions {
+        shader_stage: naga::ShaderStage::Compute,
+        entry_point: "main".into(),
+    };
+    spv::write_vec(&module, &info, &options, Some(&pipeline))
+        .map_err(|e| Error::Gpu(format!("SPIR-V generation failed: {e}")))
+}
