@@ -120,9 +120,24 @@ fn no_hit() -> Hit {
     return Hit(false, F32_MAX, INVALID_INDEX, 0u, vec3<f32>(0.0));
 }
 
+// llvmpipe cuts every loop short after 65 535 iterations in total (gallivm's loop limiter,
+// LP_MAX_TGSI_LOOP_ITERATIONS), so the exhaustive loop tests eight triangles per iteration:
+// exact up to 524 280 triangles there. The host refuses larger array renders on llvmpipe.
 fn closest_hit_array(r: ShearedRay) -> Hit {
     var best = no_hit();
-    for (var slot = 0u; slot < params.tri_count; slot++) {
+    let n = params.tri_count;
+    var slot = 0u;
+    for (; slot + 8u <= n; slot += 8u) {
+        test_triangle(r, slot, &best);
+        test_triangle(r, slot + 1u, &best);
+        test_triangle(r, slot + 2u, &best);
+        test_triangle(r, slot + 3u, &best);
+        test_triangle(r, slot + 4u, &best);
+        test_triangle(r, slot + 5u, &best);
+        test_triangle(r, slot + 6u, &best);
+        test_triangle(r, slot + 7u, &best);
+    }
+    for (; slot < n; slot++) {
         test_triangle(r, slot, &best);
     }
     return best;

@@ -365,6 +365,17 @@ impl GpuEngine {
             Some(s) => (s.tri_count, s.light_count, s.background),
             None => return Err(Error::Invalid("no scene uploaded to the Vulkan engine".into())),
         };
+        // See closest_hit_array in shaders/intersect.wgsl: llvmpipe stops any loop after
+        // 65 535 iterations, and the array loop tests 8 triangles per iteration.
+        if settings.accel == Accel::Array
+            && self.ctx.info.name.contains("llvmpipe")
+            && tri_count as u64 > 8 * 65_535
+        {
+            return Err(Error::Gpu(format!(
+                "{}: the array loop over {tri_count} triangles exceeds llvmpipe's loop limit (524280 triangles); use --accel bvh",
+                self.ctx.info.name
+            )));
+        }
         let (w, h) = (settings.width, settings.height);
         let pixels = w as u64 * h as u64;
         self.ensure_output(pixels)?;

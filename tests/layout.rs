@@ -1,0 +1,63 @@
+//! One source of truth for host↔shader layouts: every struct in shaders/common.wgsl is parsed
+//! with naga and its member offsets and size compared with the Rust `#[repr(C)]` twin.
+
+use std::mem::{offset_of, size_of};
+
+use eyerays::accel::layout::{BvhNode, GpuLight, GpuMaterial, GpuShading, GpuTriangle};
+use eyerays::gpu::Params;
+
+macro_rules! rust_layout {
+    ($t:ty { $($f:ident),* $(,)? }) => {
+        (stringify!($t), size_of::<$t>() as u32, vec![$((stringify!($f), offset_of!($t, $f) as u32)),*])
+    };
+}
+
+#[test]
+fn wgsl_structs_match_rust_structs() {
+    let (module, _) = eyerays::gpu::shader::parse().unwrap();
+    let expected = vec![
+        rust_layout!(BvhNode { left_min, left_child, left_max, left_count, right_min, right_child, right_max, right_count }),
+        rust_layout!(GpuTriangle { v0, prim, v1, material, v2, _pad }),
+        rust_layout!(GpuShading { n0, _pad0, n1, _pad1, n2, _pad2 }),
+        rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, _pad }),
+        rust_layout!(GpuLight { position, kind, power, cos_outer, direction, cos_inner }),
+        rust_layout!(Params { eye, width, forward, height, right, tan_half, true_up, aspect, background, tri_count, tile_x, tile_y, tile_w, tile_h, light_count, _pad0, _pad1, _pad2 }),
+    ];
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    for (name, size, fields) in expected {
+        let (handle, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("WGSL has no struct {name}"));
+        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+            panic!("{name} is not a struct");
+        };
+        assert_eq!(*span, size, "{name}: WGSL size {span} vs Rust {size}");
+        assert_eq!(layouter[handle].size, size, "{name}");
+        assert_eq!(members.len(), fields.len(), "{name}: member count");
+        for (m, (fname, off)) in members.iter().zip(&fields) {
+            assert_eq!(m.name.as_deref(), Some(*fname), "{name}: member order");
+            assert_eq!(m.offset, *off, "{name}.{fname}: WGSL offset {} vs Rust {off}", m.offset);
+        }
+        // Each member's size fits before the next member.
+        for w in members.windows(2) {
+            let sz = layouter[w[0].ty].size;
+            assert!(w[0].offset + sz <= w[1].offset, "{name}: members overlap");
+        }
+    }
+}
+
+#[test]
+fn every_binding_is_a_storage_buffer_in_group_0() {
+    let (module, _) = eyerays::gpu::shader::parse().unwrap();
+    let b = eyerays::gpu::shader::bindings(&module);
+    let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
+    assert_eq!(names, ["hit_ids", "lights", "materials", "nodes", "radiance", "shading", "triangles"]);
+    let mut nums: Vec<u32> = b.values().map(|i| i.binding).collect();
+    nums.sort();
+    nums.dedup();
+    assert_eq!(nums.len(), b.len(), "binding numbers are unique");
+    assert!(!b["radiance"].read_only && !b["hit_ids"].read_only && b["nodes"].read_only);
+}
