@@ -223,3 +223,33 @@ fn pixel_render_and_debug_trace_agree_with_the_full_image() {
     assert_eq!(sum, tr.radiance);
     assert!(rt.render(&s, &cam, Some((64, 0))).is_err());
 }
+
+#[test]
+fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
+    use eyerays::accel::SceneGeometry;
+    use eyerays::camera::Ray;
+    common::set_scene_path();
+    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let mut state = 12345u64;
+    let mut rnd = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+    };
+    for n in [1usize, 7, eyerays::cpu::packet::N] {
+        // Shared origin, random directions (mixed shear axes), and random origins.
+        for shared in [true, false] {
+            let rays: Vec<Ray> = (0..n)
+                .map(|_| Ray {
+                    origin: if shared { Vec3::new(0.0, 5.0, 0.0) } else { Vec3::new(rnd() * 10.0, 5.0 + rnd() * 3.0, rnd() * 5.0) },
+                    dir: Vec3::new(rnd(), rnd(), rnd()).normalize(),
+                })
+                .collect();
+            let mut out = vec![None; n];
+            eyerays::cpu::packet::closest_hits(&geom, &rays, &mut out);
+            for (r, h) in rays.iter().zip(&out) {
+                assert_eq!(*h, geom.closest_hit_array(r));
+            }
+        }
+    }
+}

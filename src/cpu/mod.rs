@@ -3,6 +3,8 @@
 //! Work is split into 16×16 tiles spread over a rayon pool of exactly `threads` threads; each
 //! pixel depends only on its own ray, so the image is bit-identical for any thread count.
 
+pub mod packet;
+
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -195,7 +197,8 @@ pub fn tiles(width: u32, height: u32) -> Vec<(u32, u32, u32, u32)> {
     v
 }
 
-/// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide).
+/// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide). The BVH path
+/// traces 8×8 packets ([`packet`]); the array path is the scalar reference loop.
 pub fn trace_region(
     geom: &SceneGeometry,
     frame: &CameraFrame,
@@ -204,9 +207,35 @@ pub fn trace_region(
     out: &mut [Vec3],
 ) {
     let w = (x1 - x0) as usize;
-    for y in y0..y1 {
-        for x in x0..x1 {
-            out[(y - y0) as usize * w + (x - x0) as usize] = trace_pixel(geom, frame, accel, x, y);
+    if accel == Accel::Array {
+        for y in y0..y1 {
+            for x in x0..x1 {
+                out[(y - y0) as usize * w + (x - x0) as usize] = trace_pixel(geom, frame, accel, x, y);
+            }
+        }
+        return;
+    }
+    let mut rays = Vec::with_capacity(packet::N);
+    let mut pix = Vec::with_capacity(packet::N);
+    let mut hits = [None; packet::N];
+    for py in (y0..y1).step_by(packet::PH as usize) {
+        for px in (x0..x1).step_by(packet::PW as usize) {
+            rays.clear();
+            pix.clear();
+            for y in py..(py + packet::PH).min(y1) {
+                for x in px..(px + packet::PW).min(x1) {
+                    rays.push(frame.ray(x, y));
+                    pix.push((y - y0) as usize * w + (x - x0) as usize);
+                }
+            }
+            let hits = &mut hits[..rays.len()];
+            packet::closest_hits(geom, &rays, hits);
+            for ((ray, hit), &i) in rays.iter().zip(hits.iter()).zip(&pix) {
+                out[i] = match hit {
+                    Some(h) => shading::shade(geom, &shading::surface_point(geom, h, ray)),
+                    None => geom.background,
+                };
+            }
         }
     }
 }

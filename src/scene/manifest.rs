@@ -3,6 +3,7 @@
 //!
 //! ```toml
 //! model = "sponza-dabrovic/sponza.gltf"  # relative to this file, else searched in EYERAYS_SCENE_PATH
+//!                                        # (unset: ../../shared/scenes from this file)
 //! background = [0.0, 0.0, 0.0]           # radiance of a miss (optional)
 //!
 //! [camera]                               # optional; becomes camera 0
@@ -152,9 +153,14 @@ fn resolve_model(manifest: &Path, model: &str) -> Result<PathBuf> {
     if local.exists() {
         return Ok(local);
     }
-    let dirs: Vec<PathBuf> = std::env::var_os(SCENE_PATH_VAR)
-        .map(|v| std::env::split_paths(&v).collect())
-        .unwrap_or_default();
+    // Unset: the shared scenes beside a checkout (`<repo>/scenes/x.toml` → `<repo>/../shared/scenes`).
+    let dirs: Vec<PathBuf> = match std::env::var_os(SCENE_PATH_VAR) {
+        Some(v) => std::env::split_paths(&v).collect(),
+        None => manifest
+            .parent()
+            .map(|d| vec![d.join("../../shared/scenes")])
+            .unwrap_or_default(),
+    };
     for d in &dirs {
         let p = d.join(model_path);
         if p.exists() {
@@ -166,8 +172,8 @@ fn resolve_model(manifest: &Path, model: &str) -> Result<PathBuf> {
         "model",
         format!(
             "'{model}' is neither next to the manifest nor in {SCENE_PATH_VAR} ({})",
-            if dirs.is_empty() {
-                "unset; e.g. export EYERAYS_SCENE_PATH=../shared/scenes".to_string()
+            if std::env::var_os(SCENE_PATH_VAR).is_none() {
+                "unset, so only ../shared/scenes beside the repo was tried; e.g. export EYERAYS_SCENE_PATH=/path/to/scenes".to_string()
             } else {
                 dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(":")
             }

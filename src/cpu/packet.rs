@@ -1,0 +1,283 @@
+//! Packet traversal of the BVH for coherent eye rays: 8×8 rays walk the tree together, the
+//! slab and watertight tests run across the packet's lanes (auto-vectorised; AVX2 when the CPU
+//! has it), and each lane keeps its own closest hit.
+//!
+//! Exactness: a lane's triangle test is the scalar [`intersect`] step for step (the same f32
+//! operations in the same order; Rust never contracts to fma), and every lane whose edge
+//! function rounds to zero is redone by the scalar test with its f64 fallback. Box tests only
+//! decide which triangles are tried and are conservative, so the packet result equals the
+//! exhaustive loop bit for bit. Packets whose rays do not share an origin and shear axes are
+//! traced one ray at a time.
+
+use glam::Vec3;
+
+use crate::accel::bvh::MAX_DEPTH;
+use crate::accel::layout::INVALID_INDEX;
+use crate::accel::triangle::{intersect, ShearedRay};
+use crate::accel::{safe_inverse, Hit, SceneGeometry, SLAB_FAR_SCALE};
+use crate::camera::Ray;
+
+/// Packet width and height in pixels.
+pub const PW: u32 = 8;
+pub const PH: u32 = 8;
+/// Rays per packet.
+pub const N: usize = (PW * PH) as usize;
+
+struct Lanes {
+    origin: Vec3,
+    kx: usize,
+    ky: usize,
+    kz: usize,
+    inv: [[f32; N]; 3],
+    sx: [f32; N],
+    sy: [f32; N],
+    sz: [f32; N],
+    best_t: [f32; N],
+    best_prim: [u32; N],
+    best_slot: [u32; N],
+    bary: [[f32; N]; 3],
+}
+
+/// Closest hits of `rays` (at most [`N`]); identical to [`SceneGeometry::closest_hit_array`].
+pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>]) {
+    assert!(rays.len() <= N && out.len() == rays.len());
+    if rays.is_empty() {
+        return;
+    }
+    let s0 = ShearedRay::new(&rays[0]);
+    let mut buf = [s0; N];
+    for (b, r) in buf.iter_mut().zip(rays) {
+        *b = ShearedRay::new(r);
+    }
+    let sheared = &buf[..rays.len()];
+    let s0 = &sheared[0];
+    let coherent = sheared
+        .iter()
+        .all(|s| s.origin == s0.origin && (s.kx, s.ky, s.kz) == (s0.kx, s0.ky, s0.kz));
+    if !coherent {
+        for (r, o) in rays.iter().zip(out.iter_mut()) {
+            *o = geom.closest_hit_bvh(r);
+        }
+        return;
+    }
+    let mut l = Lanes {
+        origin: s0.origin,
+        kx: s0.kx,
+        ky: s0.ky,
+        kz: s0.kz,
+        inv: [[0.0; N]; 3],
+        sx: [0.0; N],
+        sy: [0.0; N],
+        sz: [0.0; N],
+        best_t: [f32::MAX; N],
+        best_prim: [u32::MAX; N],
+        best_slot: [0; N],
+        bary: [[0.0; N]; 3],
+    };
+    for i in 0..N {
+        // Unused lanes repeat ray 0; their results are dropped.
+        let k = if i < rays.len() { i } else { 0 };
+        let inv = safe_inverse(rays[k].dir);
+        l.inv[0][i] = inv.x;
+        l.inv[1][i] = inv.y;
+        l.inv[2][i] = inv.z;
+        l.sx[i] = sheared[k].sx;
+        l.sy[i] = sheared[k].sy;
+        l.sz[i] = sheared[k].sz;
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked above).
+            unsafe { traverse_avx512(geom, &mut l, sheared) };
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            unsafe { traverse_avx2(geom, &mut l, sheared) };
+        } else {
+            traverse(geom, &mut l, sheared);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    traverse(geom, &mut l, sheared);
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = (l.best_prim[i] != u32::MAX).then(|| Hit {
+            t: l.best_t[i],
+            prim: l.best_prim[i],
+            slot: l.best_slot[i],
+            bary: [l.bary[0][i], l.bary[1][i], l.bary[2][i]],
+        });
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn traverse_avx512(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
+    traverse(geom, l, sheared)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn traverse_avx2(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
+    traverse(geom, l, sheared)
+}
+
+/// Lane mask and the nearest entry distance of the packet into one box.
+#[inline(always)]
+fn slab_lanes(l: &Lanes, min: [f32; 3], max: [f32; 3], mask: &mut [bool; N]) -> f32 {
+    let o = l.origin;
+    let d0 = [min[0] - o.x, min[1] - o.y, min[2] - o.z];
+    let d1 = [max[0] - o.x, max[1] - o.y, max[2] - o.z];
+    let mut cand = [f32::INFINITY; N];
+    for i in 0..N {
+        let mut near = 0.0f32;
+        let mut far = f32::INFINITY;
+        for a in 0..3 {
+            let t0 = d0[a] * l.inv[a][i];
+            let t1 = d1[a] * l.inv[a][i];
+            let (lo, hi) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
+            near = if lo > near { lo } else { near };
+            far = if hi < far { hi } else { far };
+        }
+        let hit = near <= far * SLAB_FAR_SCALE && near <= l.best_t[i];
+        mask[i] = hit;
+        cand[i] = if hit { near } else { f32::INFINITY };
+    }
+    // A separate pass: a float min-reduction inside the loop above would not vectorise.
+    cand.iter().fold(f32::INFINITY, |m, &c| if c < m { c } else { m })
+}
+
+/// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
+#[inline(always)]
+fn triangle_lanes(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay], slot: usize, mask: &[bool; N]) {
+    let tri = &geom.triangles[slot];
+    let o = l.origin;
+    let a = Vec3::from(tri.v0) - o;
+    let b = Vec3::from(tri.v1) - o;
+    let c = Vec3::from(tri.v2) - o;
+    let (kx, ky, kz) = (l.kx, l.ky, l.kz);
+    let (akx, aky, akz) = (a[kx], a[ky], a[kz]);
+    let (bkx, bky, bkz) = (b[kx], b[ky], b[kz]);
+    let (ckx, cky, ckz) = (c[kx], c[ky], c[kz]);
+    let prim = tri.prim;
+    let mut redo = [false; N];
+    for i in 0..N {
+        let (sx, sy, sz) = (l.sx[i], l.sy[i], l.sz[i]);
+        let ax = akx - sx * akz;
+        let ay = aky - sy * akz;
+        let bx = bkx - sx * bkz;
+        let by = bky - sy * bkz;
+        let cx = ckx - sx * ckz;
+        let cy = cky - sy * ckz;
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        let zero = u == 0.0 || v == 0.0 || w == 0.0;
+        redo[i] = zero && mask[i];
+        let outside = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
+        let det = u + v + w;
+        let az = sz * akz;
+        let bz = sz * bkz;
+        let cz = sz * ckz;
+        let t_scaled = u * az + v * bz + w * cz;
+        let inv_det = 1.0 / det;
+        let t = t_scaled * inv_det;
+        let best = l.best_t[i];
+        let ok = mask[i] && !zero && !outside && det != 0.0 && t > 0.0 && t <= best;
+        let better = ok && (t < best || (t == best && prim < l.best_prim[i]));
+        l.best_t[i] = if better { t } else { best };
+        l.best_prim[i] = if better { prim } else { l.best_prim[i] };
+        l.best_slot[i] = if better { slot as u32 } else { l.best_slot[i] };
+        l.bary[0][i] = if better { u * inv_det } else { l.bary[0][i] };
+        l.bary[1][i] = if better { v * inv_det } else { l.bary[1][i] };
+        l.bary[2][i] = if better { w * inv_det } else { l.bary[2][i] };
+    }
+    for i in (0..N).filter(|&i| redo[i]) {
+        let s = if i < sheared.len() { &sheared[i] } else { &sheared[0] };
+        scalar_lane(geom, l, s, slot, i);
+    }
+}
+
+/// Leaves reached by at most this many lanes are tested one lane at a time.
+const SPARSE_LANES: usize = 4;
+
+/// The scalar test of one lane against one triangle, with the tie-break.
+#[inline(always)]
+fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize, i: usize) {
+    let tri = &geom.triangles[slot];
+    if let Some(h) = intersect(s, tri.v0.into(), tri.v1.into(), tri.v2.into(), l.best_t[i]) {
+        if h.t < l.best_t[i] || (h.t == l.best_t[i] && tri.prim < l.best_prim[i]) {
+            l.best_t[i] = h.t;
+            l.best_prim[i] = tri.prim;
+            l.best_slot[i] = slot as u32;
+            for k in 0..3 {
+                l.bary[k][i] = h.bary[k];
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
+    let mut stack = [0u32; MAX_DEPTH];
+    let mut sp = 0usize;
+    let mut node = 0u32;
+    let mut mask = [false; N];
+    loop {
+        let n = &geom.nodes[node as usize];
+        let mut next = [INVALID_INDEX; 2];
+        let mut next_t = [0.0f32; 2];
+        let mut count = 0;
+        for (min, max, child, cnt) in [
+            (n.left_min, n.left_max, n.left_child, n.left_count),
+            (n.right_min, n.right_max, n.right_child, n.right_count),
+        ] {
+            if child == INVALID_INDEX {
+                continue;
+            }
+            let near = slab_lanes(l, min, max, &mut mask);
+            if near == f32::INFINITY {
+                continue;
+            }
+            if cnt > 0 {
+                let active = mask.iter().filter(|&&m| m).count();
+                if active <= SPARSE_LANES {
+                    // Few rays reach this leaf: the scalar test per ray is cheaper than all lanes.
+                    for i in (0..N).filter(|&i| mask[i]) {
+                        let s = if i < sheared.len() { &sheared[i] } else { &sheared[0] };
+                        for slot in child..child + cnt {
+                            scalar_lane(geom, l, s, slot as usize, i);
+                        }
+                    }
+                } else {
+                    for slot in child..child + cnt {
+                        triangle_lanes(geom, l, sheared, slot as usize, &mask);
+                    }
+                }
+            } else {
+                next[count] = child;
+                next_t[count] = near;
+                count += 1;
+            }
+        }
+        match count {
+            2 => {
+                let (near, far) = if next_t[1] < next_t[0] {
+                    (next[1], next[0])
+                } else {
+                    (next[0], next[1])
+                };
+                stack[sp] = far;
+                sp += 1;
+                node = near;
+            }
+            1 => node = next[0],
+            _ => {
+                if sp == 0 {
+                    break;
+                }
+                sp -= 1;
+                node = stack[sp];
+            }
+        }
+    }
+}
