@@ -40,6 +40,11 @@ pub(crate) struct BenchArgs {
     /// Print JSON lines instead of a Markdown table.
     #[arg(long)]
     json: bool,
+    /// Engines to time, comma-separated: cpu, vulkan.
+    #[arg(long, value_delimiter = ',', default_value = "cpu")]
+    engine: Vec<crate::Engine>,
+    #[command(flatten)]
+    gpu: crate::GpuArgs,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -76,7 +81,11 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
 
     let threads = if args.threads.is_empty() {
         let all = crate::default_threads();
-        if all > 1 { vec![1, all] } else { vec![1] }
+        if all > 1 {
+            vec![1, all]
+        } else {
+            vec![1]
+        }
     } else {
         args.threads.clone()
     };
@@ -84,8 +93,16 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
         println!("scene: {} ({} triangles, BVH {} preset: {} nodes, build {:.3} s median of {}), load {:.3} s, {}x{}",
             scene.source.display(), triangles, args.bvh_preset.name(), nodes, build_seconds, args.repeats, load_seconds, w, h);
         println!();
-        println!("| accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
-        println!("|---|---|---|---|---|---|---|---|");
+        println!("| engine | accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
+        println!("|---|---|---|---|---|---|---|---|---|");
+    }
+    let want_cpu = args.engine.iter().any(|e| *e != crate::Engine::Vulkan);
+    let want_gpu = args.engine.contains(&crate::Engine::Vulkan);
+    if want_gpu {
+        bench_gpu(&args, &rt, &camera, triangles, build_seconds, &scene)?;
+    }
+    if !want_cpu {
+        return Ok(());
     }
     for &accel in &args.accel {
         for &t in &threads {
@@ -125,28 +142,148 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
             let tmax = times.iter().cloned().fold(0.0, f64::max);
             let med = median(&mut times);
             let rays = settings.pixel_count() as f64;
-            let tests = if accel == Accel::Array { rays * triangles as f64 / med } else { f64::NAN };
-            if args.json {
-                println!("{}", serde_json::json!({
-                    "scene": scene.source.display().to_string(), "triangles": triangles,
-                    "width": w, "height": h, "engine": "cpu", "accel": accel.name(), "threads": t,
-                    "bvh_preset": args.bvh_preset.name(), "load_seconds": load_seconds,
-                    "build_seconds": build_seconds, "render_seconds_median": med,
-                    "render_seconds_min": tmin, "render_seconds_max": tmax,
-                    "rays_per_second": if ok { rays / med } else { f64::NAN },
-                    "checked_pixels": checked, "mismatches": mismatches, "non_finite": nonfinite, "ok": ok,
-                }));
-            } else if ok {
-                println!("| {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} px identical |",
-                    accel.name(), t, med, tmin, tmax, rays / med / 1e6,
-                    if tests.is_nan() { "–".to_string() } else { format!("{:.3e}", tests) }, checked);
+            let tests = if accel == Accel::Array {
+                rays * triangles as f64 / med
             } else {
-                println!("| {} | {} | FAILED: {mismatches} of {checked} checked pixels differ, {nonfinite} non-finite | | | | | |",
+                f64::NAN
+            };
+            if args.json {
+                println!(
+                    "{}",
+                    serde_json::json!({
+                        "scene": scene.source.display().to_string(), "triangles": triangles,
+                        "width": w, "height": h, "engine": "cpu", "accel": accel.name(), "threads": t,
+                        "bvh_preset": args.bvh_preset.name(), "load_seconds": load_seconds,
+                        "build_seconds": build_seconds, "render_seconds_median": med,
+                        "render_seconds_min": tmin, "render_seconds_max": tmax,
+                        "rays_per_second": if ok { rays / med } else { f64::NAN },
+                        "checked_pixels": checked, "mismatches": mismatches, "non_finite": nonfinite, "ok": ok,
+                    })
+                );
+            } else if ok {
+                println!(
+                    "| cpu | {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} px identical |",
+                    accel.name(),
+                    t,
+                    med,
+                    tmin,
+                    tmax,
+                    rays / med / 1e6,
+                    if tests.is_nan() {
+                        "–".to_string()
+                    } else {
+                        format!("{:.3e}", tests)
+                    },
+                    checked
+                );
+            } else {
+                println!("| cpu | {} | {} | FAILED: {mismatches} of {checked} checked pixels differ, {nonfinite} non-finite | | | | | | |",
                     accel.name(), t);
             }
             if !ok {
                 bail!("benchmark result disagrees with the reference");
             }
+        }
+    }
+    Ok(())
+}
+
+/// Times the Vulkan engine; each configuration is first checked against the CPU image
+/// (same triangle in ≥ 99.99 % of pixels, relative RMSE ≤ 1e-5).
+fn bench_gpu(
+    args: &BenchArgs,
+    rt: &RayTracer,
+    camera: &eyerays::camera::Camera,
+    triangles: usize,
+    build_seconds: f64,
+    scene: &eyerays::scene::Scene,
+) -> Result<()> {
+    let geom = rt.geometry().expect("set");
+    let (w, h) = args.size;
+    let mut gpu = eyerays::gpu::GpuEngine::new(&args.gpu.options())?;
+    let up = gpu.set_scene(geom)?;
+    let device = gpu.device_info().name.clone();
+    if !args.json {
+        println!(
+            "vulkan device: {device}; upload {:.4} s ({} bytes)",
+            up.upload_seconds, up.bytes
+        );
+    }
+    let frame = camera.frame(w, h);
+    for &accel in &args.accel {
+        let settings = RenderSettings::new(w, h, crate::default_threads(), accel);
+        let reference = rt.render(
+            &RenderSettings::new(w, h, crate::default_threads(), Accel::Bvh),
+            camera,
+            None,
+        )?;
+        let ref_ids: Vec<u32> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                geom.closest_hit_bvh(&frame.ray(x, y))
+                    .map_or(u32::MAX, |h| h.prim)
+            })
+            .collect();
+        for _ in 0..args.warmup {
+            gpu.render(&settings, camera)?;
+        }
+        let mut times = Vec::new();
+        let mut gpu_times = Vec::new();
+        let mut last = None;
+        for _ in 0..args.repeats {
+            let s = Instant::now();
+            let r = gpu.render(&settings, camera)?;
+            times.push(s.elapsed().as_secs_f64());
+            gpu_times.push(r.gpu_seconds.unwrap_or(f64::NAN));
+            last = Some(r);
+        }
+        let r = last.expect("repeats >= 1");
+        let same = r
+            .hit_ids
+            .iter()
+            .zip(&ref_ids)
+            .filter(|(a, b)| a == b)
+            .count() as f64
+            / ref_ids.len() as f64;
+        let (mut num, mut den) = (0f64, 0f64);
+        for (p, q) in r.image.pixels.iter().zip(&reference.pixels) {
+            num += (*p - *q).length_squared() as f64;
+            den += q.length_squared() as f64;
+        }
+        let rel_rmse = (num / den.max(1e-30)).sqrt();
+        let nonfinite = r.image.non_finite_count();
+        let ok = same >= 0.9999 && rel_rmse <= 1e-5 && nonfinite == 0;
+        let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
+        let tmax = times.iter().cloned().fold(0.0, f64::max);
+        let med = median(&mut times);
+        let gmed = median(&mut gpu_times);
+        let rays = settings.pixel_count() as f64;
+        if args.json {
+            println!(
+                "{}",
+                serde_json::json!({
+                    "scene": scene.source.display().to_string(), "triangles": triangles, "width": w, "height": h,
+                    "engine": "vulkan", "device": device, "accel": accel.name(), "build_seconds": build_seconds,
+                    "upload_seconds": up.upload_seconds, "render_seconds_median": med, "render_seconds_min": tmin,
+                    "render_seconds_max": tmax, "gpu_seconds_median": gmed,
+                    "rays_per_second": if ok { rays / med } else { f64::NAN },
+                    "same_triangle_fraction": same, "relative_rmse": rel_rmse, "non_finite": nonfinite, "ok": ok,
+                })
+            );
+        } else if ok {
+            let tests = if accel == Accel::Array {
+                format!("{:.3e}", rays * triangles as f64 / med)
+            } else {
+                "–".into()
+            };
+            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {:.4} s |",
+                accel.name(), med, tmin, tmax, rays / med / 1e6, same * 100.0, rel_rmse, gmed);
+        } else {
+            println!("| vulkan | {} | {device} | FAILED: same triangle {:.4} %, rel. RMSE {:.1e}, {nonfinite} non-finite | | | | | |",
+                accel.name(), same * 100.0, rel_rmse);
+        }
+        if !ok {
+            bail!("Vulkan result disagrees with the CPU reference");
         }
     }
     Ok(())

@@ -48,7 +48,11 @@ impl Error {
         }
     }
 
-    pub(crate) fn gltf(path: &Path, element: impl Into<String>, message: impl Into<String>) -> Self {
+    pub(crate) fn gltf(
+        path: &Path,
+        element: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
         Error::Gltf {
             path: path.to_path_buf(),
             element: element.into(),

@@ -18,7 +18,11 @@ use eyerays::settings::{parse_size, Accel, RenderSettings};
 mod bench;
 
 #[derive(Parser)]
-#[command(name = "eyerays", version, about = "A reference ray caster for glTF 2.0 scenes (CPU and Vulkan engines)")]
+#[command(
+    name = "eyerays",
+    version,
+    about = "A reference ray caster for glTF 2.0 scenes (CPU and Vulkan engines)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -137,7 +141,11 @@ struct RenderArgs {
 fn parse_floats<const N: usize>(s: &str) -> std::result::Result<[f32; N], String> {
     let v: Vec<f32> = s
         .split(',')
-        .map(|c| c.trim().parse::<f32>().map_err(|_| format!("'{c}' is not a number")))
+        .map(|c| {
+            c.trim()
+                .parse::<f32>()
+                .map_err(|_| format!("'{c}' is not a number"))
+        })
         .collect::<std::result::Result<_, _>>()?;
     let arr: [f32; N] = v
         .try_into()
@@ -154,7 +162,10 @@ fn parse_vec3(s: &str) -> std::result::Result<Vec3, String> {
 
 fn parse_light(s: &str) -> std::result::Result<Light, String> {
     let v = parse_floats::<6>(s)?;
-    Ok(Light::point(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])))
+    Ok(Light::point(
+        Vec3::new(v[0], v[1], v[2]),
+        Vec3::new(v[3], v[4], v[5]),
+    ))
 }
 
 fn parse_pixel(s: &str) -> std::result::Result<(u32, u32), String> {
@@ -205,7 +216,9 @@ impl SceneArgs {
 }
 
 pub(crate) fn default_threads() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
 }
 
 fn render(args: RenderArgs) -> Result<()> {
@@ -214,7 +227,12 @@ fn render(args: RenderArgs) -> Result<()> {
     let load_seconds = t0.elapsed().as_secs_f64();
     let camera = args.scene.camera(&scene)?;
     let (width, height) = args.size;
-    let settings = RenderSettings::new(width, height, args.threads.unwrap_or_else(default_threads), args.accel);
+    let settings = RenderSettings::new(
+        width,
+        height,
+        args.threads.unwrap_or_else(default_threads),
+        args.accel,
+    );
     settings.validate()?;
     let output = match (&args.output, args.pixel) {
         (Some(o), _) => Some(o.clone()),
@@ -281,7 +299,11 @@ fn render(args: RenderArgs) -> Result<()> {
     }
     let engine = if gpu.is_some() { "vulkan" } else { "cpu" };
     let render_seconds = t1.elapsed().as_secs_f64();
-    let rays = if args.pixel.is_some() { 1 } else { settings.pixel_count() };
+    let rays = if args.pixel.is_some() {
+        1
+    } else {
+        settings.pixel_count()
+    };
     if let Some(o) = &output {
         image.save(o)?;
     }
@@ -329,11 +351,20 @@ fn render(args: RenderArgs) -> Result<()> {
 
 /// Fails early (before any work) when the output cannot be written.
 fn check_output_path(o: &Path) -> Result<()> {
-    let ext = o.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
+    let ext = o
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
     if !matches!(ext.as_deref(), Some("png") | Some("exr")) {
-        bail!("{}: unknown output format (expected .png or .exr)", o.display());
+        bail!(
+            "{}: unknown output format (expected .png or .exr)",
+            o.display()
+        );
     }
-    let dir = o.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = o
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !dir.is_dir() {
         bail!("{}: output directory does not exist", o.display());
     }
@@ -342,7 +373,11 @@ fn check_output_path(o: &Path) -> Result<()> {
 
 fn print_trace(t: &eyerays::cpu::PixelTrace, scene: &Scene) {
     println!("pixel ({}, {})", t.pixel.0, t.pixel.1);
-    println!("  ray origin {:?} direction {:?}", t.ray.origin.to_array(), t.ray.dir.to_array());
+    println!(
+        "  ray origin {:?} direction {:?}",
+        t.ray.origin.to_array(),
+        t.ray.dir.to_array()
+    );
     match (&t.hit, &t.surface) {
         (Some(h), Some(s)) => {
             println!(
@@ -403,15 +438,27 @@ fn info(path: &Path, json: bool) -> Result<()> {
     } else {
         println!("scene      {}", path.display());
         println!("triangles  {}", scene.triangles.len());
-        println!("bounds     {:?} .. {:?}", b.min.to_array(), b.max.to_array());
+        println!(
+            "bounds     {:?} .. {:?}",
+            b.min.to_array(),
+            b.max.to_array()
+        );
         println!("materials  {}", scene.materials.len());
         for (i, m) in scene.materials.iter().enumerate() {
-            println!("  {i}: {} base colour {:?} {:?}", m.name, m.base_color, m.alpha_mode);
+            println!(
+                "  {i}: {} base colour {:?} {:?}",
+                m.name, m.base_color, m.alpha_mode
+            );
         }
         println!("textures   0");
         println!("lights     {}", scene.lights.len());
         for (i, l) in scene.lights.iter().enumerate() {
-            println!("  {i}: {:?} at {:?} power {:?} W", l.kind, l.position.to_array(), l.power.to_array());
+            println!(
+                "  {i}: {:?} at {:?} power {:?} W",
+                l.kind,
+                l.position.to_array(),
+                l.power.to_array()
+            );
         }
         println!("cameras    {}", scene.cameras.len());
         println!("source     {} bytes of buffers", scene.source_bytes);
@@ -441,7 +488,10 @@ pub(crate) struct Progress {
 
 impl Progress {
     pub fn new(total: u64) -> Self {
-        let bar = indicatif::ProgressBar::with_draw_target(Some(total), indicatif::ProgressDrawTarget::hidden());
+        let bar = indicatif::ProgressBar::with_draw_target(
+            Some(total),
+            indicatif::ProgressDrawTarget::hidden(),
+        );
         Progress {
             bar,
             start: Instant::now(),
@@ -453,8 +503,12 @@ impl Progress {
     pub fn inc(&self, n: u64) {
         self.bar.inc(n);
         use std::sync::atomic::Ordering;
-        if self.tty && self.start.elapsed().as_secs_f32() > 1.0 && !self.shown.swap(true, Ordering::Relaxed) {
-            self.bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+        if self.tty
+            && self.start.elapsed().as_secs_f32() > 1.0
+            && !self.shown.swap(true, Ordering::Relaxed)
+        {
+            self.bar
+                .set_draw_target(indicatif::ProgressDrawTarget::stderr());
         }
     }
 
@@ -487,7 +541,10 @@ fn devices(json: bool) -> Result<()> {
         println!("no Vulkan devices");
     }
     for d in &list {
-        println!("{}: {} ({}, Vulkan {}, driver {})", d.index, d.name, d.device_type, d.api_version, d.driver);
+        println!(
+            "{}: {} ({}, Vulkan {}, driver {})",
+            d.index, d.name, d.device_type, d.api_version, d.driver
+        );
         println!(
             "   maxStorageBufferRange {} bytes ({:.0} MiB), maxPushConstantsSize {}, maxComputeWorkGroupCount {:?}, invocations {}, subgroup {}, shaderFloat64 {}, timestamps {} ns/tick, compute queue {}",
             d.max_storage_buffer_range,

@@ -41,7 +41,11 @@ pub fn surface_point(geom: &SceneGeometry, hit: &Hit, ray: &Ray) -> SurfacePoint
     } else {
         n = (v1 - v0).cross(v2 - v0);
         let g = n.length();
-        n = if g > 0.0 && g.is_finite() { n / g } else { -ray.dir };
+        n = if g > 0.0 && g.is_finite() {
+            n / g
+        } else {
+            -ray.dir
+        };
     }
     if n.dot(ray.dir) > 0.0 {
         n = -n;

@@ -20,17 +20,33 @@ fn eyerays(args: &[&str]) -> (i32, String) {
 /// Renders `scene` and expects a clean failure mentioning every `needle`.
 fn expect_failure(scene: &Path, needles: &[&str], tmp: &common::TempDir) {
     let out = tmp.path("out.png");
-    let (code, err) = eyerays(&["render", scene.to_str().unwrap(), "-o", out.to_str().unwrap(), "--size", "8x8"]);
+    let (code, err) = eyerays(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--size",
+        "8x8",
+    ]);
     assert_eq!(code, 1, "{}: {err}", scene.display());
-    assert!(!err.contains("panicked") && !err.contains("internal error"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("internal error"),
+        "{err}"
+    );
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
-    assert!(err.contains(&*scene.file_name().unwrap().to_string_lossy()), "names the file: {err}");
+    assert!(
+        err.contains(&*scene.file_name().unwrap().to_string_lossy()),
+        "names the file: {err}"
+    );
     for n in needles {
         assert!(err.contains(n), "'{n}' missing from: {err}");
     }
     assert!(!out.exists(), "no output file on failure");
-    let leftovers: Vec<_> = std::fs::read_dir(&tmp.0).unwrap().flatten()
-        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(&tmp.0)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
     assert!(leftovers.is_empty(), "no temporary files left");
 }
 
@@ -68,7 +84,13 @@ fn truncated_glb() {
 fn index_out_of_range() {
     let tmp = common::TempDir::new("index");
     let p = tmp.path("idx.gltf");
-    let text = common::gltf_json(&TRI, Some(&[0, 1, 7]), json!([{"mesh": 0}]), &[0], json!({}));
+    let text = common::gltf_json(
+        &TRI,
+        Some(&[0, 1, 7]),
+        json!([{"mesh": 0}]),
+        &[0],
+        json!({}),
+    );
     std::fs::write(&p, text).unwrap();
     expect_failure(&p, &["meshes[0].primitives[0].indices", "index 7"], &tmp);
 }
@@ -78,14 +100,29 @@ fn unsupported_required_extension() {
     let tmp = common::TempDir::new("ext");
     let p = tmp.path("draco.gltf");
     let extra = json!({"extensionsUsed": ["KHR_draco_mesh_compression"], "extensionsRequired": ["KHR_draco_mesh_compression"]});
-    std::fs::write(&p, common::gltf_json(&TRI, None, json!([{"mesh": 0}]), &[0], extra)).unwrap();
-    expect_failure(&p, &["extensionsRequired[0]", "KHR_draco_mesh_compression"], &tmp);
+    std::fs::write(
+        &p,
+        common::gltf_json(&TRI, None, json!([{"mesh": 0}]), &[0], extra),
+    )
+    .unwrap();
+    expect_failure(
+        &p,
+        &["extensionsRequired[0]", "KHR_draco_mesh_compression"],
+        &tmp,
+    );
 }
 
 #[test]
 fn buffer_shorter_than_declared_and_missing_bin() {
     let tmp = common::TempDir::new("short");
-    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(&TRI, None, json!([{"mesh": 0}]), &[0], json!({}))).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
+        &TRI,
+        None,
+        json!([{"mesh": 0}]),
+        &[0],
+        json!({}),
+    ))
+    .unwrap();
     v["buffers"][0]["byteLength"] = 1000.into();
     let p = tmp.path("short.gltf");
     std::fs::write(&p, v.to_string()).unwrap();
@@ -110,7 +147,11 @@ fn broken_manifests() {
     let p = tmp.path("bad.toml");
     std::fs::write(&p, "model = \"x.gltf\"\ncolour = 3\n").unwrap();
     expect_failure(&p, &["unknown field", "colour"], &tmp);
-    std::fs::write(&p, "model = \"x.gltf\"\n[camera]\neye = [1, 2]\ntarget = [0,0,0]\nup=[0,1,0]\nvfov=40\n").unwrap();
+    std::fs::write(
+        &p,
+        "model = \"x.gltf\"\n[camera]\neye = [1, 2]\ntarget = [0,0,0]\nup=[0,1,0]\nvfov=40\n",
+    )
+    .unwrap();
     expect_failure(&p, &["line 3"], &tmp);
     std::fs::write(&p, "model = \"nowhere.gltf\"\n").unwrap();
     expect_failure(&p, &["model", "nowhere.gltf"], &tmp);
@@ -118,7 +159,12 @@ fn broken_manifests() {
 
 #[test]
 fn usage_errors_exit_2() {
-    for args in [&["render", "--size", "0x5"][..], &["render", "--accel", "kd"], &["render", "--light", "1,2,3"], &["frobnicate"]] {
+    for args in [
+        &["render", "--size", "0x5"][..],
+        &["render", "--accel", "kd"],
+        &["render", "--light", "1,2,3"],
+        &["frobnicate"],
+    ] {
         let (code, err) = eyerays(args);
         assert_eq!(code, 2, "{args:?}: {err}");
     }
@@ -129,7 +175,12 @@ fn an_existing_output_survives_a_failed_render() {
     let tmp = common::TempDir::new("keep");
     let out = tmp.path("keep.png");
     std::fs::write(&out, b"precious").unwrap();
-    let (code, _) = eyerays(&["render", tmp.path("nope.gltf").to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let (code, _) = eyerays(&[
+        "render",
+        tmp.path("nope.gltf").to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(code, 1);
     assert_eq!(std::fs::read(&out).unwrap(), b"precious");
 }
@@ -139,19 +190,44 @@ fn render_and_info_succeed_with_json() {
     let tmp = common::TempDir::new("ok");
     let out = tmp.path("cb.png");
     let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args(["render", "-o", out.to_str().unwrap(), "--size", "32x20", "--json"])
+        .args([
+            "render",
+            "-o",
+            out.to_str().unwrap(),
+            "--size",
+            "32x20",
+            "--json",
+        ])
         .output()
         .unwrap();
     assert!(o.status.success());
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for k in ["triangles", "width", "height", "engine", "accel", "threads", "load_seconds", "build_seconds", "render_seconds", "rays_per_second"] {
+    for k in [
+        "triangles",
+        "width",
+        "height",
+        "engine",
+        "accel",
+        "threads",
+        "load_seconds",
+        "build_seconds",
+        "render_seconds",
+        "rays_per_second",
+    ] {
         assert!(j.get(k).is_some(), "--json lacks {k}");
     }
     assert_eq!(j["triangles"], 30);
     let img = image::open(&out).unwrap();
     assert_eq!((img.width(), img.height()), (32, 20));
     let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args(["info", common::repo().join("scenes/cornell-box.gltf").to_str().unwrap(), "--json"])
+        .args([
+            "info",
+            common::repo()
+                .join("scenes/cornell-box.gltf")
+                .to_str()
+                .unwrap(),
+            "--json",
+        ])
         .output()
         .unwrap();
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

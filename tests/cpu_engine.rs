@@ -14,8 +14,16 @@ use glam::Vec3;
 fn big_quad_z0() -> Vec<[Vec3; 3]> {
     let s = 10.0;
     vec![
-        [Vec3::new(-s, -s, 0.0), Vec3::new(s, -s, 0.0), Vec3::new(s, s, 0.0)],
-        [Vec3::new(-s, -s, 0.0), Vec3::new(s, s, 0.0), Vec3::new(-s, s, 0.0)],
+        [
+            Vec3::new(-s, -s, 0.0),
+            Vec3::new(s, -s, 0.0),
+            Vec3::new(s, s, 0.0),
+        ],
+        [
+            Vec3::new(-s, -s, 0.0),
+            Vec3::new(s, s, 0.0),
+            Vec3::new(-s, s, 0.0),
+        ],
     ]
 }
 
@@ -31,7 +39,11 @@ fn centre_radiance(scene: &Scene, camera: &Camera, accel: Accel) -> Vec3 {
 
 #[test]
 fn lit_triangle_matches_the_formula() {
-    for (d, power, k) in [(2.0f32, 100.0f32, 0.5f32), (0.25, 3.0, 0.9), (40.0, 1e5, 0.2)] {
+    for (d, power, k) in [
+        (2.0f32, 100.0f32, 0.5f32),
+        (0.25, 3.0, 0.9),
+        (40.0, 1e5, 0.2),
+    ] {
         let mut scene = common::scene_from(&big_quad_z0());
         scene.materials[0].base_color = [k, k, k, 1.0];
         scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, d), Vec3::splat(power))];
@@ -58,7 +70,11 @@ fn oblique_light_uses_the_cosine() {
     let cam = Camera::new(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 30.0);
     let l = centre_radiance(&scene, &cam, Accel::Bvh);
     let expected = 50.0 / (4.0 * PI * d * d) * theta.cos() / PI;
-    assert!(((l.x as f64 - expected) / expected).abs() < 1e-5, "{} vs {expected}", l.x);
+    assert!(
+        ((l.x as f64 - expected) / expected).abs() < 1e-5,
+        "{} vs {expected}",
+        l.x
+    );
 }
 
 #[test]
@@ -120,16 +136,28 @@ fn smooth_spot_follows_the_gltf_falloff() {
     let (ci, co, cd) = (0.3f64.cos(), 0.7f64.cos(), 0.5f64.cos());
     let a = ((cd - co) / (ci - co)).clamp(0.0, 1.0);
     let expected = 100.0 / (4.0 * PI * 4.0) / PI * a * a;
-    assert!(((l.x as f64 - expected) / expected).abs() < 1e-4, "{} vs {expected}", l.x);
+    assert!(
+        ((l.x as f64 - expected) / expected).abs() < 1e-4,
+        "{} vs {expected}",
+        l.x
+    );
 }
 
 #[test]
 fn miss_returns_the_background() {
     let mut scene = common::scene_from(&big_quad_z0());
     scene.background = Vec3::new(0.1, 0.2, 0.3);
-    let cam = Camera::new(Vec3::new(0.0, 0.0, 5.0), Vec3::new(0.0, 0.0, 10.0), Vec3::Y, 30.0);
+    let cam = Camera::new(
+        Vec3::new(0.0, 0.0, 5.0),
+        Vec3::new(0.0, 0.0, 10.0),
+        Vec3::Y,
+        30.0,
+    );
     for accel in [Accel::Array, Accel::Bvh] {
-        assert_eq!(centre_radiance(&scene, &cam, accel), Vec3::new(0.1, 0.2, 0.3));
+        assert_eq!(
+            centre_radiance(&scene, &cam, accel),
+            Vec3::new(0.1, 0.2, 0.3)
+        );
     }
     let empty = common::scene_from(&[]);
     assert_eq!(centre_radiance(&empty, &cam, Accel::Bvh), Vec3::ZERO);
@@ -137,7 +165,12 @@ fn miss_returns_the_background() {
 
 #[test]
 fn camera_convention_centre_and_corner_rays() {
-    let cam = Camera::new(Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 2.0, -7.0), Vec3::Y, 90.0);
+    let cam = Camera::new(
+        Vec3::new(1.0, 2.0, 3.0),
+        Vec3::new(1.0, 2.0, -7.0),
+        Vec3::Y,
+        90.0,
+    );
     // Odd size: the centre pixel's ray is exactly forward.
     let f = cam.frame(5, 3);
     let r = f.ray(2, 1);
@@ -153,12 +186,15 @@ fn camera_convention_centre_and_corner_rays() {
         let d = [u, v, -1.0];
         let n = (d[0] * d[0] + d[1] * d[1] + 1.0).sqrt();
         let r = f.ray(x, y);
-        for i in 0..3 {
-            assert!((r.dir[i] as f64 - d[i] / n).abs() < 1e-6, "pixel ({x},{y})");
+        for (i, di) in d.iter().enumerate() {
+            assert!((r.dir[i] as f64 - di / n).abs() < 1e-6, "pixel ({x},{y})");
         }
     }
     let tl = f.ray(0, 0).dir;
-    assert!(tl.x < 0.0 && tl.y > 0.0, "top-left ray points up-left: {tl}");
+    assert!(
+        tl.x < 0.0 && tl.y > 0.0,
+        "top-left ray points up-left: {tl}"
+    );
 }
 
 #[test]
@@ -168,9 +204,13 @@ fn images_are_bit_identical_for_1_2_and_7_threads() {
     let mut rt = RayTracer::new();
     rt.set_scene(&scene);
     for accel in [Accel::Array, Accel::Bvh] {
-        let one = rt.render(&RenderSettings::new(97, 61, 1, accel), &cam, None).unwrap();
+        let one = rt
+            .render(&RenderSettings::new(97, 61, 1, accel), &cam, None)
+            .unwrap();
         for t in [2, 7] {
-            let many = rt.render(&RenderSettings::new(97, 61, t, accel), &cam, None).unwrap();
+            let many = rt
+                .render(&RenderSettings::new(97, 61, t, accel), &cam, None)
+                .unwrap();
             assert!(one == many, "{t} threads differ ({accel:?})");
         }
     }
@@ -184,10 +224,24 @@ fn array_equals_bvh(scene: &Scene, w: u32, h: u32) {
         let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
         let bvh = eyerays::accel::bvh::build(&verts, preset);
         assert_eq!(bvh.validate(&verts), Ok(()), "{preset:?}");
-        let a = rt.render(&RenderSettings::new(w, h, 2, Accel::Array), &cam, None).unwrap();
-        let b = rt.render(&RenderSettings::new(w, h, 2, Accel::Bvh), &cam, None).unwrap();
-        let differ = a.pixels.iter().zip(&b.pixels).filter(|(x, y)| x != y).count();
-        assert_eq!(differ, 0, "{}: {preset:?}: {differ} pixels differ", scene.source.display());
+        let a = rt
+            .render(&RenderSettings::new(w, h, 2, Accel::Array), &cam, None)
+            .unwrap();
+        let b = rt
+            .render(&RenderSettings::new(w, h, 2, Accel::Bvh), &cam, None)
+            .unwrap();
+        let differ = a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .filter(|(x, y)| x != y)
+            .count();
+        assert_eq!(
+            differ,
+            0,
+            "{}: {preset:?}: {differ} pixels differ",
+            scene.source.display()
+        );
         assert_eq!(a.non_finite_count(), 0);
     }
 }
@@ -233,7 +287,9 @@ fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     let mut state = 12345u64;
     let mut rnd = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((state >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
     };
     for n in [1usize, 7, eyerays::cpu::packet::N] {
@@ -241,7 +297,11 @@ fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
         for shared in [true, false] {
             let rays: Vec<Ray> = (0..n)
                 .map(|_| Ray {
-                    origin: if shared { Vec3::new(0.0, 5.0, 0.0) } else { Vec3::new(rnd() * 10.0, 5.0 + rnd() * 3.0, rnd() * 5.0) },
+                    origin: if shared {
+                        Vec3::new(0.0, 5.0, 0.0)
+                    } else {
+                        Vec3::new(rnd() * 10.0, 5.0 + rnd() * 3.0, rnd() * 5.0)
+                    },
                     dir: Vec3::new(rnd(), rnd(), rnd()).normalize(),
                 })
                 .collect();

@@ -23,7 +23,8 @@ fn options() -> GpuOptions {
 }
 
 fn engine() -> GpuEngine {
-    GpuEngine::new(&options()).unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (run ci/install-deps.sh): {e}"))
+    GpuEngine::new(&options())
+        .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (run ci/install-deps.sh): {e}"))
 }
 
 /// Relative RMSE of radiance over all channels.
@@ -40,17 +41,30 @@ fn cpu_hits(geom: &SceneGeometry, cam: &Camera, w: u32, h: u32, accel: Accel) ->
     let f = cam.frame(w, h);
     (0..h)
         .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| geom.closest_hit(&f.ray(x, y), accel).map_or(u32::MAX, |h| h.prim))
+        .map(|(x, y)| {
+            geom.closest_hit(&f.ray(x, y), accel)
+                .map_or(u32::MAX, |h| h.prim)
+        })
         .collect()
 }
 
 /// Writes |gpu − cpu| scaled to [0, 1] for a failing comparison.
 fn write_diff(name: &str, a: &RadianceImage, b: &RadianceImage) -> String {
-    let max = a.pixels.iter().zip(&b.pixels).map(|(p, q)| (*p - *q).abs().max_element()).fold(0.0f32, f32::max);
+    let max = a
+        .pixels
+        .iter()
+        .zip(&b.pixels)
+        .map(|(p, q)| (*p - *q).abs().max_element())
+        .fold(0.0f32, f32::max);
     let diff = RadianceImage {
         width: a.width,
         height: a.height,
-        pixels: a.pixels.iter().zip(&b.pixels).map(|(p, q)| (*p - *q).abs() / max.max(1e-30)).collect(),
+        pixels: a
+            .pixels
+            .iter()
+            .zip(&b.pixels)
+            .map(|(p, q)| (*p - *q).abs() / max.max(1e-30))
+            .collect(),
     };
     let path = common::repo().join(format!("target/diff-{name}.png"));
     diff.save(&path).unwrap();
@@ -78,12 +92,21 @@ fn parity(name: &str, scene: &Scene, w: u32, h: u32) {
             let p = write_diff(&format!("{name}-{}", accel.name()), &g.image, &reference);
             panic!("{name} {accel:?}: same triangle in {:.4}% of pixels, relative RMSE {err:e} (diff: {p})", frac * 100.0);
         }
-        eprintln!("{name} {accel:?}: same triangle {:.4}%, relative RMSE {err:.3e}", frac * 100.0);
+        eprintln!(
+            "{name} {accel:?}: same triangle {:.4}%, relative RMSE {err:.3e}",
+            frac * 100.0
+        );
         gpu_images.push(g);
     }
     // GPU array and GPU BVH agree exactly.
-    assert_eq!(gpu_images[0].hit_ids, gpu_images[1].hit_ids, "{name}: GPU array vs BVH hits");
-    assert!(gpu_images[0].image == gpu_images[1].image, "{name}: GPU array vs BVH radiance");
+    assert_eq!(
+        gpu_images[0].hit_ids, gpu_images[1].hit_ids,
+        "{name}: GPU array vs BVH hits"
+    );
+    assert!(
+        gpu_images[0].image == gpu_images[1].image,
+        "{name}: GPU array vs BVH radiance"
+    );
 }
 
 #[test]
@@ -102,18 +125,30 @@ fn gpu_matches_cpu_on_dabrovic_sponza() {
 fn gpu_analytic_triangle() {
     let s = 10.0;
     let mut scene = common::scene_from(&[
-        [Vec3::new(-s, -s, 0.0), Vec3::new(s, -s, 0.0), Vec3::new(s, s, 0.0)],
-        [Vec3::new(-s, -s, 0.0), Vec3::new(s, s, 0.0), Vec3::new(-s, s, 0.0)],
+        [
+            Vec3::new(-s, -s, 0.0),
+            Vec3::new(s, -s, 0.0),
+            Vec3::new(s, s, 0.0),
+        ],
+        [
+            Vec3::new(-s, -s, 0.0),
+            Vec3::new(s, s, 0.0),
+            Vec3::new(-s, s, 0.0),
+        ],
     ]);
     let (d, power, k) = (2.0f32, 100.0f32, 0.5f32);
     scene.materials[0].base_color = [k, k, k, 1.0];
     scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, d), Vec3::splat(power))];
     let cam = Camera::new(Vec3::new(0.0, 0.0, 6.0), Vec3::ZERO, Vec3::Y, 40.0);
     let mut gpu = engine();
-    gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast)).unwrap();
-    let expected = power as f64 / (4.0 * std::f64::consts::PI * (d as f64).powi(2)) * k as f64 / std::f64::consts::PI;
+    gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast))
+        .unwrap();
+    let expected = power as f64 / (4.0 * std::f64::consts::PI * (d as f64).powi(2)) * k as f64
+        / std::f64::consts::PI;
     for accel in [Accel::Array, Accel::Bvh] {
-        let r = gpu.render(&RenderSettings::new(3, 3, 1, accel), &cam).unwrap();
+        let r = gpu
+            .render(&RenderSettings::new(3, 3, 1, accel), &cam)
+            .unwrap();
         for c in r.image.get(1, 1).to_array() {
             let rel = ((c as f64 - expected) / expected).abs();
             assert!(rel < 1e-5, "{accel:?}: {c} vs {expected}");
@@ -134,23 +169,58 @@ fn scene_over_the_storage_buffer_limit_is_refused_with_the_limit_named() {
     })
     .unwrap();
     let err = gpu.set_scene(&geom).unwrap_err().to_string();
-    assert!(err.contains("maxStorageBufferRange") && err.contains("1024"), "{err}");
+    assert!(
+        err.contains("maxStorageBufferRange") && err.contains("1024"),
+        "{err}"
+    );
     // The engine is still usable after the refusal with a scene that fits.
     let small = common::scene_from(&[[Vec3::ZERO, Vec3::X, Vec3::Y]]);
-    gpu.set_scene(&SceneGeometry::new(&small, BvhPreset::Fast)).unwrap();
-    let err = gpu.render(&RenderSettings::new(16, 16, 1, Accel::Bvh), &Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, 40.0));
-    assert!(err.unwrap_err().to_string().contains("radiance"), "a 16x16 image needs 4 KiB of output");
-    assert!(gpu.render(&RenderSettings::new(8, 8, 1, Accel::Bvh), &Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, 40.0)).is_ok());
+    gpu.set_scene(&SceneGeometry::new(&small, BvhPreset::Fast))
+        .unwrap();
+    let err = gpu.render(
+        &RenderSettings::new(16, 16, 1, Accel::Bvh),
+        &Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, 40.0),
+    );
+    assert!(
+        err.unwrap_err().to_string().contains("radiance"),
+        "a 16x16 image needs 4 KiB of output"
+    );
+    assert!(gpu
+        .render(
+            &RenderSettings::new(8, 8, 1, Accel::Bvh),
+            &Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, 40.0)
+        )
+        .is_ok());
 }
 
 #[test]
 fn bad_device_index_or_name_is_a_clear_error() {
-    for sel in [DeviceSelector::Index(99), DeviceSelector::Name("no-such-gpu".into())] {
-        let err = GpuEngine::new(&GpuOptions { device: Some(sel), ..Default::default() }).err().expect("must fail").to_string();
-        assert!(err.contains("device") && err.contains("llvmpipe"), "lists the devices: {err}");
+    for sel in [
+        DeviceSelector::Index(99),
+        DeviceSelector::Name("no-such-gpu".into()),
+    ] {
+        let err = GpuEngine::new(&GpuOptions {
+            device: Some(sel),
+            ..Default::default()
+        })
+        .err()
+        .expect("must fail")
+        .to_string();
+        assert!(
+            err.contains("device") && err.contains("llvmpipe"),
+            "lists the devices: {err}"
+        );
     }
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args(["render", "--engine", "vulkan", "--device", "7", "-o", "/nonexistent-dir/x.png"])
+        .args([
+            "render",
+            "--engine",
+            "vulkan",
+            "--device",
+            "7",
+            "-o",
+            "/nonexistent-dir/x.png",
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
@@ -164,7 +234,15 @@ fn no_vulkan_device_falls_back_only_in_auto() {
     let tmp = common::TempDir::new("noicd");
     let run = |engine: &str| {
         std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args(["render", "--engine", engine, "--size", "8x8", "-o", tmp.path("o.png").to_str().unwrap()])
+            .args([
+                "render",
+                "--engine",
+                engine,
+                "--size",
+                "8x8",
+                "-o",
+                tmp.path("o.png").to_str().unwrap(),
+            ])
             .env("VK_ICD_FILENAMES", tmp.path("none.json"))
             .env("VK_DRIVER_FILES", tmp.path("none.json"))
             .output()
@@ -182,12 +260,20 @@ fn no_vulkan_device_falls_back_only_in_auto() {
 #[test]
 fn validation_layer_reports_nothing() {
     // CI installs vulkan-validationlayers; this test then runs the whole path under validation.
-    let mut gpu = GpuEngine::new(&GpuOptions { validation: true, ..options() })
-        .unwrap_or_else(|e| panic!("validation layer needed (ci/install-deps.sh): {e}"));
+    let mut gpu = GpuEngine::new(&GpuOptions {
+        validation: true,
+        ..options()
+    })
+    .unwrap_or_else(|e| panic!("validation layer needed (ci/install-deps.sh): {e}"));
     let scene = Scene::cornell_box();
-    gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast)).unwrap();
+    gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast))
+        .unwrap();
     for accel in [Accel::Array, Accel::Bvh] {
-        gpu.render(&RenderSettings::new(40, 24, 1, accel), &scene.camera(None).unwrap()).unwrap();
+        gpu.render(
+            &RenderSettings::new(40, 24, 1, accel),
+            &scene.camera(None).unwrap(),
+        )
+        .unwrap();
     }
     assert!(gpu.validation_enabled());
     assert_eq!(gpu.validation_messages(), Vec::<String>::new());

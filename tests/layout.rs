@@ -16,12 +16,67 @@ macro_rules! rust_layout {
 fn wgsl_structs_match_rust_structs() {
     let (module, _) = eyerays::gpu::shader::parse().unwrap();
     let expected = vec![
-        rust_layout!(BvhNode { left_min, left_child, left_max, left_count, right_min, right_child, right_max, right_count }),
-        rust_layout!(GpuTriangle { v0, prim, v1, material, v2, _pad }),
-        rust_layout!(GpuShading { n0, _pad0, n1, _pad1, n2, _pad2 }),
-        rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, _pad }),
-        rust_layout!(GpuLight { position, kind, power, cos_outer, direction, cos_inner }),
-        rust_layout!(Params { eye, width, forward, height, right, tan_half, true_up, aspect, background, tri_count, tile_x, tile_y, tile_w, tile_h, light_count, _pad0, _pad1, _pad2 }),
+        rust_layout!(BvhNode {
+            left_min,
+            left_child,
+            left_max,
+            left_count,
+            right_min,
+            right_child,
+            right_max,
+            right_count
+        }),
+        rust_layout!(GpuTriangle {
+            v0,
+            prim,
+            v1,
+            material,
+            v2,
+            _pad
+        }),
+        rust_layout!(GpuShading {
+            n0,
+            _pad0,
+            n1,
+            _pad1,
+            n2,
+            _pad2
+        }),
+        rust_layout!(GpuMaterial {
+            base_color,
+            alpha_cutoff,
+            alpha_mode,
+            texture,
+            _pad
+        }),
+        rust_layout!(GpuLight {
+            position,
+            kind,
+            power,
+            cos_outer,
+            direction,
+            cos_inner
+        }),
+        rust_layout!(Params {
+            eye,
+            width,
+            forward,
+            height,
+            right,
+            tan_half,
+            true_up,
+            aspect,
+            background,
+            tri_count,
+            tile_x,
+            tile_y,
+            tile_w,
+            tile_h,
+            light_count,
+            _pad0,
+            _pad1,
+            _pad2
+        }),
     ];
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
@@ -39,7 +94,11 @@ fn wgsl_structs_match_rust_structs() {
         assert_eq!(members.len(), fields.len(), "{name}: member count");
         for (m, (fname, off)) in members.iter().zip(&fields) {
             assert_eq!(m.name.as_deref(), Some(*fname), "{name}: member order");
-            assert_eq!(m.offset, *off, "{name}.{fname}: WGSL offset {} vs Rust {off}", m.offset);
+            assert_eq!(
+                m.offset, *off,
+                "{name}.{fname}: WGSL offset {} vs Rust {off}",
+                m.offset
+            );
         }
         // Each member's size fits before the next member.
         for w in members.windows(2) {
@@ -54,7 +113,18 @@ fn every_binding_is_a_storage_buffer_in_group_0() {
     let (module, _) = eyerays::gpu::shader::parse().unwrap();
     let b = eyerays::gpu::shader::bindings(&module);
     let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
-    assert_eq!(names, ["hit_ids", "lights", "materials", "nodes", "radiance", "shading", "triangles"]);
+    assert_eq!(
+        names,
+        [
+            "hit_ids",
+            "lights",
+            "materials",
+            "nodes",
+            "radiance",
+            "shading",
+            "triangles"
+        ]
+    );
     let mut nums: Vec<u32> = b.values().map(|i| i.binding).collect();
     nums.sort();
     nums.dedup();

@@ -21,7 +21,10 @@ fn shared_models_have_the_published_triangle_counts() {
     ] {
         let s = Scene::load(&d.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
         assert_eq!(s.triangles.len(), tris, "{file}");
-        assert!(s.triangles.iter().all(|t| t.positions.iter().all(|p| p.is_finite())));
+        assert!(s
+            .triangles
+            .iter()
+            .all(|t| t.positions.iter().all(|p| p.is_finite())));
     }
 }
 
@@ -30,13 +33,25 @@ fn sponza_bounds_match_the_shared_readme() {
     let d = common::shared_scenes();
     let s = Scene::load(&d.join("sponza-crytek-capsaicin/Sponza.gltf")).unwrap();
     let b = s.bounds();
-    let (min, max) = (Vec3::new(-26.8448, 2.2819, -16.4778), Vec3::new(24.1774, 23.6169, 14.8997));
-    assert!((b.min - min).abs().max_element() < 1e-3 && (b.max - max).abs().max_element() < 1e-3, "{b:?}");
+    let (min, max) = (
+        Vec3::new(-26.8448, 2.2819, -16.4778),
+        Vec3::new(24.1774, 23.6169, 14.8997),
+    );
+    assert!(
+        (b.min - min).abs().max_element() < 1e-3 && (b.max - max).abs().max_element() < 1e-3,
+        "{b:?}"
+    );
     assert_eq!(s.cameras.len(), 4);
     let s = Scene::load(&d.join("sponza-dabrovic/sponza.gltf")).unwrap();
     let b = s.bounds();
-    let (min, max) = (Vec3::new(-17.4028, -0.9067, -7.7985), Vec3::new(17.4172, 15.6533, 7.8015));
-    assert!((b.min - min).abs().max_element() < 1e-3 && (b.max - max).abs().max_element() < 1e-3, "{b:?}");
+    let (min, max) = (
+        Vec3::new(-17.4028, -0.9067, -7.7985),
+        Vec3::new(17.4172, 15.6533, 7.8015),
+    );
+    assert!(
+        (b.min - min).abs().max_element() < 1e-3 && (b.max - max).abs().max_element() < 1e-3,
+        "{b:?}"
+    );
 }
 
 const TRI: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
@@ -71,7 +86,12 @@ fn node_transforms_and_instancing_are_applied() {
 
 #[test]
 fn strips_fans_and_lines() {
-    let quad = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+    let quad = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+    ];
     let tmp = common::TempDir::new("modes");
     for (mode, expect) in [(5, 2), (6, 2), (1, 0)] {
         let mut text: serde_json::Value = serde_json::from_str(&common::gltf_json(
@@ -88,7 +108,11 @@ fn strips_fans_and_lines() {
         let s = Scene::load(&p).unwrap();
         assert_eq!(s.triangles.len(), expect, "mode {mode}");
         if mode == 1 {
-            assert!(s.warnings.iter().any(|w| w.contains("skipped")), "{:?}", s.warnings);
+            assert!(
+                s.warnings.iter().any(|w| w.contains("skipped")),
+                "{:?}",
+                s.warnings
+            );
         }
     }
 }
@@ -115,10 +139,17 @@ fn lights_and_cameras_from_gltf() {
     assert_eq!(s.lights.len(), 1);
     let l = s.lights[0];
     let four_pi = 4.0 * std::f32::consts::PI;
-    assert!((l.power - Vec3::new(2.0, 1.0, 0.5) * four_pi).length() < 1e-5, "Φ = 4π·I·colour");
+    assert!(
+        (l.power - Vec3::new(2.0, 1.0, 0.5) * four_pi).length() < 1e-5,
+        "Φ = 4π·I·colour"
+    );
     assert_eq!(l.position, Vec3::new(0.0, 3.0, 0.0));
     match l.kind {
-        LightKind::SmoothSpot { direction, inner, outer } => {
+        LightKind::SmoothSpot {
+            direction,
+            inner,
+            outer,
+        } => {
             assert!((direction - Vec3::NEG_Z).length() < 1e-6);
             assert_eq!((inner, outer), (0.2, 0.5));
         }
@@ -144,9 +175,16 @@ fn manifests_set_camera_lights_and_background() {
     assert_eq!(s.lights[0].position, Vec3::new(15.0, 30.0, -5.5));
     assert_eq!(s.lights[0].power, Vec3::splat(10000.0));
     match s.lights[0].kind {
-        LightKind::HardSpot { direction, half_angle } => {
+        LightKind::HardSpot {
+            direction,
+            half_angle,
+        } => {
             assert_eq!(half_angle, 0.6);
-            assert!((direction - (Vec3::new(-7.0, 0.0, 0.0) - Vec3::new(15.0, 30.0, -5.5)).normalize()).length() < 1e-6);
+            assert!(
+                (direction - (Vec3::new(-7.0, 0.0, 0.0) - Vec3::new(15.0, 30.0, -5.5)).normalize())
+                    .length()
+                    < 1e-6
+            );
         }
         k => panic!("{k:?}"),
     }
@@ -160,5 +198,8 @@ fn default_scene_is_the_cornell_box() {
     assert_eq!(s.cameras.len(), 1);
     let c = s.cameras[0];
     assert!((c.eye - Vec3::new(0.278, 0.273, -0.8)).length() < 1e-6);
-    assert!((c.target - c.eye - Vec3::Z).length() < 1e-6, "looks along +z");
+    assert!(
+        (c.target - c.eye - Vec3::Z).length() < 1e-6,
+        "looks along +z"
+    );
 }

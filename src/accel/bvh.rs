@@ -56,7 +56,9 @@ impl std::str::FromStr for BvhPreset {
         BvhPreset::ALL
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| format!("unknown BVH preset '{s}' (fastest, very-fast, fast, medium, slow)"))
+            .ok_or_else(|| {
+                format!("unknown BVH preset '{s}' (fastest, very-fast, fast, medium, slow)")
+            })
     }
 }
 
@@ -136,8 +138,8 @@ pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
                 let child = &src[first_child + c];
                 if child.is_leaf() {
                     let first = leaf_order.len() as u32;
-                    let r = child.first_index as usize
-                        ..(child.first_index + child.prim_count) as usize;
+                    let r =
+                        child.first_index as usize..(child.first_index + child.prim_count) as usize;
                     leaf_order.extend_from_slice(&bvh2.primitive_indices[r]);
                     *slot = (first, child.prim_count, *child.aabb());
                 } else {
@@ -193,8 +195,18 @@ impl FlatBvh {
             }
             let node = &self.nodes[n];
             let slots = [
-                (node.left_min, node.left_max, node.left_child, node.left_count),
-                (node.right_min, node.right_max, node.right_child, node.right_count),
+                (
+                    node.left_min,
+                    node.left_max,
+                    node.left_child,
+                    node.left_count,
+                ),
+                (
+                    node.right_min,
+                    node.right_max,
+                    node.right_child,
+                    node.right_count,
+                ),
             ];
             for (min, max, child, count) in slots {
                 let b = Aabb::new(Vec3A::from(min), Vec3A::from(max));

@@ -43,7 +43,8 @@ pub struct Hit {
 
 /// Ize's conservative slab factor 1 + 2γ(3), γ(n) = nε/(1 − nε), ε = 2⁻²⁴
 /// (Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013).
-pub const SLAB_FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub const SLAB_FAR_SCALE: f32 =
+    1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// 1/d per component with ±f32::MAX for (±)0, so (b − o)·inv is never 0·∞ = NaN.
 #[inline]
@@ -144,7 +145,13 @@ impl SceneGeometry {
                 }
                 if cnt > 0 {
                     for slot in child..child + cnt {
-                        test_triangle(&sr, &self.triangles[slot as usize], slot as usize, &mut t_max, &mut best);
+                        test_triangle(
+                            &sr,
+                            &self.triangles[slot as usize],
+                            slot as usize,
+                            &mut t_max,
+                            &mut best,
+                        );
                     }
                 } else {
                     next[count] = child;
@@ -215,7 +222,13 @@ impl GeometryBytes {
 }
 
 #[inline(always)]
-fn test_triangle(sr: &ShearedRay, tri: &GpuTriangle, slot: usize, t_max: &mut f32, best: &mut Option<Hit>) {
+fn test_triangle(
+    sr: &ShearedRay,
+    tri: &GpuTriangle,
+    slot: usize,
+    t_max: &mut f32,
+    best: &mut Option<Hit>,
+) {
     let hit = intersect(
         sr,
         Vec3::from(tri.v0),
@@ -284,7 +297,12 @@ fn gpu_light(l: &crate::scene::Light) -> GpuLight {
             direction,
             inner,
             outer,
-        } => (layout::LIGHT_SMOOTH_SPOT, direction, outer.cos(), inner.cos()),
+        } => (
+            layout::LIGHT_SMOOTH_SPOT,
+            direction,
+            outer.cos(),
+            inner.cos(),
+        ),
     };
     GpuLight {
         position: l.position.into(),
@@ -324,8 +342,17 @@ impl SceneGeometry {
                 }
             }
         }
-        if let Some(t) = self.triangles.iter().find(|t| t.material as usize >= self.materials.len()) {
-            return Err(format!("triangle {} uses material {} of {}", t.prim, t.material, self.materials.len()));
+        if let Some(t) = self
+            .triangles
+            .iter()
+            .find(|t| t.material as usize >= self.materials.len())
+        {
+            return Err(format!(
+                "triangle {} uses material {} of {}",
+                t.prim,
+                t.material,
+                self.materials.len()
+            ));
         }
         Ok(())
     }

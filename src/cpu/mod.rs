@@ -51,10 +51,7 @@ impl RayTracer {
 
     /// A ray tracer whose BVH is built with `preset`.
     pub fn with_preset(preset: BvhPreset) -> Self {
-        RayTracer {
-            preset,
-            geom: None,
-        }
+        RayTracer { preset, geom: None }
     }
 
     /// Prepares `scene` (builds the BVH); returns the triangle count.
@@ -122,7 +119,9 @@ impl RayTracer {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(settings.threads)
                 .build()
-                .map_err(|e| Error::Invalid(format!("cannot start {} threads: {e}", settings.threads)))?;
+                .map_err(|e| {
+                    Error::Invalid(format!("cannot start {} threads: {e}", settings.threads))
+                })?;
             pool.install(|| tiles.par_iter().map(trace_tile).collect())
         };
         for (&(x0, y0, x1, y1), out) in tiles.iter().zip(results) {
@@ -158,7 +157,11 @@ impl RayTracer {
         let hit = geom.closest_hit(&ray, settings.accel);
         let surface = hit.map(|h| shading::surface_point(geom, &h, &ray));
         let light_terms: Vec<Vec3> = match &surface {
-            Some(s) => geom.lights.iter().map(|l| shading::light_term(l, s)).collect(),
+            Some(s) => geom
+                .lights
+                .iter()
+                .map(|l| shading::light_term(l, s))
+                .collect(),
             None => vec![],
         };
         let radiance = match &surface {
@@ -210,7 +213,8 @@ pub fn trace_region(
     if accel == Accel::Array {
         for y in y0..y1 {
             for x in x0..x1 {
-                out[(y - y0) as usize * w + (x - x0) as usize] = trace_pixel(geom, frame, accel, x, y);
+                out[(y - y0) as usize * w + (x - x0) as usize] =
+                    trace_pixel(geom, frame, accel, x, y);
             }
         }
         return;
@@ -242,7 +246,13 @@ pub fn trace_region(
 
 /// Radiance of pixel (x, y).
 #[inline]
-pub fn trace_pixel(geom: &SceneGeometry, frame: &CameraFrame, accel: Accel, x: u32, y: u32) -> Vec3 {
+pub fn trace_pixel(
+    geom: &SceneGeometry,
+    frame: &CameraFrame,
+    accel: Accel,
+    x: u32,
+    y: u32,
+) -> Vec3 {
     trace_ray(geom, &frame.ray(x, y), accel, 0)
 }
 

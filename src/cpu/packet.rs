@@ -143,12 +143,19 @@ fn slab_lanes(l: &Lanes, min: [f32; 3], max: [f32; 3], mask: &mut [bool; N]) -> 
         cand[i] = if hit { near } else { f32::INFINITY };
     }
     // A separate pass: a float min-reduction inside the loop above would not vectorise.
-    cand.iter().fold(f32::INFINITY, |m, &c| if c < m { c } else { m })
+    cand.iter()
+        .fold(f32::INFINITY, |m, &c| if c < m { c } else { m })
 }
 
 /// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
 #[inline(always)]
-fn triangle_lanes(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay], slot: usize, mask: &[bool; N]) {
+fn triangle_lanes(
+    geom: &SceneGeometry,
+    l: &mut Lanes,
+    sheared: &[ShearedRay],
+    slot: usize,
+    mask: &[bool; N],
+) {
     let tri = &geom.triangles[slot];
     let o = l.origin;
     let a = Vec3::from(tri.v0) - o;
@@ -192,7 +199,11 @@ fn triangle_lanes(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay], s
         l.bary[2][i] = if better { w * inv_det } else { l.bary[2][i] };
     }
     for i in (0..N).filter(|&i| redo[i]) {
-        let s = if i < sheared.len() { &sheared[i] } else { &sheared[0] };
+        let s = if i < sheared.len() {
+            &sheared[i]
+        } else {
+            &sheared[0]
+        };
         scalar_lane(geom, l, s, slot, i);
     }
 }
@@ -243,7 +254,11 @@ fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
                 if active <= SPARSE_LANES {
                     // Few rays reach this leaf: the scalar test per ray is cheaper than all lanes.
                     for i in (0..N).filter(|&i| mask[i]) {
-                        let s = if i < sheared.len() { &sheared[i] } else { &sheared[0] };
+                        let s = if i < sheared.len() {
+                            &sheared[i]
+                        } else {
+                            &sheared[0]
+                        };
                         for slot in child..child + cnt {
                             scalar_lane(geom, l, s, slot as usize, i);
                         }

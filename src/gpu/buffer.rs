@@ -15,7 +15,12 @@ pub(crate) struct Buffer {
 
 impl Buffer {
     /// A buffer of `size` bytes; `readback` asks for host-visible (preferably cached) memory.
-    pub fn new(ctx: &Context, size: u64, usage: vk::BufferUsageFlags, readback: bool) -> Result<Buffer> {
+    pub fn new(
+        ctx: &Context,
+        size: u64,
+        usage: vk::BufferUsageFlags,
+        readback: bool,
+    ) -> Result<Buffer> {
         let d = &ctx.device;
         let info = vk::BufferCreateInfo::default()
             .size(size.max(16))
@@ -26,14 +31,26 @@ impl Buffer {
         let req = unsafe { d.get_buffer_memory_requirements(buffer) };
         let host = vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT;
         let ty = if readback {
-            ctx.memory_type(req.memory_type_bits, host, vk::MemoryPropertyFlags::HOST_CACHED)
+            ctx.memory_type(
+                req.memory_type_bits,
+                host,
+                vk::MemoryPropertyFlags::HOST_CACHED,
+            )
         } else {
-            ctx.memory_type(req.memory_type_bits, vk::MemoryPropertyFlags::DEVICE_LOCAL, host)
-                .or_else(|| ctx.memory_type(req.memory_type_bits, host, vk::MemoryPropertyFlags::empty()))
+            ctx.memory_type(
+                req.memory_type_bits,
+                vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                host,
+            )
+            .or_else(|| {
+                ctx.memory_type(req.memory_type_bits, host, vk::MemoryPropertyFlags::empty())
+            })
         };
         let Some(ty) = ty else {
             unsafe { d.destroy_buffer(buffer, None) };
-            return Err(Error::Gpu("no suitable memory type for a storage buffer".into()));
+            return Err(Error::Gpu(
+                "no suitable memory type for a storage buffer".into(),
+            ));
         };
         let flags = ctx.memory.memory_types[ty as usize].property_flags;
         let alloc = vk::MemoryAllocateInfo::default()
@@ -63,7 +80,10 @@ impl Buffer {
 
     /// Copies `bytes` into the start of the buffer.
     pub fn upload(&self, ctx: &Context, bytes: &[u8]) -> Result<()> {
-        assert!(bytes.len() as u64 <= self.size, "upload larger than its buffer");
+        assert!(
+            bytes.len() as u64 <= self.size,
+            "upload larger than its buffer"
+        );
         if bytes.is_empty() {
             return Ok(());
         }
@@ -72,14 +92,24 @@ impl Buffer {
             unsafe {
                 let p = ctx
                     .device
-                    .map_memory(self.memory, 0, bytes.len() as u64, vk::MemoryMapFlags::empty())
+                    .map_memory(
+                        self.memory,
+                        0,
+                        bytes.len() as u64,
+                        vk::MemoryMapFlags::empty(),
+                    )
                     .map_err(vk_err("vkMapMemory"))?;
                 std::ptr::copy_nonoverlapping(bytes.as_ptr(), p as *mut u8, bytes.len());
                 ctx.device.unmap_memory(self.memory);
             }
             return Ok(());
         }
-        let staging = Buffer::new(ctx, bytes.len() as u64, vk::BufferUsageFlags::TRANSFER_SRC, true)?;
+        let staging = Buffer::new(
+            ctx,
+            bytes.len() as u64,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            true,
+        )?;
         let result = staging.upload(ctx, bytes).and_then(|_| {
             ctx.submit_and_wait(|d, cmd| unsafe {
                 let region = [vk::BufferCopy::default().size(bytes.len() as u64)];

@@ -77,10 +77,13 @@ unsafe extern "system" fn debug_callback(
     user: *mut c_void,
 ) -> vk::Bool32 {
     if severity.intersects(
-        vk::DebugUtilsMessageSeverityFlagsEXT::ERROR | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
+        vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
+            | vk::DebugUtilsMessageSeverityFlagsEXT::WARNING,
     ) {
         // SAFETY: the layer passes valid callback data; `user` is the Mutex we registered.
-        let msg = unsafe { CStr::from_ptr((*data).p_message) }.to_string_lossy().into_owned();
+        let msg = unsafe { CStr::from_ptr((*data).p_message) }
+            .to_string_lossy()
+            .into_owned();
         let log = unsafe { &*(user as *const Mutex<Vec<String>>) };
         if let Ok(mut l) = log.lock() {
             l.push(msg);
@@ -98,7 +101,9 @@ fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance
     let exts = [ash::ext::debug_utils::NAME.as_ptr()];
     let mut info = vk::InstanceCreateInfo::default().application_info(&app);
     if validation {
-        info = info.enabled_layer_names(&layers).enabled_extension_names(&exts);
+        info = info
+            .enabled_layer_names(&layers)
+            .enabled_extension_names(&exts);
     }
     // SAFETY: the create info and everything it points to outlive the call.
     unsafe { entry.create_instance(&info, None) }.map_err(vk_err("vkCreateInstance"))
@@ -157,7 +162,9 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
             subgroup_size: subgroup.subgroup_size,
             shader_float64: features.shader_float64 == vk::TRUE,
             timestamp_period_ns: p.limits.timestamp_period,
-            has_compute_queue: queues.iter().any(|q| q.queue_flags.contains(vk::QueueFlags::COMPUTE)),
+            has_compute_queue: queues
+                .iter()
+                .any(|q| q.queue_flags.contains(vk::QueueFlags::COMPUTE)),
         }
     }
 }
@@ -183,7 +190,11 @@ pub fn list_devices() -> Result<Vec<DeviceInfo>> {
 pub struct Context {
     _entry: ash::Entry,
     pub(crate) instance: ash::Instance,
-    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT, ValidationLog)>,
+    debug: Option<(
+        ash::ext::debug_utils::Instance,
+        vk::DebugUtilsMessengerEXT,
+        ValidationLog,
+    )>,
     pub(crate) device: ash::Device,
     pub(crate) queue: vk::Queue,
     pub(crate) pool: vk::CommandPool,
@@ -244,7 +255,11 @@ impl Context {
                 "no Vulkan device found (for software Vulkan install mesa-vulkan-drivers)".into(),
             ));
         }
-        let infos: Vec<DeviceInfo> = pds.iter().enumerate().map(|(i, &pd)| describe(instance, i, pd)).collect();
+        let infos: Vec<DeviceInfo> = pds
+            .iter()
+            .enumerate()
+            .map(|(i, &pd)| describe(instance, i, pd))
+            .collect();
         let chosen = match selector {
             Some(DeviceSelector::Index(i)) => infos.get(*i).cloned().ok_or_else(|| {
                 Error::Gpu(format!(
@@ -257,9 +272,15 @@ impl Context {
                 .iter()
                 .find(|d| d.name.to_lowercase().contains(&n.to_lowercase()))
                 .cloned()
-                .ok_or_else(|| Error::Gpu(format!("no device named like '{n}' (devices: {})", names(&infos))))?,
+                .ok_or_else(|| {
+                    Error::Gpu(format!(
+                        "no device named like '{n}' (devices: {})",
+                        names(&infos)
+                    ))
+                })?,
             None => {
-                let mut order: Vec<&DeviceInfo> = infos.iter().filter(|d| d.has_compute_queue).collect();
+                let mut order: Vec<&DeviceInfo> =
+                    infos.iter().filter(|d| d.has_compute_queue).collect();
                 order.sort_by_key(|d| match d.device_type.as_str() {
                     "DISCRETE_GPU" => 0,
                     "INTEGRATED_GPU" => 1,
@@ -282,8 +303,10 @@ impl Context {
         let queue_family = families
             .iter()
             .position(|q| q.queue_flags.contains(vk::QueueFlags::COMPUTE))
-            .ok_or_else(|| Error::Gpu(format!("{}: no compute queue", chosen.name)))? as u32;
-        let timestamps = families[queue_family as usize].timestamp_valid_bits > 0 && chosen.timestamp_period_ns > 0.0;
+            .ok_or_else(|| Error::Gpu(format!("{}: no compute queue", chosen.name)))?
+            as u32;
+        let timestamps = families[queue_family as usize].timestamp_valid_bits > 0
+            && chosen.timestamp_period_ns > 0.0;
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -363,7 +386,10 @@ impl Context {
     }
 
     /// Records commands with `record`, submits them and waits for completion.
-    pub fn submit_and_wait(&self, record: impl FnOnce(&ash::Device, vk::CommandBuffer)) -> Result<()> {
+    pub fn submit_and_wait(
+        &self,
+        record: impl FnOnce(&ash::Device, vk::CommandBuffer),
+    ) -> Result<()> {
         let d = &self.device;
         // SAFETY: the command buffer is idle (every submission is waited for) and owned here.
         unsafe {
@@ -371,14 +397,17 @@ impl Context {
                 .map_err(vk_err("vkResetCommandBuffer"))?;
             d.begin_command_buffer(
                 self.cmd,
-                &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
             )
             .map_err(vk_err("vkBeginCommandBuffer"))?;
             record(d, self.cmd);
-            d.end_command_buffer(self.cmd).map_err(vk_err("vkEndCommandBuffer"))?;
+            d.end_command_buffer(self.cmd)
+                .map_err(vk_err("vkEndCommandBuffer"))?;
             let cmds = [self.cmd];
             let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
-            d.reset_fences(&[self.fence]).map_err(vk_err("vkResetFences"))?;
+            d.reset_fences(&[self.fence])
+                .map_err(vk_err("vkResetFences"))?;
             d.queue_submit(self.queue, &submit, self.fence)
                 .map_err(vk_err("vkQueueSubmit"))?;
             d.wait_for_fences(&[self.fence], true, u64::MAX)
@@ -417,7 +446,11 @@ fn names(infos: &[DeviceInfo]) -> String {
 /// Instance-level state created before the device; destroyed if `Context::new` fails midway.
 struct Partial {
     instance: Option<ash::Instance>,
-    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT, ValidationLog)>,
+    debug: Option<(
+        ash::ext::debug_utils::Instance,
+        vk::DebugUtilsMessengerEXT,
+        ValidationLog,
+    )>,
 }
 
 impl Drop for Partial {
@@ -449,4 +482,3 @@ impl Drop for Context {
         }
     }
 }
-

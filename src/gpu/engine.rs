@@ -107,13 +107,17 @@ pub struct GpuEngine {
 impl GpuEngine {
     pub fn new(options: &GpuOptions) -> Result<GpuEngine> {
         let validation = options.validation
-            || std::env::var("EYERAYS_VALIDATION").map(|v| v == "1").unwrap_or(false);
+            || std::env::var("EYERAYS_VALIDATION")
+                .map(|v| v == "1")
+                .unwrap_or(false);
         let ctx = Context::new(options.device.as_ref(), validation)?;
         let (module, _) = shader::parse()?;
         let bindings = shader::bindings(&module);
         let storage_limit = options
             .storage_buffer_limit
-            .map_or(ctx.info.max_storage_buffer_range, |l| l.min(ctx.info.max_storage_buffer_range));
+            .map_or(ctx.info.max_storage_buffer_range, |l| {
+                l.min(ctx.info.max_storage_buffer_range)
+            });
         if ctx.info.max_push_constants_size < std::mem::size_of::<Params>() as u32 {
             return Err(Error::Gpu(format!(
                 "{}: maxPushConstantsSize {} is below the kernel's {} bytes",
@@ -187,7 +191,9 @@ impl GpuEngine {
                 .descriptor_count(engine.bindings.len() as u32)];
             engine.descriptor_pool = d
                 .create_descriptor_pool(
-                    &vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes),
+                    &vk::DescriptorPoolCreateInfo::default()
+                        .max_sets(1)
+                        .pool_sizes(&sizes),
                     None,
                 )
                 .map_err(vk_err("vkCreateDescriptorPool"))?;
@@ -247,7 +253,8 @@ impl GpuEngine {
     /// Uploads the prepared scene (triangles in BVH leaf order, shading, nodes, materials,
     /// lights) after checking its indices and every byte length against the device limits.
     pub fn set_scene(&mut self, geom: &SceneGeometry) -> Result<UploadStats> {
-        geom.validate().map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
+        geom.validate()
+            .map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
         let start = Instant::now();
         let arrays: [(&'static str, &[u8]); 5] = [
             ("nodes", bytemuck::cast_slice(&geom.nodes)),
@@ -263,7 +270,12 @@ impl GpuEngine {
         let mut buffers = Vec::new();
         let mut total = 0;
         for (name, bytes) in arrays {
-            let created = Buffer::new(&self.ctx, bytes.len() as u64, vk::BufferUsageFlags::STORAGE_BUFFER, false);
+            let created = Buffer::new(
+                &self.ctx,
+                bytes.len() as u64,
+                vk::BufferUsageFlags::STORAGE_BUFFER,
+                false,
+            );
             let b = match created {
                 Ok(b) => b,
                 Err(e) => {
@@ -318,8 +330,18 @@ impl GpuEngine {
                 h.destroy(&self.ctx.device);
             }
         }
-        let r = Buffer::new(&self.ctx, pixels * 16, vk::BufferUsageFlags::STORAGE_BUFFER, true)?;
-        let h = match Buffer::new(&self.ctx, pixels * 4, vk::BufferUsageFlags::STORAGE_BUFFER, true) {
+        let r = Buffer::new(
+            &self.ctx,
+            pixels * 16,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            true,
+        )?;
+        let h = match Buffer::new(
+            &self.ctx,
+            pixels * 4,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            true,
+        ) {
             Ok(h) => h,
             Err(e) => {
                 unsafe { r.destroy(&self.ctx.device) };
@@ -338,13 +360,21 @@ impl GpuEngine {
         all.push(("hit_ids", h));
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = all
             .iter()
-            .map(|(_, b)| [vk::DescriptorBufferInfo::default().buffer(b.buffer).offset(0).range(b.size)])
+            .map(|(_, b)| {
+                [vk::DescriptorBufferInfo::default()
+                    .buffer(b.buffer)
+                    .offset(0)
+                    .range(b.size)]
+            })
             .collect();
         let writes: Vec<vk::WriteDescriptorSet> = all
             .iter()
             .zip(&infos)
             .map(|((name, _), info)| {
-                let binding = self.bindings.get(*name).unwrap_or_else(|| panic!("kernel declares no binding '{name}'"));
+                let binding = self
+                    .bindings
+                    .get(*name)
+                    .unwrap_or_else(|| panic!("kernel declares no binding '{name}'"));
                 vk::WriteDescriptorSet::default()
                     .dst_set(self.set)
                     .dst_binding(binding.binding)
@@ -352,7 +382,11 @@ impl GpuEngine {
                     .buffer_info(info)
             })
             .collect();
-        assert_eq!(writes.len(), self.bindings.len(), "every kernel binding is written");
+        assert_eq!(
+            writes.len(),
+            self.bindings.len(),
+            "every kernel binding is written"
+        );
         // SAFETY: the set is not in use (every submission is waited for).
         unsafe { self.ctx.device.update_descriptor_sets(&writes, &[]) };
     }
@@ -363,7 +397,11 @@ impl GpuEngine {
         camera.validate().map_err(Error::Invalid)?;
         let (tri_count, light_count, background) = match &self.scene {
             Some(s) => (s.tri_count, s.light_count, s.background),
-            None => return Err(Error::Invalid("no scene uploaded to the Vulkan engine".into())),
+            None => {
+                return Err(Error::Invalid(
+                    "no scene uploaded to the Vulkan engine".into(),
+                ))
+            }
         };
         // See closest_hit_array in shaders/intersect.wgsl: llvmpipe stops any loop after
         // 65 535 iterations, and the array loop tests 8 triangles per iteration.
@@ -405,7 +443,8 @@ impl GpuEngine {
             Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64).max(1)).max(64),
             Accel::Bvh => BVH_PIXELS_PER_SUBMISSION,
         };
-        let side = ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);
+        let side =
+            ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);
         let pipeline = self.pipelines[(settings.accel == Accel::Bvh) as usize];
         let mut gpu_ns = 0f64;
         let mut submissions = 0;
@@ -465,10 +504,16 @@ impl GpuEngine {
                     unsafe {
                         self.ctx
                             .device
-                            .get_query_pool_results(q, 0, &mut ts, vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT)
+                            .get_query_pool_results(
+                                q,
+                                0,
+                                &mut ts,
+                                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                            )
                             .map_err(vk_err("vkGetQueryPoolResults"))?;
                     }
-                    gpu_ns += ((ts[1] & valid_bits_mask).wrapping_sub(ts[0] & valid_bits_mask)) as f64
+                    gpu_ns += ((ts[1] & valid_bits_mask).wrapping_sub(ts[0] & valid_bits_mask))
+                        as f64
                         * self.ctx.info.timestamp_period_ns as f64;
                 }
             }

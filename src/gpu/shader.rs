@@ -17,7 +17,10 @@ use crate::error::{Error, Result};
 /// The kernel's WGSL, in the order it is concatenated (the edge file comes first).
 pub const SOURCES: [(&str, &str); 4] = [
     ("common.wgsl", include_str!("../../shaders/common.wgsl")),
-    ("intersect.wgsl", include_str!("../../shaders/intersect.wgsl")),
+    (
+        "intersect.wgsl",
+        include_str!("../../shaders/intersect.wgsl"),
+    ),
     ("shade.wgsl", include_str!("../../shaders/shade.wgsl")),
     ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
 ];
@@ -70,7 +73,9 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
         if let (Some(b), Some(name)) = (&var.binding, &var.name) {
             assert_eq!(b.group, 0, "the kernel uses one descriptor set");
             let read_only = match var.space {
-                naga::AddressSpace::Storage { access } => !access.contains(naga::StorageAccess::STORE),
+                naga::AddressSpace::Storage { access } => {
+                    !access.contains(naga::StorageAccess::STORE)
+                }
                 _ => true,
             };
             out.insert(
@@ -90,8 +95,9 @@ pub fn compile(use_bvh: bool, float64: bool) -> Result<Vec<u32>> {
     let (module, info) = parse_variant(float64)?;
     let mut constants = naga::back::PipelineConstants::default();
     constants.insert("USE_BVH".into(), if use_bvh { 1.0 } else { 0.0 });
-    let (module, info) = naga::back::pipeline_constants::process_overrides(&module, &info, None, &constants)
-        .map_err(|e| Error::Gpu(format!("WGSL override error: {e}")))?;
+    let (module, info) =
+        naga::back::pipeline_constants::process_overrides(&module, &info, None, &constants)
+            .map_err(|e| Error::Gpu(format!("WGSL override error: {e}")))?;
     let policy = BoundsCheckPolicies {
         index: BoundsCheckPolicy::Restrict,
         buffer: BoundsCheckPolicy::Restrict,

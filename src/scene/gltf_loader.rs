@@ -15,7 +15,8 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 
 /// Extensions eyerays can honour when a file lists them as required.
-pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] = &["KHR_lights_punctual", "KHR_texture_transform"];
+pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] =
+    &["KHR_lights_punctual", "KHR_texture_transform"];
 
 /// Deepest node hierarchy accepted (also bounds the loader's recursion).
 pub const MAX_NODE_DEPTH: usize = 256;
@@ -83,10 +84,13 @@ fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Resu
     for buffer in gltf.document.buffers() {
         let element = format!("buffers[{}]", buffer.index());
         let data = match buffer.source() {
-            gltf::buffer::Source::Bin => gltf
-                .blob
-                .clone()
-                .ok_or_else(|| Error::gltf(path, &element, "refers to a GLB BIN chunk the file does not have"))?,
+            gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| {
+                Error::gltf(
+                    path,
+                    &element,
+                    "refers to a GLB BIN chunk the file does not have",
+                )
+            })?,
             gltf::buffer::Source::Uri(uri) => read_uri(uri, path, base_dir, &element)?,
         };
         let declared = buffer.length();
@@ -103,7 +107,12 @@ fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Resu
 }
 
 /// Reads a `data:` URI or a file relative to `base_dir`.
-pub(crate) fn read_uri(uri: &str, path: &Path, base_dir: Option<&Path>, element: &str) -> Result<Vec<u8>> {
+pub(crate) fn read_uri(
+    uri: &str,
+    path: &Path,
+    base_dir: Option<&Path>,
+    element: &str,
+) -> Result<Vec<u8>> {
     if let Some(rest) = uri.strip_prefix("data:") {
         let (_, payload) = rest
             .split_once(";base64,")
@@ -113,14 +122,26 @@ pub(crate) fn read_uri(uri: &str, path: &Path, base_dir: Option<&Path>, element:
             .map_err(|e| Error::gltf(path, element, format!("bad base64 in data: URI: {e}")));
     }
     if uri.contains("://") {
-        return Err(Error::gltf(path, element, format!("URI '{uri}' is not a local file")));
+        return Err(Error::gltf(
+            path,
+            element,
+            format!("URI '{uri}' is not a local file"),
+        ));
     }
     let dir = base_dir.ok_or_else(|| {
-        Error::gltf(path, element, format!("external file '{uri}' cannot be resolved here"))
+        Error::gltf(
+            path,
+            element,
+            format!("external file '{uri}' cannot be resolved here"),
+        )
     })?;
     let file: PathBuf = dir.join(percent_decode(uri));
     std::fs::read(&file).map_err(|e| {
-        Error::gltf(path, element, format!("cannot read '{}': {e}", file.display()))
+        Error::gltf(
+            path,
+            element,
+            format!("cannot read '{}': {e}", file.display()),
+        )
     })
 }
 
@@ -172,7 +193,13 @@ impl Loader<'_> {
         Error::gltf(self.path, element, message)
     }
 
-    fn visit(&mut self, node: &gltf::Node, parent: Mat4, on_path: &mut [bool], depth: usize) -> Result<()> {
+    fn visit(
+        &mut self,
+        node: &gltf::Node,
+        parent: Mat4,
+        on_path: &mut [bool],
+        depth: usize,
+    ) -> Result<()> {
         let i = node.index();
         if on_path[i] {
             return Err(self.err(format!("nodes[{i}]"), "node hierarchy has a cycle"));
@@ -268,10 +295,13 @@ impl Loader<'_> {
             let element = format!("meshes[{}].primitives[{}]", mesh.index(), prim.index());
             use gltf::mesh::Mode;
             let mode = prim.mode();
-            if matches!(mode, Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip) {
-                self.scene
-                    .warnings
-                    .push(format!("{element}: {mode:?} primitive skipped (not triangles)"));
+            if matches!(
+                mode,
+                Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
+            ) {
+                self.scene.warnings.push(format!(
+                    "{element}: {mode:?} primitive skipped (not triangles)"
+                ));
                 continue;
             }
             let pos_acc = prim
@@ -308,7 +338,8 @@ impl Loader<'_> {
             let material = self.material_index(prim.material().index());
             self.scene.triangles.reserve(tris.len());
             for [a, b, c] in tris {
-                let p = [a, b, c].map(|i| world_from_object.transform_point3(positions[i as usize]));
+                let p =
+                    [a, b, c].map(|i| world_from_object.transform_point3(positions[i as usize]));
                 let geometric = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
                 let n = match &normals {
                     Some(n) => [a, b, c].map(|i| {
@@ -351,14 +382,23 @@ impl Loader<'_> {
             .collect())
     }
 
-    fn read_indices(&self, acc: &gltf::Accessor, vertex_count: usize, element: &str) -> Result<Vec<u32>> {
+    fn read_indices(
+        &self,
+        acc: &gltf::Accessor,
+        vertex_count: usize,
+        element: &str,
+    ) -> Result<Vec<u32>> {
         use gltf::accessor::DataType;
         let dt = acc.data_type();
         let bytes = self.accessor_bytes(acc)?;
         let idx: Vec<u32> = match dt {
             DataType::U8 => bytes.map(|b| b[0] as u32).collect(),
-            DataType::U16 => bytes.map(|b| u16::from_le_bytes([b[0], b[1]]) as u32).collect(),
-            DataType::U32 => bytes.map(|b| u32::from_le_bytes(b[0..4].try_into().unwrap())).collect(),
+            DataType::U16 => bytes
+                .map(|b| u16::from_le_bytes([b[0], b[1]]) as u32)
+                .collect(),
+            DataType::U32 => bytes
+                .map(|b| u32::from_le_bytes(b[0..4].try_into().unwrap()))
+                .collect(),
             _ => {
                 return Err(self.err(
                     format!("accessors[{}]", acc.index()),
@@ -366,7 +406,11 @@ impl Loader<'_> {
                 ))
             }
         };
-        if let Some((k, &i)) = idx.iter().enumerate().find(|(_, &i)| i as usize >= vertex_count) {
+        if let Some((k, &i)) = idx
+            .iter()
+            .enumerate()
+            .find(|(_, &i)| i as usize >= vertex_count)
+        {
             return Err(self.err(
                 format!("{element}.indices"),
                 format!("index {i} at position {k} is out of range ({vertex_count} vertices)"),
@@ -377,7 +421,10 @@ impl Loader<'_> {
 
     /// The elements of an accessor as byte slices, after checking the whole range lies inside
     /// its buffer view and buffer.
-    fn accessor_bytes<'b>(&'b self, acc: &gltf::Accessor) -> Result<impl Iterator<Item = &'b [u8]> + 'b> {
+    fn accessor_bytes<'b>(
+        &'b self,
+        acc: &gltf::Accessor,
+    ) -> Result<impl Iterator<Item = &'b [u8]> + 'b> {
         let element = format!("accessors[{}]", acc.index());
         if acc.sparse().is_some() {
             return Err(self.err(&element, "sparse accessors are not supported"));
@@ -388,7 +435,10 @@ impl Loader<'_> {
         let elem = acc.size();
         let stride = view.stride().unwrap_or(elem);
         if stride < elem {
-            return Err(self.err(&element, format!("byteStride {stride} is smaller than the element ({elem} bytes)")));
+            return Err(self.err(
+                &element,
+                format!("byteStride {stride} is smaller than the element ({elem} bytes)"),
+            ));
         }
         let buffer = &self.buffers[view.buffer().index()];
         let view_end = view
@@ -398,7 +448,11 @@ impl Loader<'_> {
             .ok_or_else(|| {
                 self.err(
                     format!("bufferViews[{}]", view.index()),
-                    format!("extends past the end of buffers[{}] ({} bytes)", view.buffer().index(), buffer.len()),
+                    format!(
+                        "extends past the end of buffers[{}] ({} bytes)",
+                        view.buffer().index(),
+                        buffer.len()
+                    ),
                 )
             })?;
         let count = acc.count();
@@ -416,7 +470,10 @@ impl Loader<'_> {
             _ => {
                 return Err(self.err(
                     &element,
-                    format!("{count} elements do not fit in bufferViews[{}]", view.index()),
+                    format!(
+                        "{count} elements do not fit in bufferViews[{}]",
+                        view.index()
+                    ),
                 ))
             }
         }

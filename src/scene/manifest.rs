@@ -107,7 +107,11 @@ fn light(path: &Path, i: usize, l: &ManifestLight) -> Result<Light> {
     let position = Vec3::from(l.position);
     let power = Vec3::from(l.power);
     if !position.is_finite() || !power.is_finite() {
-        return Err(Error::manifest(path, element, "position and power must be finite"));
+        return Err(Error::manifest(
+            path,
+            element,
+            "position and power must be finite",
+        ));
     }
     if power.min_element() < 0.0 {
         return Err(Error::manifest(path, element, "power must not be negative"));
@@ -117,10 +121,18 @@ fn light(path: &Path, i: usize, l: &ManifestLight) -> Result<Light> {
         (Some(t), Some(half_angle)) => {
             let direction = (Vec3::from(t) - position).normalize_or_zero();
             if direction == Vec3::ZERO || !direction.is_finite() {
-                return Err(Error::manifest(path, element, "spot_target equals the light position"));
+                return Err(Error::manifest(
+                    path,
+                    element,
+                    "spot_target equals the light position",
+                ));
             }
             if !(half_angle > 0.0 && half_angle <= std::f32::consts::PI) {
-                return Err(Error::manifest(path, element, "spot_half_angle must be in (0, π] radians"));
+                return Err(Error::manifest(
+                    path,
+                    element,
+                    "spot_half_angle must be in (0, π] radians",
+                ));
             }
             LightKind::HardSpot {
                 direction,
@@ -175,7 +187,10 @@ fn resolve_model(manifest: &Path, model: &str) -> Result<PathBuf> {
             if std::env::var_os(SCENE_PATH_VAR).is_none() {
                 "unset, so only ../shared/scenes beside the repo was tried; e.g. export EYERAYS_SCENE_PATH=/path/to/scenes".to_string()
             } else {
-                dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(":")
+                dirs.iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(":")
             }
         ),
     ))

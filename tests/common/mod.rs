@@ -84,7 +84,11 @@ pub fn gltf_json(
     extra: serde_json::Value,
 ) -> String {
     use base64::Engine as _;
-    let mut blob: Vec<u8> = positions.iter().flatten().flat_map(|f| f.to_le_bytes()).collect();
+    let mut blob: Vec<u8> = positions
+        .iter()
+        .flatten()
+        .flat_map(|f| f.to_le_bytes())
+        .collect();
     let pos_len = blob.len();
     let mut views = vec![serde_json::json!({"buffer": 0, "byteOffset": 0, "byteLength": pos_len})];
     let mut min = [f32::INFINITY; 3];
@@ -95,12 +99,15 @@ pub fn gltf_json(
             max[i] = max[i].max(p[i]);
         }
     }
-    let mut accessors = vec![serde_json::json!({"bufferView": 0, "componentType": 5126, "count": positions.len(), "type": "VEC3", "min": min, "max": max})];
+    let mut accessors = vec![
+        serde_json::json!({"bufferView": 0, "componentType": 5126, "count": positions.len(), "type": "VEC3", "min": min, "max": max}),
+    ];
     let mut prim = serde_json::json!({"attributes": {"POSITION": 0}});
     if let Some(idx) = indices {
         let off = blob.len();
         blob.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
-        views.push(serde_json::json!({"buffer": 0, "byteOffset": off, "byteLength": idx.len() * 4}));
+        views
+            .push(serde_json::json!({"buffer": 0, "byteOffset": off, "byteLength": idx.len() * 4}));
         accessors.push(serde_json::json!({"bufferView": 1, "componentType": 5125, "count": idx.len(), "type": "SCALAR"}));
         prim["indices"] = 1.into();
     }
