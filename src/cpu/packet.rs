@@ -87,10 +87,11 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
     }
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
+        let simd = simd_level();
+        if simd >= 2 {
             // SAFETY: the CPU supports AVX-512F (checked above).
             unsafe { traverse_avx512(geom, &mut l, sheared) };
-        } else if std::arch::is_x86_feature_detected!("avx2") {
+        } else if simd == 1 {
             // SAFETY: the CPU supports AVX2 (checked above).
             unsafe { traverse_avx2(geom, &mut l, sheared) };
         } else {
@@ -107,6 +108,28 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
             bary: [l.bary[0][i], l.bary[1][i], l.bary[2][i]],
         });
     }
+}
+
+/// Widest vector extension to use: 2 AVX-512F, 1 AVX2, 0 baseline. `EYERAYS_SIMD=avx2|sse2`
+/// caps it (for benchmarks); the result is the same bits whatever the level.
+#[cfg(target_arch = "x86_64")]
+fn simd_level() -> u8 {
+    static LEVEL: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
+    *LEVEL.get_or_init(|| {
+        let cap = match std::env::var("EYERAYS_SIMD").as_deref() {
+            Ok("sse2") => 0,
+            Ok("avx2") => 1,
+            _ => 2,
+        };
+        let have = if std::arch::is_x86_feature_detected!("avx512f") {
+            2
+        } else if std::arch::is_x86_feature_detected!("avx2") {
+            1
+        } else {
+            0
+        };
+        have.min(cap)
+    })
 }
 
 #[cfg(target_arch = "x86_64")]
