@@ -19,6 +19,20 @@ struct GpuTriangle {
     v1: vec3<f32>,
     material: u32,
     v2: vec3<f32>,
+    uv_index: u32,
+}
+
+struct GpuUv {
+    uv0: vec2<f32>,
+    uv1: vec2<f32>,
+    uv2: vec2<f32>,
+    _pad: vec2<f32>,
+}
+
+struct GpuImage {
+    offset: u32,
+    width: u32,
+    height: u32,
     _pad: u32,
 }
 
@@ -36,7 +50,9 @@ struct GpuMaterial {
     alpha_cutoff: f32,
     alpha_mode: u32,
     texture: u32,
-    _pad: u32,
+    sampler_bits: u32,
+    uv_row0: vec4<f32>,
+    uv_row1: vec4<f32>,
 }
 
 struct GpuLight {
@@ -75,6 +91,8 @@ const INVALID_INDEX: u32 = 0xffffffffu;
 const LIGHT_HARD_SPOT: u32 = 1u;
 const LIGHT_SMOOTH_SPOT: u32 = 2u;
 const MAX_DEPTH: u32 = 64u;
+const ALPHA_MASK: u32 = 1u;
+
 const F32_MAX: f32 = 3.40282347e38;
 
 @group(0) @binding(0) var<storage, read> nodes: array<BvhNode>;
@@ -84,5 +102,7 @@ const F32_MAX: f32 = 3.40282347e38;
 @group(0) @binding(4) var<storage, read> lights: array<GpuLight>;
 @group(0) @binding(5) var<storage, read_write> radiance: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> hit_ids: array<u32>;
+// The texture bindings (7-10) are declared in texture.wgsl, which only the textured variant
+// of the kernel includes.
 
 var<push_constant> params: Params;

@@ -112,7 +112,9 @@ fn test_triangle(r: ShearedRay, slot: u32, best: ptr<function, Hit>) {
     let tri = triangles[slot];
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, (*best).t);
     if h.hit && (!(*best).found || h.t < (*best).t || (h.t == (*best).t && tri.prim < (*best).prim)) {
-        (*best) = Hit(true, h.t, tri.prim, slot, h.bary);
+        if alpha_passes(tri, h.bary) {
+            (*best) = Hit(true, h.t, tri.prim, slot, h.bary);
+        }
     }
 }
 

@@ -35,7 +35,7 @@ fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
     if dot(n, dir) > 0.0 {
         n = -n;
     }
-    let k = materials[tri.material].base_color.xyz;
+    let k = base_color(tri, b).xyz;
     var sum = vec3<f32>(0.0);
     for (var i = 0u; i < params.light_count; i++) {
         let l = lights[i];

@@ -23,5 +23,6 @@ pub mod image;
 pub mod scene;
 pub mod settings;
 pub mod shading;
+pub mod texture;
 
 pub use error::{Error, Result};

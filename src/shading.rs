@@ -50,11 +50,10 @@ pub fn surface_point(geom: &SceneGeometry, hit: &Hit, ray: &Ray) -> SurfacePoint
     if n.dot(ray.dir) > 0.0 {
         n = -n;
     }
-    let m = &geom.materials[tri.material as usize];
     SurfacePoint {
         position,
         normal: n,
-        albedo: Vec3::new(m.base_color[0], m.base_color[1], m.base_color[2]),
+        albedo: crate::texture::base_color(geom, tri, hit.bary).truncate(),
     }
 }
 

@@ -3,7 +3,9 @@
 
 use std::mem::{offset_of, size_of};
 
-use eyerays::accel::layout::{BvhNode, GpuLight, GpuMaterial, GpuShading, GpuTriangle};
+use eyerays::accel::layout::{
+    BvhNode, GpuImage, GpuLight, GpuMaterial, GpuShading, GpuTriangle, GpuUv,
+};
 use eyerays::gpu::Params;
 
 macro_rules! rust_layout {
@@ -32,6 +34,18 @@ fn wgsl_structs_match_rust_structs() {
             v1,
             material,
             v2,
+            uv_index
+        }),
+        rust_layout!(GpuUv {
+            uv0,
+            uv1,
+            uv2,
+            _pad
+        }),
+        rust_layout!(GpuImage {
+            offset,
+            width,
+            height,
             _pad
         }),
         rust_layout!(GpuShading {
@@ -47,7 +61,9 @@ fn wgsl_structs_match_rust_structs() {
             alpha_cutoff,
             alpha_mode,
             texture,
-            _pad
+            sampler_bits,
+            uv_row0,
+            uv_row1
         }),
         rust_layout!(GpuLight {
             position,
@@ -117,12 +133,16 @@ fn every_binding_is_a_storage_buffer_in_group_0() {
         names,
         [
             "hit_ids",
+            "images",
             "lights",
             "materials",
             "nodes",
             "radiance",
             "shading",
-            "triangles"
+            "srgb_lut",
+            "texels",
+            "triangles",
+            "uvs"
         ]
     );
     let mut nums: Vec<u32> = b.values().map(|i| i.binding).collect();

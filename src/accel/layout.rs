@@ -44,9 +44,32 @@ pub struct GpuTriangle {
     pub v1: [f32; 3],
     pub material: u32,
     pub v2: [f32; 3],
-    pub _pad: u32,
+    /// Index into the texture-coordinate array, or [`INVALID_INDEX`] when untextured.
+    pub uv_index: u32,
 }
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
+
+/// Texture coordinates of one textured triangle (32 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GpuUv {
+    pub uv0: [f32; 2],
+    pub uv1: [f32; 2],
+    pub uv2: [f32; 2],
+    pub _pad: [f32; 2],
+}
+const _: () = assert!(std::mem::size_of::<GpuUv>() == 32);
+
+/// Where one image's texels live in the texel array (16 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GpuImage {
+    pub offset: u32,
+    pub width: u32,
+    pub height: u32,
+    pub _pad: u32,
+}
+const _: () = assert!(std::mem::size_of::<GpuImage>() == 16);
 
 /// Per-vertex shading normals of one triangle (48 bytes), in the same order as the triangles.
 #[repr(C)]
@@ -61,20 +84,29 @@ pub struct GpuShading {
 }
 const _: () = assert!(std::mem::size_of::<GpuShading>() == 48);
 
-/// A material (32 bytes).
+/// Alpha modes as stored in [`GpuMaterial::alpha_mode`].
+pub const ALPHA_OPAQUE: u32 = 0;
+pub const ALPHA_MASK: u32 = 1;
+pub const ALPHA_BLEND: u32 = 2;
+
+/// A material (64 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct GpuMaterial {
     /// Linear RGBA base colour factor.
     pub base_color: [f32; 4],
     pub alpha_cutoff: f32,
-    /// 0 opaque, 1 mask, 2 blend.
+    /// [`ALPHA_OPAQUE`], [`ALPHA_MASK`] or [`ALPHA_BLEND`].
     pub alpha_mode: u32,
-    /// Index of the base-colour texture, or [`INVALID_INDEX`].
+    /// Index of the base-colour image, or [`INVALID_INDEX`].
     pub texture: u32,
-    pub _pad: u32,
+    /// Sampler: wrap s in bits 0–1, wrap t in bits 2–3, filter in bit 4 (1 = bilinear).
+    pub sampler_bits: u32,
+    /// Rows of the 2×3 texture transform: uv' = (row0·(u, v, 1), row1·(u, v, 1)); w unused.
+    pub uv_row0: [f32; 4],
+    pub uv_row1: [f32; 4],
 }
-const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 64);
 
 /// Light kinds as stored in [`GpuLight::kind`].
 pub const LIGHT_POINT: u32 = 0;

@@ -13,7 +13,10 @@ use glam::{Vec3, Vec3A};
 use crate::camera::Ray;
 use crate::scene::{AlphaMode, LightKind, Scene};
 use bvh::{BvhPreset, FlatBvh, MAX_DEPTH};
-use layout::{BvhNode, GpuLight, GpuMaterial, GpuShading, GpuTriangle, INVALID_INDEX};
+use layout::{
+    BvhNode, GpuImage, GpuLight, GpuMaterial, GpuShading, GpuTriangle, GpuUv, ALPHA_MASK,
+    INVALID_INDEX,
+};
 use triangle::{intersect, ShearedRay};
 
 /// The scene as both engines consume it: triangles and shading data in BVH leaf order, the
@@ -25,6 +28,13 @@ pub struct SceneGeometry {
     pub nodes: Vec<BvhNode>,
     pub materials: Vec<GpuMaterial>,
     pub lights: Vec<GpuLight>,
+    /// Texture coordinates of textured triangles only (indexed by `GpuTriangle::uv_index`).
+    pub uvs: Vec<GpuUv>,
+    /// Base-colour images and their packed sRGB RGBA8 texels; empty for untextured scenes.
+    pub images: Vec<GpuImage>,
+    pub texels: Vec<u32>,
+    /// sRGB → linear table; empty for untextured scenes.
+    pub srgb_lut: Vec<f32>,
     pub background: Vec3,
     pub bvh_depth: usize,
     pub build_seconds: f64,
@@ -65,21 +75,53 @@ impl SceneGeometry {
         let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
         let bvh: FlatBvh = bvh::build(&verts, preset);
         debug_assert_eq!(bvh.validate(&verts), Ok(()));
+        let mut uvs = Vec::new();
         let triangles = bvh
             .leaf_order
             .iter()
             .map(|&p| {
                 let t = &scene.triangles[p as usize];
+                let textured = scene.materials[t.material as usize]
+                    .base_color_texture
+                    .is_some();
+                let uv_index = match t.uvs {
+                    Some(uv) if textured => {
+                        uvs.push(GpuUv {
+                            uv0: uv[0].into(),
+                            uv1: uv[1].into(),
+                            uv2: uv[2].into(),
+                            _pad: [0.0; 2],
+                        });
+                        (uvs.len() - 1) as u32
+                    }
+                    _ => INVALID_INDEX,
+                };
                 GpuTriangle {
                     v0: t.positions[0].into(),
                     prim: p,
                     v1: t.positions[1].into(),
                     material: t.material,
                     v2: t.positions[2].into(),
-                    _pad: 0,
+                    uv_index,
                 }
             })
             .collect();
+        let mut images = Vec::new();
+        let mut texels = Vec::new();
+        for img in &scene.images {
+            images.push(GpuImage {
+                offset: texels.len() as u32,
+                width: img.width,
+                height: img.height,
+                _pad: 0,
+            });
+            texels.extend_from_slice(&img.texels);
+        }
+        let srgb_lut = if images.is_empty() {
+            vec![]
+        } else {
+            crate::texture::srgb_lut()
+        };
         let shading = bvh
             .leaf_order
             .iter()
@@ -101,6 +143,10 @@ impl SceneGeometry {
             nodes: bvh.nodes,
             materials: scene.materials.iter().map(gpu_material).collect(),
             lights: scene.lights.iter().map(gpu_light).collect(),
+            uvs,
+            images,
+            texels,
+            srgb_lut,
             background: scene.background,
             bvh_depth: bvh.depth,
             build_seconds: bvh.build_seconds,
@@ -114,7 +160,7 @@ impl SceneGeometry {
         let mut best: Option<Hit> = None;
         let mut t_max = f32::MAX;
         for (slot, tri) in self.triangles.iter().enumerate() {
-            test_triangle(&sr, tri, slot, &mut t_max, &mut best);
+            self.test_triangle(&sr, tri, slot, &mut t_max, &mut best);
         }
         best
     }
@@ -145,7 +191,7 @@ impl SceneGeometry {
                 }
                 if cnt > 0 {
                     for slot in child..child + cnt {
-                        test_triangle(
+                        self.test_triangle(
                             &sr,
                             &self.triangles[slot as usize],
                             slot as usize,
@@ -192,6 +238,51 @@ impl SceneGeometry {
         }
     }
 
+    /// The closest-hit step shared by every CPU traversal: the watertight test, the tie-break
+    /// (smaller t, then smaller scene index) and the alpha mask (a cut-out point is no hit).
+    #[inline(always)]
+    pub fn test_triangle(
+        &self,
+        sr: &ShearedRay,
+        tri: &GpuTriangle,
+        slot: usize,
+        t_max: &mut f32,
+        best: &mut Option<Hit>,
+    ) {
+        let Some(h) = intersect(
+            sr,
+            Vec3::from(tri.v0),
+            Vec3::from(tri.v1),
+            Vec3::from(tri.v2),
+            *t_max,
+        ) else {
+            return;
+        };
+        let better = match best {
+            None => true,
+            Some(b) => h.t < b.t || (h.t == b.t && tri.prim < b.prim),
+        };
+        if better && crate::texture::alpha_passes(self, tri, h.bary) {
+            *t_max = h.t;
+            *best = Some(Hit {
+                t: h.t,
+                prim: tri.prim,
+                slot: slot as u32,
+                bary: h.bary,
+            });
+        }
+    }
+
+    /// Whether any material samples a texture (the textured pipeline is needed).
+    pub fn textured(&self) -> bool {
+        !self.images.is_empty()
+    }
+
+    /// Whether any material is alpha-masked.
+    pub fn has_alpha_mask(&self) -> bool {
+        self.materials.iter().any(|m| m.alpha_mode == ALPHA_MASK)
+    }
+
     /// Bytes of each uploaded array, for reports.
     pub fn bytes(&self) -> GeometryBytes {
         use std::mem::size_of_val;
@@ -201,6 +292,10 @@ impl SceneGeometry {
             bvh: size_of_val(self.nodes.as_slice()) as u64,
             materials: size_of_val(self.materials.as_slice()) as u64,
             lights: size_of_val(self.lights.as_slice()) as u64,
+            uvs: size_of_val(self.uvs.as_slice()) as u64,
+            texels: (size_of_val(self.texels.as_slice())
+                + size_of_val(self.images.as_slice())
+                + size_of_val(self.srgb_lut.as_slice())) as u64,
         }
     }
 }
@@ -213,43 +308,20 @@ pub struct GeometryBytes {
     pub bvh: u64,
     pub materials: u64,
     pub lights: u64,
+    pub uvs: u64,
+    /// Texels, image table and sRGB table.
+    pub texels: u64,
 }
 
 impl GeometryBytes {
     pub fn total(&self) -> u64 {
-        self.triangles + self.shading + self.bvh + self.materials + self.lights
-    }
-}
-
-#[inline(always)]
-fn test_triangle(
-    sr: &ShearedRay,
-    tri: &GpuTriangle,
-    slot: usize,
-    t_max: &mut f32,
-    best: &mut Option<Hit>,
-) {
-    let hit = intersect(
-        sr,
-        Vec3::from(tri.v0),
-        Vec3::from(tri.v1),
-        Vec3::from(tri.v2),
-        *t_max,
-    );
-    if let Some(h) = hit {
-        let better = match best {
-            None => true,
-            Some(b) => h.t < b.t || (h.t == b.t && tri.prim < b.prim),
-        };
-        if better {
-            *t_max = h.t;
-            *best = Some(Hit {
-                t: h.t,
-                prim: tri.prim,
-                slot: slot as u32,
-                bary: h.bary,
-            });
-        }
+        self.triangles
+            + self.shading
+            + self.bvh
+            + self.materials
+            + self.lights
+            + self.uvs
+            + self.texels
     }
 }
 
@@ -270,16 +342,28 @@ fn slab(o: Vec3A, inv: Vec3A, min: [f32; 3], max: [f32; 3], t_max: f32) -> f32 {
 }
 
 fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
+    let (texture, sampler, t) = match &m.base_color_texture {
+        Some(t) => (
+            t.image,
+            t.sampler.wrap_s as u32
+                | (t.sampler.wrap_t as u32) << 2
+                | (t.sampler.filter as u32) << 4,
+            t.transform,
+        ),
+        None => (INVALID_INDEX, 0, crate::scene::IDENTITY_UV_TRANSFORM),
+    };
     GpuMaterial {
         base_color: m.base_color,
         alpha_cutoff: m.alpha_cutoff,
         alpha_mode: match m.alpha_mode {
-            AlphaMode::Opaque => 0,
-            AlphaMode::Mask => 1,
-            AlphaMode::Blend => 2,
+            AlphaMode::Opaque => layout::ALPHA_OPAQUE,
+            AlphaMode::Mask => layout::ALPHA_MASK,
+            AlphaMode::Blend => layout::ALPHA_BLEND,
         },
-        texture: INVALID_INDEX,
-        _pad: 0,
+        texture,
+        sampler_bits: sampler,
+        uv_row0: [t[0][0], t[0][1], t[0][2], 0.0],
+        uv_row1: [t[1][0], t[1][1], t[1][2], 0.0],
     }
 }
 

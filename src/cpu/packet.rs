@@ -13,7 +13,7 @@ use glam::Vec3;
 
 use crate::accel::bvh::MAX_DEPTH;
 use crate::accel::layout::INVALID_INDEX;
-use crate::accel::triangle::{intersect, ShearedRay};
+use crate::accel::triangle::ShearedRay;
 use crate::accel::{safe_inverse, Hit, SceneGeometry, SLAB_FAR_SCALE};
 use crate::camera::Ray;
 
@@ -180,6 +180,18 @@ fn triangle_lanes(
     mask: &[bool; N],
 ) {
     let tri = &geom.triangles[slot];
+    if geom.materials[tri.material as usize].alpha_mode == crate::accel::layout::ALPHA_MASK {
+        // Cut-outs need the texture at each candidate hit: lane by lane.
+        for i in (0..N).filter(|&i| mask[i]) {
+            let s = if i < sheared.len() {
+                &sheared[i]
+            } else {
+                &sheared[0]
+            };
+            scalar_lane(geom, l, s, slot, i);
+        }
+        return;
+    }
     let o = l.origin;
     let a = Vec3::from(tri.v0) - o;
     let b = Vec3::from(tri.v1) - o;
@@ -234,18 +246,23 @@ fn triangle_lanes(
 /// Leaves reached by at most this many lanes are tested one lane at a time.
 const SPARSE_LANES: usize = 4;
 
-/// The scalar test of one lane against one triangle, with the tie-break.
+/// The scalar test of one lane against one triangle, with the tie-break and alpha mask.
 #[inline(always)]
 fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize, i: usize) {
-    let tri = &geom.triangles[slot];
-    if let Some(h) = intersect(s, tri.v0.into(), tri.v1.into(), tri.v2.into(), l.best_t[i]) {
-        if h.t < l.best_t[i] || (h.t == l.best_t[i] && tri.prim < l.best_prim[i]) {
-            l.best_t[i] = h.t;
-            l.best_prim[i] = tri.prim;
-            l.best_slot[i] = slot as u32;
-            for k in 0..3 {
-                l.bary[k][i] = h.bary[k];
-            }
+    let mut best = (l.best_prim[i] != u32::MAX).then(|| Hit {
+        t: l.best_t[i],
+        prim: l.best_prim[i],
+        slot: l.best_slot[i],
+        bary: [l.bary[0][i], l.bary[1][i], l.bary[2][i]],
+    });
+    let mut t_max = l.best_t[i];
+    geom.test_triangle(s, &geom.triangles[slot], slot, &mut t_max, &mut best);
+    if let Some(h) = best {
+        l.best_t[i] = h.t;
+        l.best_prim[i] = h.prim;
+        l.best_slot[i] = h.slot;
+        for k in 0..3 {
+            l.bary[k][i] = h.bary[k];
         }
     }
 }

@@ -86,16 +86,129 @@ struct SceneBuffers {
     tri_count: u32,
     light_count: u32,
     background: Vec3,
+    textured: bool,
 }
 
-/// The Vulkan engine: the device context and everything created on it.
-pub struct GpuEngine {
+/// One variant of the kernel (untextured or textured): its bindings as reflected from its
+/// WGSL, descriptor set and the array/BVH pipelines.
+struct Kernel {
     bindings: BTreeMap<String, shader::BindingInfo>,
     set_layout: vk::DescriptorSetLayout,
     pipeline_layout: vk::PipelineLayout,
     pipelines: [vk::Pipeline; 2],
     descriptor_pool: vk::DescriptorPool,
     set: vk::DescriptorSet,
+}
+
+impl Kernel {
+    fn new(ctx: &Context, variant: shader::Variant) -> Result<Kernel> {
+        let (module, _) = shader::parse_variant(variant)?;
+        let mut k = Kernel {
+            bindings: shader::bindings(&module),
+            set_layout: vk::DescriptorSetLayout::null(),
+            pipeline_layout: vk::PipelineLayout::null(),
+            pipelines: [vk::Pipeline::null(); 2],
+            descriptor_pool: vk::DescriptorPool::null(),
+            set: vk::DescriptorSet::null(),
+        };
+        // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
+        match unsafe { k.create(ctx, variant) } {
+            Ok(()) => Ok(k),
+            Err(e) => {
+                unsafe { k.destroy(&ctx.device) };
+                Err(e)
+            }
+        }
+    }
+
+    unsafe fn create(&mut self, ctx: &Context, variant: shader::Variant) -> Result<()> {
+        let d = &ctx.device;
+        let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = self
+            .bindings
+            .values()
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b.binding)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        unsafe {
+            self.set_layout = d
+                .create_descriptor_set_layout(
+                    &vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings),
+                    None,
+                )
+                .map_err(vk_err("vkCreateDescriptorSetLayout"))?;
+            let ranges = [vk::PushConstantRange::default()
+                .stage_flags(vk::ShaderStageFlags::COMPUTE)
+                .size(std::mem::size_of::<Params>() as u32)];
+            let set_layouts = [self.set_layout];
+            self.pipeline_layout = d
+                .create_pipeline_layout(
+                    &vk::PipelineLayoutCreateInfo::default()
+                        .set_layouts(&set_layouts)
+                        .push_constant_ranges(&ranges),
+                    None,
+                )
+                .map_err(vk_err("vkCreatePipelineLayout"))?;
+            for (i, use_bvh) in [false, true].into_iter().enumerate() {
+                let spirv = shader::compile(use_bvh, variant)?;
+                let sm = d
+                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&spirv), None)
+                    .map_err(vk_err("vkCreateShaderModule"))?;
+                let stage = vk::PipelineShaderStageCreateInfo::default()
+                    .stage(vk::ShaderStageFlags::COMPUTE)
+                    .module(sm)
+                    .name(c"main");
+                let info = [vk::ComputePipelineCreateInfo::default()
+                    .stage(stage)
+                    .layout(self.pipeline_layout)];
+                let p = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+                d.destroy_shader_module(sm, None);
+                self.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
+            }
+            let sizes = [vk::DescriptorPoolSize::default()
+                .ty(vk::DescriptorType::STORAGE_BUFFER)
+                .descriptor_count(self.bindings.len() as u32)];
+            self.descriptor_pool = d
+                .create_descriptor_pool(
+                    &vk::DescriptorPoolCreateInfo::default()
+                        .max_sets(1)
+                        .pool_sizes(&sizes),
+                    None,
+                )
+                .map_err(vk_err("vkCreateDescriptorPool"))?;
+            self.set = d
+                .allocate_descriptor_sets(
+                    &vk::DescriptorSetAllocateInfo::default()
+                        .descriptor_pool(self.descriptor_pool)
+                        .set_layouts(&set_layouts),
+                )
+                .map_err(vk_err("vkAllocateDescriptorSets"))?[0];
+        }
+        Ok(())
+    }
+
+    /// # Safety
+    /// The kernel must not be in use by the device.
+    unsafe fn destroy(&self, d: &ash::Device) {
+        unsafe {
+            d.destroy_descriptor_pool(self.descriptor_pool, None);
+            for p in self.pipelines.iter().rev() {
+                d.destroy_pipeline(*p, None);
+            }
+            d.destroy_pipeline_layout(self.pipeline_layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
+
+/// The Vulkan engine: the device context and everything created on it.
+pub struct GpuEngine {
+    /// Kernels by texturing variant (index 1: textured), created when first needed.
+    kernels: [Option<Kernel>; 2],
     query_pool: Option<vk::QueryPool>,
     scene: Option<SceneBuffers>,
     output: Option<(Buffer, Buffer, u64)>,
@@ -111,8 +224,6 @@ impl GpuEngine {
                 .map(|v| v == "1")
                 .unwrap_or(false);
         let ctx = Context::new(options.device.as_ref(), validation)?;
-        let (module, _) = shader::parse()?;
-        let bindings = shader::bindings(&module);
         let storage_limit = options
             .storage_buffer_limit
             .map_or(ctx.info.max_storage_buffer_range, |l| {
@@ -126,97 +237,42 @@ impl GpuEngine {
                 std::mem::size_of::<Params>()
             )));
         }
-        let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
-            .values()
-            .map(|b| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(b.binding)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            })
-            .collect();
         let mut engine = GpuEngine {
-            bindings,
-            set_layout: vk::DescriptorSetLayout::null(),
-            pipeline_layout: vk::PipelineLayout::null(),
-            pipelines: [vk::Pipeline::null(); 2],
-            descriptor_pool: vk::DescriptorPool::null(),
-            set: vk::DescriptorSet::null(),
+            kernels: [None, None],
             query_pool: None,
             scene: None,
             output: None,
             storage_limit,
             ctx,
         };
-        // From here `engine`'s Drop cleans up whatever was created if a step fails.
-        let d = engine.ctx.device.clone();
-        unsafe {
-            engine.set_layout = d
-                .create_descriptor_set_layout(
-                    &vk::DescriptorSetLayoutCreateInfo::default().bindings(&layout_bindings),
-                    None,
-                )
-                .map_err(vk_err("vkCreateDescriptorSetLayout"))?;
-            let ranges = [vk::PushConstantRange::default()
-                .stage_flags(vk::ShaderStageFlags::COMPUTE)
-                .size(std::mem::size_of::<Params>() as u32)];
-            let set_layouts = [engine.set_layout];
-            engine.pipeline_layout = d
-                .create_pipeline_layout(
-                    &vk::PipelineLayoutCreateInfo::default()
-                        .set_layouts(&set_layouts)
-                        .push_constant_ranges(&ranges),
-                    None,
-                )
-                .map_err(vk_err("vkCreatePipelineLayout"))?;
-            for (i, use_bvh) in [false, true].into_iter().enumerate() {
-                let spirv = shader::compile(use_bvh, engine.ctx.info.shader_float64)?;
-                let sm = d
-                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&spirv), None)
-                    .map_err(vk_err("vkCreateShaderModule"))?;
-                let stage = vk::PipelineShaderStageCreateInfo::default()
-                    .stage(vk::ShaderStageFlags::COMPUTE)
-                    .module(sm)
-                    .name(c"main");
-                let info = [vk::ComputePipelineCreateInfo::default()
-                    .stage(stage)
-                    .layout(engine.pipeline_layout)];
-                let p = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
-                d.destroy_shader_module(sm, None);
-                engine.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
-            }
-            let sizes = [vk::DescriptorPoolSize::default()
-                .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(engine.bindings.len() as u32)];
-            engine.descriptor_pool = d
-                .create_descriptor_pool(
-                    &vk::DescriptorPoolCreateInfo::default()
-                        .max_sets(1)
-                        .pool_sizes(&sizes),
-                    None,
-                )
-                .map_err(vk_err("vkCreateDescriptorPool"))?;
-            engine.set = d
-                .allocate_descriptor_sets(
-                    &vk::DescriptorSetAllocateInfo::default()
-                        .descriptor_pool(engine.descriptor_pool)
-                        .set_layouts(&set_layouts),
-                )
-                .map_err(vk_err("vkAllocateDescriptorSets"))?[0];
-            if engine.ctx.timestamps {
-                engine.query_pool = Some(
-                    d.create_query_pool(
+        engine.kernel(false)?;
+        if engine.ctx.timestamps {
+            // SAFETY: valid device; destroyed in Drop.
+            engine.query_pool = Some(
+                unsafe {
+                    engine.ctx.device.create_query_pool(
                         &vk::QueryPoolCreateInfo::default()
                             .query_type(vk::QueryType::TIMESTAMP)
                             .query_count(2),
                         None,
                     )
-                    .map_err(vk_err("vkCreateQueryPool"))?,
-                );
-            }
+                }
+                .map_err(vk_err("vkCreateQueryPool"))?,
+            );
         }
         Ok(engine)
+    }
+
+    fn kernel(&mut self, textured: bool) -> Result<&Kernel> {
+        let i = textured as usize;
+        if self.kernels[i].is_none() {
+            let v = shader::Variant {
+                textured,
+                float64: self.ctx.info.shader_float64,
+            };
+            self.kernels[i] = Some(Kernel::new(&self.ctx, v)?);
+        }
+        Ok(self.kernels[i].as_ref().expect("just created"))
     }
 
     pub fn device_info(&self) -> &DeviceInfo {
@@ -256,13 +312,23 @@ impl GpuEngine {
         geom.validate()
             .map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
         let start = Instant::now();
-        let arrays: [(&'static str, &[u8]); 5] = [
+        let textured = geom.textured();
+        self.kernel(textured)?;
+        let mut arrays: Vec<(&'static str, &[u8])> = vec![
             ("nodes", bytemuck::cast_slice(&geom.nodes)),
             ("triangles", bytemuck::cast_slice(&geom.triangles)),
             ("shading", bytemuck::cast_slice(&geom.shading)),
             ("materials", bytemuck::cast_slice(&geom.materials)),
             ("lights", bytemuck::cast_slice(&geom.lights)),
         ];
+        if textured {
+            arrays.extend([
+                ("uvs", bytemuck::cast_slice(&geom.uvs)),
+                ("images", bytemuck::cast_slice(&geom.images)),
+                ("texels", bytemuck::cast_slice(&geom.texels)),
+                ("srgb_lut", bytemuck::cast_slice(&geom.srgb_lut)),
+            ]);
+        }
         for (name, bytes) in &arrays {
             self.check_size(name, bytes.len() as u64)?;
         }
@@ -300,6 +366,7 @@ impl GpuEngine {
             tri_count: geom.triangles.len() as u32,
             light_count: geom.lights.len() as u32,
             background: geom.background,
+            textured,
         });
         Ok(UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),
@@ -354,6 +421,9 @@ impl GpuEngine {
 
     fn write_descriptors(&self) {
         let scene = self.scene.as_ref().expect("scene set");
+        let kernel = self.kernels[scene.textured as usize]
+            .as_ref()
+            .expect("created in set_scene");
         let (r, h, _) = self.output.as_ref().expect("output allocated");
         let mut all: Vec<(&str, &Buffer)> = scene.buffers.iter().map(|(n, b)| (*n, b)).collect();
         all.push(("radiance", r));
@@ -371,12 +441,12 @@ impl GpuEngine {
             .iter()
             .zip(&infos)
             .map(|((name, _), info)| {
-                let binding = self
+                let binding = kernel
                     .bindings
                     .get(*name)
                     .unwrap_or_else(|| panic!("kernel declares no binding '{name}'"));
                 vk::WriteDescriptorSet::default()
-                    .dst_set(self.set)
+                    .dst_set(kernel.set)
                     .dst_binding(binding.binding)
                     .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                     .buffer_info(info)
@@ -384,7 +454,7 @@ impl GpuEngine {
             .collect();
         assert_eq!(
             writes.len(),
-            self.bindings.len(),
+            kernel.bindings.len(),
             "every kernel binding is written"
         );
         // SAFETY: the set is not in use (every submission is waited for).
@@ -395,8 +465,8 @@ impl GpuEngine {
     pub fn render(&mut self, settings: &RenderSettings, camera: &Camera) -> Result<GpuRender> {
         settings.validate()?;
         camera.validate().map_err(Error::Invalid)?;
-        let (tri_count, light_count, background) = match &self.scene {
-            Some(s) => (s.tri_count, s.light_count, s.background),
+        let (tri_count, light_count, background, textured) = match &self.scene {
+            Some(s) => (s.tri_count, s.light_count, s.background, s.textured),
             None => {
                 return Err(Error::Invalid(
                     "no scene uploaded to the Vulkan engine".into(),
@@ -445,7 +515,14 @@ impl GpuEngine {
         };
         let side =
             ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);
-        let pipeline = self.pipelines[(settings.accel == Accel::Bvh) as usize];
+        let kernel = self.kernels[textured as usize]
+            .as_ref()
+            .expect("created in set_scene");
+        let (pipeline, pipeline_layout, set) = (
+            kernel.pipelines[(settings.accel == Accel::Bvh) as usize],
+            kernel.pipeline_layout,
+            kernel.set,
+        );
         let mut gpu_ns = 0f64;
         let mut submissions = 0;
         let valid_bits_mask = u64::MAX;
@@ -469,14 +546,14 @@ impl GpuEngine {
                     d.cmd_bind_descriptor_sets(
                         cmd,
                         vk::PipelineBindPoint::COMPUTE,
-                        self.pipeline_layout,
+                        pipeline_layout,
                         0,
-                        &[self.set],
+                        &[set],
                         &[],
                     );
                     d.cmd_push_constants(
                         cmd,
-                        self.pipeline_layout,
+                        pipeline_layout,
                         vk::ShaderStageFlags::COMPUTE,
                         0,
                         bytemuck::bytes_of(&p),
@@ -554,12 +631,9 @@ impl Drop for GpuEngine {
             if let Some(q) = self.query_pool.take() {
                 d.destroy_query_pool(q, None);
             }
-            d.destroy_descriptor_pool(self.descriptor_pool, None);
-            for p in self.pipelines.iter().rev() {
-                d.destroy_pipeline(*p, None);
+            for k in self.kernels.iter_mut().rev().filter_map(Option::take) {
+                k.destroy(d);
             }
-            d.destroy_pipeline_layout(self.pipeline_layout, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
         }
     }
 }

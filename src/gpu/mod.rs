@@ -21,10 +21,16 @@ pub use engine::{GpuEngine, GpuOptions, GpuRender, Params, UploadStats};
 mod tests {
     #[test]
     fn kernel_compiles() {
-        let (m, _) = super::shader::parse().unwrap();
-        assert_eq!(super::shader::bindings(&m).len(), 7);
-        for (bvh, f64) in [(true, true), (false, true), (true, false), (false, false)] {
-            assert!(super::shader::compile(bvh, f64).unwrap().len() > 100);
+        use super::shader::{bindings, compile, parse_variant, Variant};
+        for textured in [false, true] {
+            for float64 in [false, true] {
+                let v = Variant { textured, float64 };
+                let (m, _) = parse_variant(v).unwrap();
+                assert_eq!(bindings(&m).len(), if textured { 11 } else { 7 });
+                for bvh in [false, true] {
+                    assert!(compile(bvh, v).unwrap().len() > 100);
+                }
+            }
         }
     }
 }

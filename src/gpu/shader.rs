@@ -14,7 +14,7 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 
 use crate::error::{Error, Result};
 
-/// The kernel's WGSL, in the order it is concatenated (the edge file comes first).
+/// The kernel's WGSL files shared by every variant.
 pub const SOURCES: [(&str, &str); 4] = [
     ("common.wgsl", include_str!("../../shaders/common.wgsl")),
     (
@@ -27,23 +27,39 @@ pub const SOURCES: [(&str, &str); 4] = [
 /// The exact edge function: f64 where the device has shaderFloat64, else an fma-based f32 one.
 pub const EDGE_F64: &str = include_str!("../../shaders/edge_f64.wgsl");
 pub const EDGE_F32: &str = include_str!("../../shaders/edge_f32.wgsl");
+/// Base colour with textures (and their bindings), or from the material factor alone.
+pub const TEXTURE: &str = include_str!("../../shaders/texture.wgsl");
+pub const TEXTURE_NONE: &str = include_str!("../../shaders/texture_none.wgsl");
 
-/// The whole kernel source.
-pub fn kernel_source(float64: bool) -> String {
-    let edge = if float64 { EDGE_F64 } else { EDGE_F32 };
-    std::iter::once(edge)
+/// Which kernel source to build.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Variant {
+    pub textured: bool,
+    pub float64: bool,
+}
+
+/// The whole kernel source of a variant.
+pub fn kernel_source(v: Variant) -> String {
+    let edge = if v.float64 { EDGE_F64 } else { EDGE_F32 };
+    let tex = if v.textured { TEXTURE } else { TEXTURE_NONE };
+    [edge, tex]
+        .into_iter()
         .chain(SOURCES.iter().map(|(_, s)| *s))
         .collect::<Vec<_>>()
         .join("\n")
 }
 
-/// Parses and validates the kernel (no overrides applied): for layout checks and reflection.
+/// Parses and validates the textured f64 kernel (every struct and binding): for layout checks.
 pub fn parse() -> Result<(naga::Module, naga::valid::ModuleInfo)> {
-    parse_variant(true)
+    parse_variant(Variant {
+        textured: true,
+        float64: true,
+    })
 }
 
-fn parse_variant(float64: bool) -> Result<(naga::Module, naga::valid::ModuleInfo)> {
-    let src = kernel_source(float64);
+/// Parses and validates one variant (no overrides applied).
+pub fn parse_variant(v: Variant) -> Result<(naga::Module, naga::valid::ModuleInfo)> {
+    let src = kernel_source(v);
     let module = naga::front::wgsl::parse_str(&src)
         .map_err(|e| Error::Gpu(format!("WGSL parse error: {}", e.emit_to_string(&src))))?;
     let info = validator()
@@ -90,9 +106,9 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
     out
 }
 
-/// SPIR-V for the kernel with `USE_BVH` set; `float64` picks the exact edge function.
-pub fn compile(use_bvh: bool, float64: bool) -> Result<Vec<u32>> {
-    let (module, info) = parse_variant(float64)?;
+/// SPIR-V for a variant with `USE_BVH` set.
+pub fn compile(use_bvh: bool, v: Variant) -> Result<Vec<u32>> {
+    let (module, info) = parse_variant(v)?;
     let mut constants = naga::back::PipelineConstants::default();
     constants.insert("USE_BVH".into(), if use_bvh { 1.0 } else { 0.0 });
     let (module, info) =

@@ -7,10 +7,13 @@
 use std::path::{Path, PathBuf};
 
 use base64::Engine as _;
-use glam::{Mat3, Mat4, Vec3, Vec4Swizzles};
+use glam::{Mat3, Mat4, Vec2, Vec3, Vec4Swizzles};
 use gltf::json::validation::Validate;
 
-use super::{AlphaMode, Light, LightKind, Material, Scene, Triangle};
+use super::{
+    AlphaMode, Filter, Image, Light, LightKind, LoadOptions, Material, Sampler, Scene, TextureRef,
+    Triangle, Wrap,
+};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 
@@ -21,14 +24,24 @@ pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] =
 /// Deepest node hierarchy accepted (also bounds the loader's recursion).
 pub const MAX_NODE_DEPTH: usize = 256;
 
+/// Largest base-colour image side accepted, checked from the header before decoding.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Largest decoded image accepted (bytes of RGBA8).
+pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
+
 /// Loads a `.gltf` or `.glb` file.
-pub fn load(path: &Path) -> Result<Scene> {
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    load_from_bytes(&bytes, path, path.parent())
+    load_from_bytes(&bytes, path, path.parent(), options)
 }
 
 /// Loads glTF from memory; `base_dir` resolves relative buffer URIs (none: only `data:`/GLB).
-pub fn load_from_bytes(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> Result<Scene> {
+pub fn load_from_bytes(
+    bytes: &[u8],
+    path: &Path,
+    base_dir: Option<&Path>,
+    options: &LoadOptions,
+) -> Result<Scene> {
     let gltf = gltf::Gltf::from_slice_without_validation(bytes)
         .map_err(|e| Error::gltf(path, "file", format!("not a readable glTF: {e}")))?;
     let root = gltf.document.as_json();
@@ -58,6 +71,7 @@ pub fn load_from_bytes(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> Re
             source: path.to_path_buf(),
             triangles: vec![],
             materials: gltf.document.materials().map(material).collect(),
+            images: vec![],
             lights: vec![],
             cameras: vec![],
             background: Vec3::ZERO,
@@ -76,7 +90,158 @@ pub fn load_from_bytes(bytes: &[u8], path: &Path, base_dir: Option<&Path>) -> Re
             loader.visit(&node, Mat4::IDENTITY, &mut on_path, 0)?;
         }
     }
-    Ok(loader.scene)
+    let mut scene = loader.scene;
+    decode_used_images(
+        &gltf.document,
+        &buffers,
+        path,
+        base_dir,
+        options,
+        &mut scene,
+    )?;
+    Ok(scene)
+}
+
+/// Decodes exactly the images that the base colour of a used material samples (each once), and
+/// renumbers the materials' texture references to them.
+fn decode_used_images(
+    doc: &gltf::Document,
+    buffers: &[Vec<u8>],
+    path: &Path,
+    base_dir: Option<&Path>,
+    options: &LoadOptions,
+    scene: &mut Scene,
+) -> Result<()> {
+    let mut used = vec![false; scene.materials.len()];
+    for t in &scene.triangles {
+        used[t.material as usize] = true;
+    }
+    let mut remap: std::collections::BTreeMap<u32, u32> = Default::default();
+    let material_names: Vec<String> = scene.materials.iter().map(|m| m.name.clone()).collect();
+    for (mi, m) in scene.materials.iter_mut().enumerate() {
+        let Some(tex) = &mut m.base_color_texture else {
+            continue;
+        };
+        if !used[mi] {
+            m.base_color_texture = None;
+            continue;
+        }
+        if let Some(&i) = remap.get(&tex.image) {
+            tex.image = i;
+            continue;
+        }
+        let gi = doc
+            .images()
+            .nth(tex.image as usize)
+            .expect("validated index");
+        let element = format!(
+            "images[{}]{} (base colour of material '{}')",
+            gi.index(),
+            gi.name().map(|n| format!(" '{n}'")).unwrap_or_default(),
+            material_names[mi]
+        );
+        let decoded = read_image_bytes(&gi, buffers, path, base_dir, &element)
+            .and_then(|bytes| decode_image(&bytes, path, &element));
+        let image = match decoded {
+            Ok(img) => img,
+            Err(e) if options.texture_placeholder => {
+                scene
+                    .warnings
+                    .push(format!("{e}; using a magenta placeholder"));
+                Image {
+                    name: "placeholder".into(),
+                    width: 1,
+                    height: 1,
+                    texels: vec![u32::from_le_bytes([255, 0, 255, 255])],
+                }
+            }
+            Err(e) => return Err(e),
+        };
+        let new = scene.images.len() as u32;
+        scene.images.push(Image {
+            name: gi
+                .name()
+                .or(match gi.source() {
+                    gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => Some(uri),
+                    _ => None,
+                })
+                .unwrap_or("image")
+                .to_string(),
+            ..image
+        });
+        remap.insert(tex.image, new);
+        tex.image = new;
+    }
+    Ok(())
+}
+
+fn read_image_bytes(
+    image: &gltf::Image,
+    buffers: &[Vec<u8>],
+    path: &Path,
+    base_dir: Option<&Path>,
+    element: &str,
+) -> Result<Vec<u8>> {
+    match image.source() {
+        gltf::image::Source::View { view, .. } => {
+            let b = &buffers[view.buffer().index()];
+            let end = view
+                .offset()
+                .checked_add(view.length())
+                .filter(|&e| e <= b.len());
+            match end {
+                Some(end) => Ok(b[view.offset()..end].to_vec()),
+                None => Err(Error::gltf(
+                    path,
+                    element,
+                    "bufferView extends past its buffer",
+                )),
+            }
+        }
+        gltf::image::Source::Uri { uri, .. } => read_uri(uri, path, base_dir, element),
+    }
+}
+
+/// Decodes PNG or JPEG into RGBA8; the header's size is checked against the limits first.
+pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<Image> {
+    let err = |m: String| Error::gltf(path, element, m);
+    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| err(format!("cannot read image: {e}")))?;
+    let (w, h) = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| err(format!("cannot read image: {e}")))?
+        .into_dimensions()
+        .map_err(|e| err(format!("cannot decode image: {e}")))?;
+    if w == 0
+        || h == 0
+        || w > MAX_IMAGE_SIDE
+        || h > MAX_IMAGE_SIDE
+        || w as u64 * h as u64 * 4 > MAX_IMAGE_BYTES
+    {
+        return Err(err(format!(
+            "image is {w}x{h}, beyond the limit ({MAX_IMAGE_SIDE} per side, {} MiB decoded); refused before decoding",
+            MAX_IMAGE_BYTES >> 20
+        )));
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(MAX_IMAGE_BYTES * 2);
+    let mut reader = reader;
+    reader.limits(limits);
+    let img = reader
+        .decode()
+        .map_err(|e| err(format!("cannot decode image: {e}")))?
+        .to_rgba8();
+    let (width, height) = img.dimensions();
+    let texels = img.pixels().map(|p| u32::from_le_bytes(p.0)).collect();
+    Ok(Image {
+        name: String::new(),
+        width,
+        height,
+        texels,
+    })
 }
 
 fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Result<Vec<Vec<u8>>> {
@@ -165,7 +330,54 @@ fn percent_decode(s: &str) -> String {
 
 fn material(m: gltf::Material) -> Material {
     let pbr = m.pbr_metallic_roughness();
+    let base_color_texture = pbr.base_color_texture().map(|info| {
+        let tex = info.texture();
+        let smp = tex.sampler();
+        let wrap = |w: gltf::texture::WrappingMode| match w {
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+        };
+        use gltf::texture::{MagFilter, MinFilter};
+        let filter = match (smp.mag_filter(), smp.min_filter()) {
+            (Some(MagFilter::Nearest), _) => Filter::Nearest,
+            (Some(MagFilter::Linear), _) => Filter::Linear,
+            (
+                None,
+                Some(
+                    MinFilter::Nearest
+                    | MinFilter::NearestMipmapNearest
+                    | MinFilter::NearestMipmapLinear,
+                ),
+            ) => Filter::Nearest,
+            _ => Filter::Linear,
+        };
+        let (tex_coord, transform) = match info.texture_transform() {
+            Some(t) => {
+                let [ox, oy] = t.offset();
+                let [sx, sy] = t.scale();
+                let (sin, cos) = t.rotation().sin_cos();
+                (
+                    t.tex_coord().unwrap_or(info.tex_coord()),
+                    // KHR_texture_transform: T · R · S.
+                    [[sx * cos, sy * sin, ox], [-sx * sin, sy * cos, oy]],
+                )
+            }
+            None => (info.tex_coord(), super::IDENTITY_UV_TRANSFORM),
+        };
+        TextureRef {
+            image: tex.source().index() as u32,
+            sampler: Sampler {
+                wrap_s: wrap(smp.wrap_s()),
+                wrap_t: wrap(smp.wrap_t()),
+                filter,
+            },
+            tex_coord,
+            transform,
+        }
+    });
     Material {
+        base_color_texture,
         name: m
             .name()
             .map(str::to_owned)
@@ -336,6 +548,24 @@ impl Loader<'_> {
                 ));
             }
             let material = self.material_index(prim.material().index());
+            let uvs = match self.scene.materials[material as usize].base_color_texture {
+                Some(tex) => {
+                    let acc = prim
+                        .get(&gltf::Semantic::TexCoords(tex.tex_coord))
+                        .ok_or_else(|| {
+                            self.err(
+                                &element,
+                                format!("textured material needs TEXCOORD_{}", tex.tex_coord),
+                            )
+                        })?;
+                    let uv = self.read_vec2(&acc)?;
+                    if uv.len() != positions.len() {
+                        return Err(self.err(&element, "TEXCOORD and POSITION counts differ"));
+                    }
+                    Some(uv)
+                }
+                None => None,
+            };
             self.scene.triangles.reserve(tris.len());
             for [a, b, c] in tris {
                 let p =
@@ -355,6 +585,7 @@ impl Loader<'_> {
                 self.scene.triangles.push(Triangle {
                     positions: p,
                     normals: n,
+                    uvs: uvs.as_ref().map(|uv| [a, b, c].map(|i| uv[i as usize])),
                     material,
                 });
             }
@@ -380,6 +611,46 @@ impl Loader<'_> {
                 )
             })
             .collect())
+    }
+
+    fn read_vec2(&self, acc: &gltf::Accessor) -> Result<Vec<Vec2>> {
+        use gltf::accessor::{DataType, Dimensions};
+        let element = format!("accessors[{}]", acc.index());
+        if acc.dimensions() != Dimensions::Vec2 {
+            return Err(self.err(element, "expected a VEC2 accessor"));
+        }
+        let dt = acc.data_type();
+        let normalized = acc.normalized();
+        let bytes = self.accessor_bytes(acc)?;
+        let uv: Vec<Vec2> = match (dt, normalized) {
+            (DataType::F32, _) => bytes
+                .map(|b| {
+                    Vec2::new(
+                        f32::from_le_bytes(b[0..4].try_into().unwrap()),
+                        f32::from_le_bytes(b[4..8].try_into().unwrap()),
+                    )
+                })
+                .collect(),
+            (DataType::U8, true) => bytes
+                .map(|b| Vec2::new(b[0] as f32 / 255.0, b[1] as f32 / 255.0))
+                .collect(),
+            (DataType::U16, true) => bytes
+                .map(|b| {
+                    Vec2::new(
+                        u16::from_le_bytes([b[0], b[1]]) as f32 / 65535.0,
+                        u16::from_le_bytes([b[2], b[3]]) as f32 / 65535.0,
+                    )
+                })
+                .collect(),
+            _ => return Err(self.err(element, "TEXCOORD must be float or normalized u8/u16")),
+        };
+        if let Some(bad) = uv.iter().position(|p| !p.is_finite()) {
+            return Err(self.err(
+                format!("accessors[{}]", acc.index()),
+                format!("TEXCOORD {bad} is not finite"),
+            ));
+        }
+        Ok(uv)
     }
 
     fn read_indices(

@@ -24,7 +24,7 @@ use std::path::{Path, PathBuf};
 use glam::Vec3;
 use serde::Deserialize;
 
-use super::{Light, LightKind, Scene};
+use super::{Light, LightKind, LoadOptions, Scene};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 
@@ -64,7 +64,7 @@ struct ManifestLight {
 }
 
 /// Loads a manifest and the model it names.
-pub fn load(path: &Path) -> Result<Scene> {
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let m: Manifest = toml::from_str(&text).map_err(|e| {
         let element = match e.span() {
@@ -77,7 +77,7 @@ pub fn load(path: &Path) -> Result<Scene> {
         Error::manifest(path, element, e.message().to_string())
     })?;
     let model = resolve_model(path, &m.model)?;
-    let mut scene = Scene::load(&model)?;
+    let mut scene = Scene::load_with(&model, options)?;
     if let Some(bg) = m.background {
         let bg = Vec3::from(bg);
         if !bg.is_finite() {

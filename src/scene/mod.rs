@@ -7,7 +7,7 @@ pub mod manifest;
 
 use std::path::{Path, PathBuf};
 
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
@@ -21,6 +21,9 @@ pub struct Triangle {
     pub positions: [Vec3; 3],
     /// Unit shading normals at the vertices (the geometric normal where the mesh has none).
     pub normals: [Vec3; 3],
+    /// Texture coordinates (of the set the material's base-colour texture uses); only for
+    /// triangles whose material is textured.
+    pub uvs: Option<[Vec2; 3]>,
     pub material: u32,
 }
 
@@ -40,12 +43,69 @@ pub enum AlphaMode {
     Blend,
 }
 
-/// A Lambertian material: reflectance k = base colour (linear RGB).
+/// Texture coordinate wrapping (glTF sampler wrapS / wrapT).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wrap {
+    Repeat = 0,
+    ClampToEdge = 1,
+    MirroredRepeat = 2,
+}
+
+/// Texel filtering: nearest texel or bilinear between the four nearest.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Filter {
+    Nearest = 0,
+    Linear = 1,
+}
+
+/// How a texture is read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Sampler {
+    pub wrap_s: Wrap,
+    pub wrap_t: Wrap,
+    pub filter: Filter,
+}
+
+impl Default for Sampler {
+    fn default() -> Self {
+        Sampler {
+            wrap_s: Wrap::Repeat,
+            wrap_t: Wrap::Repeat,
+            filter: Filter::Linear,
+        }
+    }
+}
+
+/// A base-colour texture: an image, its sampler, the texture coordinate set and the
+/// KHR_texture_transform as a 2×3 matrix (uv' = M · (u, v, 1)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TextureRef {
+    pub image: u32,
+    pub sampler: Sampler,
+    pub tex_coord: u32,
+    pub transform: [[f32; 3]; 2],
+}
+
+/// The identity texture transform.
+pub const IDENTITY_UV_TRANSFORM: [[f32; 3]; 2] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+/// A decoded base-colour image: sRGB-encoded RGBA8 texels, row 0 at the top (glTF's v = 0),
+/// packed as little-endian u32 (red in the low byte).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<u32>,
+}
+
+/// A Lambertian material: reflectance k = base colour (linear RGB) × base-colour texture.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
     pub name: String,
     /// Linear RGBA base colour factor.
     pub base_color: [f32; 4],
+    pub base_color_texture: Option<TextureRef>,
     pub alpha_mode: AlphaMode,
     pub alpha_cutoff: f32,
     pub double_sided: bool,
@@ -56,6 +116,7 @@ impl Default for Material {
         Material {
             name: "default".into(),
             base_color: [1.0; 4],
+            base_color_texture: None,
             alpha_mode: AlphaMode::Opaque,
             alpha_cutoff: 0.5,
             double_sided: false,
@@ -129,6 +190,14 @@ impl Bounds {
     }
 }
 
+/// Loader options.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// Replace a missing or unreadable base-colour image with a magenta placeholder (with a
+    /// warning) instead of failing.
+    pub texture_placeholder: bool,
+}
+
 /// A loaded scene: flattened world-space triangles, materials, lights and cameras.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -136,6 +205,8 @@ pub struct Scene {
     pub source: PathBuf,
     pub triangles: Vec<Triangle>,
     pub materials: Vec<Material>,
+    /// Base-colour images, decoded only when a material that a triangle uses samples them.
+    pub images: Vec<Image>,
     pub lights: Vec<Light>,
     /// Cameras in file order; `None` entries never appear.
     pub cameras: Vec<Camera>,
@@ -150,13 +221,18 @@ pub struct Scene {
 impl Scene {
     /// Loads a `.gltf`, `.glb` or `.toml` scene manifest.
     pub fn load(path: &Path) -> Result<Scene> {
+        Self::load_with(path, &LoadOptions::default())
+    }
+
+    /// Loads with options (e.g. placeholders for unreadable textures).
+    pub fn load_with(path: &Path, options: &LoadOptions) -> Result<Scene> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase());
         match ext.as_deref() {
-            Some("toml") => manifest::load(path),
-            Some("gltf") | Some("glb") => gltf_loader::load(path),
+            Some("toml") => manifest::load(path, options),
+            Some("gltf") | Some("glb") => gltf_loader::load(path, options),
             _ => Err(Error::gltf(
                 path,
                 "file",
@@ -171,6 +247,7 @@ impl Scene {
             CORNELL_BOX_GLTF.as_bytes(),
             Path::new("<built-in cornell-box>"),
             None,
+            &LoadOptions::default(),
         )
         .expect("the embedded Cornell box is valid")
     }

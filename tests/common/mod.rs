@@ -40,11 +40,13 @@ pub fn scene_from(tris: &[[Vec3; 3]]) -> Scene {
                 Triangle {
                     positions: *p,
                     normals: [n; 3],
+                    uvs: None,
                     material: 0,
                 }
             })
             .collect(),
         materials: vec![Material::default()],
+        images: vec![],
         lights: vec![],
         cameras: vec![],
         background: Vec3::ZERO,

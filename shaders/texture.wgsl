@@ -1,0 +1,92 @@
+// Base-colour texture sampling, step for step as src/texture.rs: sRGB through the host's
+// 256-entry table, wrap modes, nearest and bilinear filtering, the texture transform, and the
+// alpha-mask test. Only the textured variant of the kernel includes this file (an untextured
+// scene gets texture_none.wgsl and uploads no texel, UV or table buffer).
+
+@group(0) @binding(7) var<storage, read> uvs: array<GpuUv>;
+@group(0) @binding(8) var<storage, read> images: array<GpuImage>;
+@group(0) @binding(9) var<storage, read> texels: array<u32>;
+@group(0) @binding(10) var<storage, read> srgb_lut: array<f32, 256>;
+
+const WRAP_CLAMP: u32 = 1u;
+const WRAP_MIRROR: u32 = 2u;
+
+fn rem_euclid(a: i32, n: i32) -> i32 {
+    let r = a % n;
+    return select(r, r + n, r < 0);
+}
+
+fn wrap_texel(i: i32, n: i32, mode: u32) -> i32 {
+    if mode == WRAP_CLAMP {
+        return clamp(i, 0, n - 1);
+    }
+    if mode == WRAP_MIRROR {
+        let m = rem_euclid(i, 2 * n);
+        return select(m, 2 * n - 1 - m, m >= n);
+    }
+    return rem_euclid(i, n);
+}
+
+fn to_index(x: f32) -> i32 {
+    // NaN compares false: it maps to 0 like the CPU's.
+    let c = select(0.0, clamp(x, -16777216.0, 16777216.0), x == x);
+    return i32(c);
+}
+
+fn fetch_texel(img: GpuImage, x: i32, y: i32) -> vec4<f32> {
+    let t = texels[img.offset + u32(y) * img.width + u32(x)];
+    return vec4<f32>(
+        srgb_lut[t & 0xffu],
+        srgb_lut[(t >> 8u) & 0xffu],
+        srgb_lut[(t >> 16u) & 0xffu],
+        f32((t >> 24u) & 0xffu) / 255.0,
+    );
+}
+
+fn sample_texture(image: u32, smp: u32, uv: vec2<f32>) -> vec4<f32> {
+    let img = images[image];
+    let w = i32(img.width);
+    let h = i32(img.height);
+    let ws = smp & 3u;
+    let wt = (smp >> 2u) & 3u;
+    let x = uv.x * f32(img.width);
+    let y = uv.y * f32(img.height);
+    if (smp & 16u) == 0u {
+        return fetch_texel(img, wrap_texel(to_index(floor(x)), w, ws), wrap_texel(to_index(floor(y)), h, wt));
+    }
+    let fx = x - 0.5;
+    let fy = y - 0.5;
+    let x0f = floor(fx);
+    let y0f = floor(fy);
+    let tx = fx - x0f;
+    let ty = fy - y0f;
+    let x0 = to_index(x0f);
+    let y0 = to_index(y0f);
+    let xa = wrap_texel(x0, w, ws);
+    let xb = wrap_texel(x0 + 1, w, ws);
+    let ya = wrap_texel(y0, h, wt);
+    let yb = wrap_texel(y0 + 1, h, wt);
+    let top = fetch_texel(img, xa, ya) * (1.0 - tx) + fetch_texel(img, xb, ya) * tx;
+    let bottom = fetch_texel(img, xa, yb) * (1.0 - tx) + fetch_texel(img, xb, yb) * tx;
+    return top * (1.0 - ty) + bottom * ty;
+}
+
+fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
+    let m = materials[tri.material];
+    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+        return m.base_color;
+    }
+    let t = uvs[tri.uv_index];
+    let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
+    let uv = vec2<f32>(
+        m.uv_row0.x * p.x + m.uv_row0.y * p.y + m.uv_row0.z,
+        m.uv_row1.x * p.x + m.uv_row1.y * p.y + m.uv_row1.z,
+    );
+    return m.base_color * sample_texture(m.texture, m.sampler_bits, uv);
+}
+
+// False when an alpha-masked material is cut out at this point: the ray passes through.
+fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
+    let m = materials[tri.material];
+    return m.alpha_mode != ALPHA_MASK || base_color(tri, b).w >= m.alpha_cutoff;
+}

@@ -1,0 +1,121 @@
+//! Base-colour texture sampling, shared step for step with `shaders/texture.wgsl`: sRGB decoding
+//! through one 256-entry table (built here, uploaded to the GPU), wrap modes, nearest and
+//! bilinear filtering, the texture transform, and the alpha-mask test.
+
+use glam::{Vec2, Vec4};
+
+use crate::accel::layout::{GpuImage, GpuMaterial, GpuTriangle, GpuUv, ALPHA_MASK, INVALID_INDEX};
+use crate::accel::SceneGeometry;
+
+/// sRGB-encoded 8-bit value → linear, computed in f64 and rounded once.
+pub fn srgb_lut() -> Vec<f32> {
+    (0..256)
+        .map(|i| {
+            let c = i as f64 / 255.0;
+            (if c <= 0.04045 {
+                c / 12.92
+            } else {
+                ((c + 0.055) / 1.055).powf(2.4)
+            }) as f32
+        })
+        .collect()
+}
+
+/// Wrap mode codes of [`GpuMaterial::sampler`].
+pub const WRAP_REPEAT: u32 = 0;
+pub const WRAP_CLAMP: u32 = 1;
+pub const WRAP_MIRROR: u32 = 2;
+
+/// Texel index along one axis of size `n` for integer coordinate `i`.
+#[inline]
+pub fn wrap(i: i32, n: i32, mode: u32) -> i32 {
+    match mode {
+        WRAP_CLAMP => i.clamp(0, n - 1),
+        WRAP_MIRROR => {
+            let m = i.rem_euclid(2 * n);
+            if m >= n {
+                2 * n - 1 - m
+            } else {
+                m
+            }
+        }
+        _ => i.rem_euclid(n),
+    }
+}
+
+/// Texel coordinate as an integer, saturating far outside the texture (and 0 for NaN).
+#[inline]
+fn to_index(x: f32) -> i32 {
+    let x = if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(-16_777_216.0, 16_777_216.0)
+    };
+    x as i32
+}
+
+#[inline]
+fn texel(geom: &SceneGeometry, img: &GpuImage, x: i32, y: i32) -> Vec4 {
+    let t = geom.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
+    let lut = &geom.srgb_lut;
+    Vec4::new(
+        lut[(t & 0xff) as usize],
+        lut[((t >> 8) & 0xff) as usize],
+        lut[((t >> 16) & 0xff) as usize],
+        // Alpha is linear in glTF.
+        ((t >> 24) & 0xff) as f32 / 255.0,
+    )
+}
+
+/// Linear RGBA of image `image` at texture coordinate `uv` (v = 0 is the image's top row).
+pub fn sample(geom: &SceneGeometry, image: u32, sampler: u32, uv: Vec2) -> Vec4 {
+    let img = &geom.images[image as usize];
+    let (w, h) = (img.width as i32, img.height as i32);
+    let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
+    let x = uv.x * img.width as f32;
+    let y = uv.y * img.height as f32;
+    if sampler & 16 == 0 {
+        let (ix, iy) = (to_index(x.floor()), to_index(y.floor()));
+        return texel(geom, img, wrap(ix, w, ws), wrap(iy, h, wt));
+    }
+    // Bilinear between the four texel centres around (x, y).
+    let (fx, fy) = (x - 0.5, y - 0.5);
+    let (x0f, y0f) = (fx.floor(), fy.floor());
+    let (tx, ty) = (fx - x0f, fy - y0f);
+    let (x0, y0) = (to_index(x0f), to_index(y0f));
+    let (xa, xb) = (wrap(x0, w, ws), wrap(x0.saturating_add(1), w, ws));
+    let (ya, yb) = (wrap(y0, h, wt), wrap(y0.saturating_add(1), h, wt));
+    let top = texel(geom, img, xa, ya) * (1.0 - tx) + texel(geom, img, xb, ya) * tx;
+    let bottom = texel(geom, img, xa, yb) * (1.0 - tx) + texel(geom, img, xb, yb) * tx;
+    top * (1.0 - ty) + bottom * ty
+}
+
+/// The transformed texture coordinate of a textured triangle at barycentrics `b`.
+#[inline]
+pub fn interpolate_uv(m: &GpuMaterial, uv: &GpuUv, b: [f32; 3]) -> Vec2 {
+    let p = b[0] * Vec2::from(uv.uv0) + b[1] * Vec2::from(uv.uv1) + b[2] * Vec2::from(uv.uv2);
+    let r0 = m.uv_row0;
+    let r1 = m.uv_row1;
+    Vec2::new(
+        r0[0] * p.x + r0[1] * p.y + r0[2],
+        r1[0] * p.x + r1[1] * p.y + r1[2],
+    )
+}
+
+/// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`.
+pub fn base_color(geom: &SceneGeometry, tri: &GpuTriangle, b: [f32; 3]) -> Vec4 {
+    let m = &geom.materials[tri.material as usize];
+    let factor = Vec4::from(m.base_color);
+    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+        return factor;
+    }
+    let uv = interpolate_uv(m, &geom.uvs[tri.uv_index as usize], b);
+    factor * sample(geom, m.texture, m.sampler_bits, uv)
+}
+
+/// False when an alpha-masked material is cut out at this point: the ray passes through.
+#[inline]
+pub fn alpha_passes(geom: &SceneGeometry, tri: &GpuTriangle, b: [f32; 3]) -> bool {
+    let m = &geom.materials[tri.material as usize];
+    m.alpha_mode != ALPHA_MASK || base_color(geom, tri, b).w >= m.alpha_cutoff
+}
