@@ -39,6 +39,9 @@ enum Command {
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
+        /// Magenta placeholders for unreadable base-colour images.
+        #[arg(long)]
+        texture_placeholder: bool,
     },
     /// Time renders and check each against the reference (see docs/benchmarks.md).
     Bench(bench::BenchArgs),
@@ -104,6 +107,9 @@ pub(crate) struct SceneArgs {
     /// Radiance of rays that hit nothing, r,g,b.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub background: Option<Vec3>,
+    /// Render missing or unreadable base-colour images as magenta (with a warning) instead of failing.
+    #[arg(long)]
+    pub texture_placeholder: bool,
 }
 
 #[derive(Args)]
@@ -179,8 +185,11 @@ fn parse_pixel(s: &str) -> std::result::Result<(u32, u32), String> {
 impl SceneArgs {
     /// Loads the scene and applies the light and background overrides.
     pub fn load(&self) -> Result<Scene> {
+        let options = eyerays::scene::LoadOptions {
+            texture_placeholder: self.texture_placeholder,
+        };
         let mut scene = match &self.scene {
-            Some(p) => Scene::load(p)?,
+            Some(p) => Scene::load_with(p, &options)?,
             None => Scene::cornell_box(),
         };
         for w in &scene.warnings {
@@ -246,6 +255,11 @@ fn render(args: RenderArgs) -> Result<()> {
     let geom = SceneGeometry::new(&scene, args.bvh_preset);
     let build_seconds = geom.build_seconds;
     let triangles = scene.triangles.len();
+    let b = geom.bytes();
+    let bytes_by_category = serde_json::json!({
+        "geometry": b.triangles + b.shading + b.uvs, "bvh": b.bvh, "texels": b.texels,
+        "materials_and_lights": b.materials + b.lights, "total": b.total(),
+    });
 
     let mut gpu = None;
     if args.engine != Engine::Cpu {
@@ -322,6 +336,8 @@ fn render(args: RenderArgs) -> Result<()> {
             "render_seconds": render_seconds,
             "rays_per_second": rays as f64 / render_seconds.max(1e-12),
             "non_finite_pixels": image.non_finite_count(),
+            "peak_memory_bytes": peak_memory_bytes(),
+            "scene_bytes": bytes_by_category,
             "output": output.as_ref().map(|o| o.display().to_string()),
         });
         let mut j = j;
@@ -402,8 +418,16 @@ fn print_trace(t: &eyerays::cpu::PixelTrace, scene: &Scene) {
     println!("  radiance {:?}", t.radiance.to_array());
 }
 
-fn info(path: &Path, json: bool) -> Result<()> {
-    let scene = Scene::load(path)?;
+/// Peak resident memory of this process in bytes (Linux `VmHWM`), if known.
+pub(crate) fn peak_memory_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn info(path: &Path, json: bool, texture_placeholder: bool) -> Result<()> {
+    let scene = Scene::load_with(path, &eyerays::scene::LoadOptions { texture_placeholder })?;
     for w in &scene.warnings {
         eprintln!("eyerays: warning: {w}");
     }
@@ -417,7 +441,8 @@ fn info(path: &Path, json: bool) -> Result<()> {
         "bounds_min": b.min.to_array(),
         "bounds_max": b.max.to_array(),
         "materials": scene.materials.len(),
-        "textures": 0,
+        "textures": scene.images.len(),
+        "textured_materials": scene.materials.iter().filter(|m| m.base_color_texture.is_some()).count(),
         "lights": scene.lights.len(),
         "cameras": scene.cameras.len(),
         "source_bytes": scene.source_bytes,
@@ -427,6 +452,9 @@ fn info(path: &Path, json: bool) -> Result<()> {
             "bvh": bytes.bvh,
             "materials": bytes.materials,
             "lights": bytes.lights,
+            "uvs": bytes.uvs,
+            "texels": bytes.texels,
+            "geometry": bytes.triangles + bytes.shading + bytes.uvs,
             "total": bytes.total(),
         },
         "bytes_per_triangle": bytes.total() as f64 / n,
@@ -450,7 +478,10 @@ fn info(path: &Path, json: bool) -> Result<()> {
                 m.name, m.base_color, m.alpha_mode
             );
         }
-        println!("textures   0");
+        println!("textures   {} decoded (base colour only)", scene.images.len());
+        for (i, im) in scene.images.iter().enumerate() {
+            println!("  {i}: {} {}x{}", im.name, im.width, im.height);
+        }
         println!("lights     {}", scene.lights.len());
         for (i, l) in scene.lights.iter().enumerate() {
             println!(
@@ -463,15 +494,22 @@ fn info(path: &Path, json: bool) -> Result<()> {
         println!("cameras    {}", scene.cameras.len());
         println!("source     {} bytes of buffers", scene.source_bytes);
         println!(
-            "prepared   {} bytes: triangles {}, shading {}, bvh {} ({} nodes, depth {}), materials {}, lights {} ({:.1} bytes/triangle)",
+            "prepared   {} bytes: geometry {} (triangles {}, shading {}, uvs {}), bvh {} ({} nodes, depth {}), texels {}, materials {}, lights {}",
             bytes.total(),
+            bytes.triangles + bytes.shading + bytes.uvs,
             bytes.triangles,
             bytes.shading,
+            bytes.uvs,
             bytes.bvh,
             geom.nodes.len(),
             geom.bvh_depth,
+            bytes.texels,
             bytes.materials,
             bytes.lights,
+        );
+        println!(
+            "per triangle {:.1} bytes without texels, {:.1} with",
+            (bytes.total() - bytes.texels) as f64 / n,
             bytes.total() as f64 / n
         );
     }
@@ -568,7 +606,11 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => render(a),
-        Command::Info { scene, json } => info(&scene, json),
+        Command::Info {
+            scene,
+            json,
+            texture_placeholder,
+        } => info(&scene, json, texture_placeholder),
         Command::Bench(a) => bench::run(a),
         Command::Devices { json } => devices(json),
     };

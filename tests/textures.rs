@@ -1,0 +1,339 @@
+//! Textures and alpha masks on both engines: orientation, exact texel values, wrap modes,
+//! bilinear filtering, cut-outs, engine parity on textured scenes, and bad images.
+
+mod common;
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::SceneGeometry;
+use eyerays::camera::Camera;
+use eyerays::cpu::RayTracer;
+use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions};
+use eyerays::scene::{
+    AlphaMode, Filter, Image, Light, Material, Sampler, Scene, TextureRef, Triangle, Wrap,
+    IDENTITY_UV_TRANSFORM,
+};
+use eyerays::settings::{Accel, RenderSettings};
+use eyerays::texture;
+use glam::{Vec2, Vec3, Vec4};
+
+fn gpu() -> GpuEngine {
+    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
+    GpuEngine::new(&GpuOptions { device: Some(DeviceSelector::Name(name)), ..Default::default() })
+        .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
+}
+
+/// RGBA8 texel as the packed u32 the scene stores.
+fn px(r: u8, g: u8, b: u8, a: u8) -> u32 {
+    u32::from_le_bytes([r, g, b, a])
+}
+
+/// 3×3 image with distinct texels: red = 40·x + 10, green = 40·y + 20, blue = 200 at (0, 0).
+fn image3() -> Image {
+    let texels = (0..3)
+        .flat_map(|y| (0..3).map(move |x| px(40 * x + 10, 40 * y + 20, if x == 0 && y == 0 { 200 } else { 5 }, 255)))
+        .collect();
+    Image { name: "test".into(), width: 3, height: 3, texels }
+}
+
+fn textured_material(sampler: Sampler) -> Material {
+    Material {
+        base_color_texture: Some(TextureRef { image: 0, sampler, tex_coord: 0, transform: IDENTITY_UV_TRANSFORM }),
+        ..Material::default()
+    }
+}
+
+/// A quad from (−1, −1, z) to (1, 1, z) facing +z; uv (0, 0) at the top-left corner (−1, 1).
+fn quad(z: f32, material: u32, uv: bool) -> [Triangle; 2] {
+    let p = [Vec3::new(-1.0, 1.0, z), Vec3::new(1.0, 1.0, z), Vec3::new(1.0, -1.0, z), Vec3::new(-1.0, -1.0, z)];
+    let t = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
+    let tri = |i: [usize; 3]| Triangle {
+        positions: i.map(|k| p[k]),
+        normals: [Vec3::Z; 3],
+        uvs: uv.then(|| i.map(|k| t[k])),
+        material,
+    };
+    [tri([0, 2, 1]), tri([0, 3, 2])]
+}
+
+fn textured_scene(sampler: Sampler) -> Scene {
+    let mut s = common::scene_from(&[]);
+    s.triangles = quad(0.0, 0, true).to_vec();
+    s.materials = vec![textured_material(sampler)];
+    s.images = vec![image3()];
+    s
+}
+
+const NEAREST_REPEAT: Sampler = Sampler { wrap_s: Wrap::Repeat, wrap_t: Wrap::Repeat, filter: Filter::Nearest };
+
+fn lut(v: u32) -> f32 {
+    texture::srgb_lut()[v as usize]
+}
+
+#[test]
+fn srgb_table_matches_the_transfer_function() {
+    let t = texture::srgb_lut();
+    assert_eq!(t[0], 0.0);
+    assert_eq!(t[255], 1.0);
+    assert!((t[128] - 0.215_860_5).abs() < 1e-6);
+    assert!(t.windows(2).all(|w| w[0] < w[1]));
+}
+
+#[test]
+fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
+    let smp = |ws, wt, f| Sampler { wrap_s: ws, wrap_t: wt, filter: f };
+    let g = SceneGeometry::new(&textured_scene(NEAREST_REPEAT), BvhPreset::Fast);
+    let bits = |s: Sampler| g.materials[0].sampler_bits & !0x1f | s.wrap_s as u32 | (s.wrap_t as u32) << 2 | (s.filter as u32) << 4;
+    let texel = |x: u32, y: u32| Vec4::new(lut(40 * x + 10), lut(40 * y + 20), lut(if x == 0 && y == 0 { 200 } else { 5 }), 1.0);
+    // Texel centres, nearest and bilinear: exactly the texel's linear value.
+    for f in [Filter::Nearest, Filter::Linear] {
+        for (x, y) in [(0, 0), (1, 2), (2, 1)] {
+            let uv = Vec2::new((x as f32 + 0.5) / 3.0, (y as f32 + 0.5) / 3.0);
+            assert_eq!(texture::sample(&g, 0, bits(smp(Wrap::Repeat, Wrap::Repeat, f)), uv), texel(x, y), "{f:?} ({x},{y})");
+        }
+    }
+    // Top-left texel is v = 0: row 0 of the image.
+    assert_eq!(texture::sample(&g, 0, bits(NEAREST_REPEAT), Vec2::new(0.1, 0.1)).z, lut(200));
+    // Borders: u just outside [0, 1] on each side.
+    let row = 0.5;
+    for (mode, left, right) in [(Wrap::Repeat, 2, 0), (Wrap::ClampToEdge, 0, 2), (Wrap::MirroredRepeat, 0, 2)] {
+        let b = bits(smp(mode, Wrap::Repeat, Filter::Nearest));
+        assert_eq!(texture::sample(&g, 0, b, Vec2::new(-0.1, row)), texel(left, 1), "{mode:?} left");
+        assert_eq!(texture::sample(&g, 0, b, Vec2::new(1.2, row)), texel(right, 1), "{mode:?} right");
+    }
+    // Mirrored repeat one period out: u in (1, 2) runs backwards.
+    let m = bits(smp(Wrap::MirroredRepeat, Wrap::Repeat, Filter::Nearest));
+    assert_eq!(texture::sample(&g, 0, m, Vec2::new(1.1, row)), texel(2, 1));
+    assert_eq!(texture::sample(&g, 0, m, Vec2::new(1.9, row)), texel(0, 1));
+    // Bilinear exactly on the edge between texels 0 and 1: their mean.
+    let b = bits(smp(Wrap::Repeat, Wrap::Repeat, Filter::Linear));
+    let mid = texture::sample(&g, 0, b, Vec2::new(1.0 / 3.0, 0.5 / 3.0));
+    let expect = texel(0, 0) * 0.5 + texel(1, 0) * 0.5;
+    assert!((mid - expect).abs().max_element() < 1e-7, "{mid} vs {expect}");
+    // Bilinear across the repeat seam at u = 0 mixes the last and first columns.
+    let seam = texture::sample(&g, 0, b, Vec2::new(0.0, 0.5));
+    assert!((seam - (texel(2, 1) * 0.5 + texel(0, 1) * 0.5)).abs().max_element() < 1e-7);
+}
+
+/// Corner pixels of a render where the quad fills the frame show the corner texels, with the
+/// radiance of the shading formula, on both engines.
+#[test]
+fn rendered_orientation_and_texel_values_on_both_engines() {
+    let mut scene = textured_scene(NEAREST_REPEAT);
+    let power = 100.0f32;
+    scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 2.0), Vec3::splat(power))];
+    // tan(vfov/2) = 1/2 at distance 2: the quad spans the frame exactly.
+    let cam = Camera { eye: Vec3::new(0.0, 0.0, 2.0), target: Vec3::ZERO, up: Vec3::Y, vfov: 2.0 * 0.5f32.atan() };
+    let (w, h) = (6u32, 6u32);
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    let mut g = gpu();
+    g.set_scene(&geom).unwrap();
+    for accel in [Accel::Array, Accel::Bvh] {
+        let s = RenderSettings::new(w, h, 1, accel);
+        let images = [cpu.render(&s, &cam, None).unwrap(), g.render(&s, &cam).unwrap().image];
+        for img in &images {
+            for (x, y, tx, ty) in [(0, 0, 0, 0), (w - 1, 0, 2, 0), (0, h - 1, 0, 2), (w - 1, h - 1, 2, 2)] {
+                // The hit point in the plane z = 0 and the formula in f64.
+                let r = cam.frame(w, h).ray(x, y);
+                let t = -r.origin.z as f64 / r.dir.z as f64;
+                let p = [r.origin.x as f64 + t * r.dir.x as f64, r.origin.y as f64 + t * r.dir.y as f64];
+                let d2 = p[0] * p[0] + p[1] * p[1] + 4.0;
+                let cos = 2.0 / d2.sqrt();
+                let k = [lut(40 * tx + 10), lut(40 * ty + 20), lut(if tx == 0 && ty == 0 { 200 } else { 5 })];
+                let l = img.get(x, y).to_array();
+                for c in 0..3 {
+                    let e = power as f64 / (4.0 * std::f64::consts::PI * d2) * cos * k[c] as f64 / std::f64::consts::PI;
+                    assert!(((l[c] as f64 - e) / e).abs() < 1e-5, "{accel:?} pixel ({x},{y}) channel {c}: {} vs {e}", l[c]);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
+    // Front quad: a 2×1 texture whose left texel is transparent; behind it, an untextured quad.
+    let mut scene = common::scene_from(&[]);
+    scene.triangles = quad(0.0, 0, true).into_iter().chain(quad(-1.0, 1, false)).collect();
+    scene.materials = vec![
+        Material { alpha_mode: AlphaMode::Mask, alpha_cutoff: 0.5, double_sided: true, ..textured_material(NEAREST_REPEAT) },
+        Material { base_color: [0.2, 0.9, 0.2, 1.0], ..Material::default() },
+    ];
+    scene.images = vec![Image { name: "hole".into(), width: 2, height: 1, texels: vec![px(255, 0, 0, 0), px(255, 0, 0, 255)] }];
+    scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
+    // The frame (±0.79 × ±0.39 at the front quad) lies inside both quads.
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let (w, h) = (16u32, 8u32);
+    let f = cam.frame(w, h);
+    let mut g = gpu();
+    g.set_scene(&geom).unwrap();
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    for accel in [Accel::Array, Accel::Bvh] {
+        let s = RenderSettings::new(w, h, 1, accel);
+        let gr = g.render(&s, &cam).unwrap();
+        let cimg = cpu.render(&s, &cam, None).unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                let hit = geom.closest_hit(&f.ray(x, y), accel).map(|h| h.prim);
+                // Triangles 0, 1: front quad; 2, 3: back quad.
+                let expect_back = x < w / 2;
+                assert_eq!(hit.map(|p| p >= 2), Some(expect_back), "cpu {accel:?} ({x},{y})");
+                assert_eq!(gr.hit_ids[(y * w + x) as usize], hit.unwrap(), "gpu {accel:?} ({x},{y})");
+                let c = cimg.get(x, y);
+                assert_eq!(c.y > c.x, expect_back, "back quad is green, front red");
+            }
+        }
+        assert!(gr.image == cimg, "{accel:?}: GPU and CPU images differ");
+    }
+}
+
+fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
+    let cam = scene.camera(None).unwrap();
+    if scene.lights.is_empty() {
+        let d = (cam.eye - cam.target).length();
+        scene.lights = vec![Light::point(cam.eye + Vec3::new(0.3, 0.5, 0.2) * d, Vec3::splat(20.0 * d * d))];
+    }
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    assert!(geom.textured(), "{name} is textured");
+    let mut g = gpu();
+    g.set_scene(&geom).unwrap();
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    let f = cam.frame(w, h);
+    for accel in [Accel::Array, Accel::Bvh] {
+        let s = RenderSettings::new(w, h, 2, accel);
+        let reference = cpu.render(&s, &cam, None).unwrap();
+        let gr = g.render(&s, &cam).unwrap();
+        let ids: Vec<u32> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| geom.closest_hit(&f.ray(x, y), accel).map_or(u32::MAX, |h| h.prim)).collect();
+        let same = ids.iter().zip(&gr.hit_ids).filter(|(a, b)| a == b).count() as f64 / ids.len() as f64;
+        let (mut num, mut den) = (0f64, 0f64);
+        for (p, q) in gr.image.pixels.iter().zip(&reference.pixels) {
+            num += (*p - *q).length_squared() as f64;
+            den += q.length_squared() as f64;
+        }
+        assert!(den > 0.0, "{name}: the reference image is not black");
+        let err = (num / den).sqrt();
+        assert!(same >= 0.9999 && err <= 1e-5, "{name} {accel:?}: same triangle {same}, relative RMSE {err:e}");
+        assert_eq!(gr.image.non_finite_count(), 0);
+    }
+}
+
+#[test]
+fn gpu_matches_cpu_on_textured_scenes() {
+    common::set_scene_path();
+    let d = common::shared_scenes();
+    parity_with_light("BoxTextured", Scene::load(&d.join("BoxTextured/glTF-Binary/BoxTextured.glb")).unwrap(), 48, 32);
+    parity_with_light("Duck", Scene::load(&d.join("Duck/glTF/Duck.gltf")).unwrap(), 48, 32);
+    parity_with_light("Dabrovic", Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap(), 64, 32);
+    parity_with_light("Crytek", Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap(), 32, 18);
+}
+
+/// Distinct images that base colours sample, counted from the glTF JSON itself.
+fn distinct_base_colour_images(path: &std::path::Path) -> usize {
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    let mut set = std::collections::BTreeSet::new();
+    for m in j["materials"].as_array().unwrap() {
+        if let Some(t) = m["pbrMetallicRoughness"]["baseColorTexture"]["index"].as_u64() {
+            set.insert(j["textures"][t as usize]["source"].as_u64().unwrap());
+        }
+    }
+    set.len()
+}
+
+#[test]
+fn only_base_colour_images_are_decoded() {
+    let d = common::shared_scenes();
+    for (file, expect) in [
+        ("sponza-crytek-capsaicin/Sponza.gltf", 24),
+        ("sponza-dabrovic/sponza.gltf", 11),
+        ("DamagedHelmet/glTF/DamagedHelmet.gltf", 1),
+    ] {
+        let path = d.join(file);
+        let s = Scene::load(&path).unwrap();
+        assert_eq!(s.images.len(), distinct_base_colour_images(&path), "{file}");
+        assert_eq!(s.images.len(), expect, "{file}");
+    }
+    // An untextured scene prepares no texel, UV or table data.
+    let g = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
+    assert!(!g.textured() && g.uvs.is_empty() && g.texels.is_empty() && g.srgb_lut.is_empty());
+}
+
+/// A glTF whose material samples `uri`.
+fn textured_gltf(uri: &str) -> String {
+    let tri = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(&tri, None, serde_json::json!([{"mesh": 0}]), &[0], serde_json::json!({}))).unwrap();
+    // TEXCOORD_0 reuses the first 24 bytes of the position data as 3 float pairs.
+    v["accessors"].as_array_mut().unwrap().push(serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC2"}));
+    v["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = 1.into();
+    v["meshes"][0]["primitives"][0]["material"] = 0.into();
+    v["materials"] = serde_json::json!([{"name": "brick", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+    v["textures"] = serde_json::json!([{"source": 0}]);
+    v["images"] = serde_json::json!([{"uri": uri}]);
+    v.to_string()
+}
+
+fn crc32(data: &[u8]) -> u32 {
+    let mut c = 0xffff_ffffu32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+        }
+    }
+    !c
+}
+
+#[test]
+fn missing_corrupt_and_huge_images_are_clear_errors() {
+    let tmp = common::TempDir::new("badimg");
+    let p = tmp.path("t.gltf");
+    let run = |extra: &[&str]| {
+        let out = tmp.path("o.png");
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
+            .args(["render", p.to_str().unwrap(), "-o", out.to_str().unwrap(), "--size", "8x8"])
+            .args(extra)
+            .output()
+            .unwrap();
+        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned(), out.exists())
+    };
+    // Missing file.
+    std::fs::write(&p, textured_gltf("nope.png")).unwrap();
+    let (code, err, out) = run(&[]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("images[0]") && err.contains("brick") && err.contains("nope.png") && !out, "{err}");
+    // With the flag: a loud warning and a magenta placeholder.
+    let (code, err, out) = run(&["--texture-placeholder"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("warning") && err.contains("placeholder") && out, "{err}");
+    // Corrupt image.
+    std::fs::write(tmp.path("bad.png"), b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
+    std::fs::write(&p, textured_gltf("bad.png")).unwrap();
+    let (code, err, _) = run(&[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("images[0]") && err.contains("cannot"), "{err}");
+    // A PNG header claiming 100000×100000: refused from the header, nothing decoded.
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(100_000u32.to_be_bytes());
+    ihdr.extend(100_000u32.to_be_bytes());
+    ihdr.extend([8, 6, 0, 0, 0]);
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    png.extend(13u32.to_be_bytes());
+    png.extend(&ihdr);
+    png.extend(crc32(&ihdr).to_be_bytes());
+    // An empty IDAT and IEND: a well-formed header, no pixel data at all.
+    for chunk in [&b"IDAT"[..], &b"IEND"[..]] {
+        png.extend(0u32.to_be_bytes());
+        png.extend(chunk);
+        png.extend(crc32(chunk).to_be_bytes());
+    }
+    std::fs::write(tmp.path("huge.png"), &png).unwrap();
+    std::fs::write(&p, textured_gltf("huge.png")).unwrap();
+    let (code, err, _) = run(&[]);
+    assert_eq!(code, Some(1));
+    assert!(err.contains("100000x100000") && err.contains("refused"), "{err}");
+    assert!(!err.contains("panicked"));
+}
