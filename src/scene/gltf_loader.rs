@@ -77,6 +77,7 @@ pub fn load_from_bytes(
             background: Vec3::ZERO,
             source_bytes: buffers.iter().map(|b| b.len() as u64).sum(),
             warnings: vec![],
+            decode_seconds: 0.0,
         },
         default_material: None,
     };
@@ -116,38 +117,52 @@ fn decode_used_images(
     for t in &scene.triangles {
         used[t.material as usize] = true;
     }
+    // Each image once, in order of first use; decoded in parallel.
+    let mut order: Vec<(u32, String)> = Vec::new();
     let mut remap: std::collections::BTreeMap<u32, u32> = Default::default();
-    let material_names: Vec<String> = scene.materials.iter().map(|m| m.name.clone()).collect();
     for (mi, m) in scene.materials.iter_mut().enumerate() {
-        let Some(tex) = &mut m.base_color_texture else {
-            continue;
-        };
+        let Some(tex) = &mut m.base_color_texture else { continue };
         if !used[mi] {
             m.base_color_texture = None;
             continue;
         }
-        if let Some(&i) = remap.get(&tex.image) {
-            tex.image = i;
-            continue;
-        }
-        let gi = doc
-            .images()
-            .nth(tex.image as usize)
-            .expect("validated index");
-        let element = format!(
-            "images[{}]{} (base colour of material '{}')",
-            gi.index(),
-            gi.name().map(|n| format!(" '{n}'")).unwrap_or_default(),
-            material_names[mi]
-        );
-        let decoded = read_image_bytes(&gi, buffers, path, base_dir, &element)
-            .and_then(|bytes| decode_image(&bytes, path, &element));
-        let image = match decoded {
+        let next = remap.len() as u32;
+        let new = *remap.entry(tex.image).or_insert_with(|| {
+            let gi = doc.images().nth(tex.image as usize).expect("validated index");
+            let element = format!(
+                "images[{}]{} (base colour of material '{}')",
+                gi.index(),
+                gi.name().map(|n| format!(" '{n}'")).unwrap_or_default(),
+                m.name
+            );
+            order.push((tex.image, element));
+            next
+        });
+        tex.image = new;
+    }
+    use rayon::prelude::*;
+    let decoded: Vec<Result<Image>> = order
+        .par_iter()
+        .map(|(gi, element)| {
+            let gi = doc.images().nth(*gi as usize).expect("validated index");
+            let name = gi
+                .name()
+                .or(match gi.source() {
+                    gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => Some(uri),
+                    _ => None,
+                })
+                .unwrap_or("image")
+                .to_string();
+            read_image_bytes(&gi, buffers, path, base_dir, element)
+                .and_then(|bytes| decode_image(&bytes, path, element))
+                .map(|img| Image { name, ..img })
+        })
+        .collect();
+    for d in decoded {
+        let image = match d {
             Ok(img) => img,
             Err(e) if options.texture_placeholder => {
-                scene
-                    .warnings
-                    .push(format!("{e}; using a magenta placeholder"));
+                scene.warnings.push(format!("{e}; using a magenta placeholder"));
                 Image {
                     name: "placeholder".into(),
                     width: 1,
@@ -157,20 +172,7 @@ fn decode_used_images(
             }
             Err(e) => return Err(e),
         };
-        let new = scene.images.len() as u32;
-        scene.images.push(Image {
-            name: gi
-                .name()
-                .or(match gi.source() {
-                    gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => Some(uri),
-                    _ => None,
-                })
-                .unwrap_or("image")
-                .to_string(),
-            ..image
-        });
-        remap.insert(tex.image, new);
-        tex.image = new;
+        scene.images.push(image);
     }
     Ok(())
 }

@@ -216,6 +216,8 @@ pub struct Scene {
     pub source_bytes: u64,
     /// Things skipped while loading (lines, directional lights, …), for the user to see.
     pub warnings: Vec<String>,
+    /// Seconds spent reading and decoding base-colour images (part of loading).
+    pub decode_seconds: f64,
 }
 
 impl Scene {

@@ -52,6 +52,7 @@ pub fn scene_from(tris: &[[Vec3; 3]]) -> Scene {
         background: Vec3::ZERO,
         source_bytes: 0,
         warnings: vec![],
+        decode_seconds: 0.0,
     }
 }
 
