@@ -107,12 +107,18 @@ struct Hit {
     bary: vec3<f32>,
 }
 
-// Closest hit so far: ties go to the smaller scene triangle index.
-fn test_triangle(r: ShearedRay, slot: u32, best: ptr<function, Hit>) {
+// Closest hit so far: ties go to the smaller scene triangle index. Only hits after the lower
+// bound (lo_t, lo_prim) in (t, triangle) order count. The BVH walk leaves alpha masks out
+// (`check_alpha` false) and the kernel restarts past a cut-out hit, so the walk carries no
+// texture code: llvmpipe executes both sides of a branch under a lane mask, and texture code in
+// this loop cost 5x. The array loop tests alpha inline instead, because llvmpipe's loop budget
+// (65 535 iterations per invocation, all loops together) does not allow restarting it.
+fn test_triangle(r: ShearedRay, slot: u32, best: ptr<function, Hit>, lo_t: f32, lo_prim: u32, check_alpha: bool) {
     let tri = triangles[slot];
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, (*best).t);
-    if h.hit && (!(*best).found || h.t < (*best).t || (h.t == (*best).t && tri.prim < (*best).prim)) {
-        if alpha_passes(tri, h.bary) {
+    let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
+    if h.hit && after && (!(*best).found || h.t < (*best).t || (h.t == (*best).t && tri.prim < (*best).prim)) {
+        if !check_alpha || alpha_passes(tri, h.bary) {
             (*best) = Hit(true, h.t, tri.prim, slot, h.bary);
         }
     }
@@ -122,30 +128,30 @@ fn no_hit() -> Hit {
     return Hit(false, F32_MAX, INVALID_INDEX, 0u, vec3<f32>(0.0));
 }
 
-// llvmpipe cuts every loop short after 65 535 iterations in total (gallivm's loop limiter,
-// LP_MAX_TGSI_LOOP_ITERATIONS), so the exhaustive loop tests eight triangles per iteration:
-// exact up to 524 280 triangles there. The host refuses larger array renders on llvmpipe.
-fn closest_hit_array(r: ShearedRay) -> Hit {
+// llvmpipe stops loops after 65 535 iterations per invocation, all loops together (gallivm's
+// loop limiter, LP_MAX_TGSI_LOOP_ITERATIONS), so the exhaustive loop tests eight triangles per
+// iteration: exact up to 524 280 triangles there. The host refuses larger array renders there.
+fn closest_hit_array(r: ShearedRay, lo_t: f32, lo_prim: u32) -> Hit {
     var best = no_hit();
     let n = params.tri_count;
     var slot = 0u;
     for (; slot + 8u <= n; slot += 8u) {
-        test_triangle(r, slot, &best);
-        test_triangle(r, slot + 1u, &best);
-        test_triangle(r, slot + 2u, &best);
-        test_triangle(r, slot + 3u, &best);
-        test_triangle(r, slot + 4u, &best);
-        test_triangle(r, slot + 5u, &best);
-        test_triangle(r, slot + 6u, &best);
-        test_triangle(r, slot + 7u, &best);
+        test_triangle(r, slot, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 1u, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 2u, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 3u, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 4u, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 5u, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 6u, &best, lo_t, lo_prim, true);
+        test_triangle(r, slot + 7u, &best, lo_t, lo_prim, true);
     }
     for (; slot < n; slot++) {
-        test_triangle(r, slot, &best);
+        test_triangle(r, slot, &best, lo_t, lo_prim, true);
     }
     return best;
 }
 
-fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>) -> Hit {
+fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hit {
     var best = no_hit();
     let inv = safe_inverse(dir);
     var stack: array<u32, MAX_DEPTH>;
@@ -163,7 +169,7 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>) -> Hit {
         if tl >= 0.0 && n.left_child != INVALID_INDEX {
             if n.left_count > 0u {
                 for (var s = n.left_child; s < n.left_child + n.left_count; s++) {
-                    test_triangle(r, s, &best);
+                    test_triangle(r, s, &best, lo_t, lo_prim, false);
                 }
             } else {
                 next0 = n.left_child;
@@ -174,7 +180,7 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>) -> Hit {
         if tr >= 0.0 && n.right_child != INVALID_INDEX {
             if n.right_count > 0u {
                 for (var s = n.right_child; s < n.right_child + n.right_count; s++) {
-                    test_triangle(r, s, &best);
+                    test_triangle(r, s, &best, lo_t, lo_prim, false);
                 }
             } else if count == 0u {
                 next0 = n.right_child;

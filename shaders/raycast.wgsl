@@ -15,11 +15,22 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let d = params.forward + u * params.right + v * params.true_up;
     let dir = d / length(d);
     let r = make_sheared(params.eye, dir);
+    // Closest hit that is not cut out by an alpha mask: trace, and while the hit is cut out,
+    // trace again for the next hit after it in (t, triangle) order.
     var hit: Hit;
-    if USE_BVH {
-        hit = closest_hit_bvh(r, dir);
-    } else {
-        hit = closest_hit_array(r);
+    var lo_t = 0.0;
+    var lo_prim = INVALID_INDEX;
+    loop {
+        if USE_BVH {
+            hit = closest_hit_bvh(r, dir, lo_t, lo_prim);
+        } else {
+            hit = closest_hit_array(r, lo_t, lo_prim);
+        }
+        if !hit.found || alpha_passes(triangles[hit.slot], hit.bary) {
+            break;
+        }
+        lo_t = hit.t;
+        lo_prim = hit.prim;
     }
     var l = params.background;
     if hit.found {

@@ -110,6 +110,9 @@ pub(crate) struct SceneArgs {
     /// Render missing or unreadable base-colour images as magenta (with a warning) instead of failing.
     #[arg(long)]
     pub texture_placeholder: bool,
+    /// Ignore base-colour textures (materials keep their colour factors; no image is read).
+    #[arg(long)]
+    pub no_textures: bool,
 }
 
 #[derive(Args)]
@@ -187,6 +190,7 @@ impl SceneArgs {
     pub fn load(&self) -> Result<Scene> {
         let options = eyerays::scene::LoadOptions {
             texture_placeholder: self.texture_placeholder,
+            no_textures: self.no_textures,
         };
         let mut scene = match &self.scene {
             Some(p) => Scene::load_with(p, &options)?,
@@ -429,7 +433,13 @@ pub(crate) fn peak_memory_bytes() -> Option<u64> {
 }
 
 fn info(path: &Path, json: bool, texture_placeholder: bool) -> Result<()> {
-    let scene = Scene::load_with(path, &eyerays::scene::LoadOptions { texture_placeholder })?;
+    let scene = Scene::load_with(
+        path,
+        &eyerays::scene::LoadOptions {
+            texture_placeholder,
+            no_textures: false,
+        },
+    )?;
     for w in &scene.warnings {
         eprintln!("eyerays: warning: {w}");
     }
@@ -480,7 +490,10 @@ fn info(path: &Path, json: bool, texture_placeholder: bool) -> Result<()> {
                 m.name, m.base_color, m.alpha_mode
             );
         }
-        println!("textures   {} decoded (base colour only)", scene.images.len());
+        println!(
+            "textures   {} decoded (base colour only)",
+            scene.images.len()
+        );
         for (i, im) in scene.images.iter().enumerate() {
             println!("  {i}: {} {}x{}", im.name, im.width, im.height);
         }

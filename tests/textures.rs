@@ -18,8 +18,11 @@ use glam::{Vec2, Vec3, Vec4};
 
 fn gpu() -> GpuEngine {
     let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
-    GpuEngine::new(&GpuOptions { device: Some(DeviceSelector::Name(name)), ..Default::default() })
-        .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
+    GpuEngine::new(&GpuOptions {
+        device: Some(DeviceSelector::Name(name)),
+        ..Default::default()
+    })
+    .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
 }
 
 /// RGBA8 texel as the packed u32 the scene stores.
@@ -30,22 +33,51 @@ fn px(r: u8, g: u8, b: u8, a: u8) -> u32 {
 /// 3×3 image with distinct texels: red = 40·x + 10, green = 40·y + 20, blue = 200 at (0, 0).
 fn image3() -> Image {
     let texels = (0..3)
-        .flat_map(|y| (0..3).map(move |x| px(40 * x + 10, 40 * y + 20, if x == 0 && y == 0 { 200 } else { 5 }, 255)))
+        .flat_map(|y| {
+            (0..3).map(move |x| {
+                px(
+                    40 * x + 10,
+                    40 * y + 20,
+                    if x == 0 && y == 0 { 200 } else { 5 },
+                    255,
+                )
+            })
+        })
         .collect();
-    Image { name: "test".into(), width: 3, height: 3, texels }
+    Image {
+        name: "test".into(),
+        width: 3,
+        height: 3,
+        texels,
+    }
 }
 
 fn textured_material(sampler: Sampler) -> Material {
     Material {
-        base_color_texture: Some(TextureRef { image: 0, sampler, tex_coord: 0, transform: IDENTITY_UV_TRANSFORM }),
+        base_color_texture: Some(TextureRef {
+            image: 0,
+            sampler,
+            tex_coord: 0,
+            transform: IDENTITY_UV_TRANSFORM,
+        }),
         ..Material::default()
     }
 }
 
 /// A quad from (−1, −1, z) to (1, 1, z) facing +z; uv (0, 0) at the top-left corner (−1, 1).
 fn quad(z: f32, material: u32, uv: bool) -> [Triangle; 2] {
-    let p = [Vec3::new(-1.0, 1.0, z), Vec3::new(1.0, 1.0, z), Vec3::new(1.0, -1.0, z), Vec3::new(-1.0, -1.0, z)];
-    let t = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0), Vec2::new(0.0, 1.0)];
+    let p = [
+        Vec3::new(-1.0, 1.0, z),
+        Vec3::new(1.0, 1.0, z),
+        Vec3::new(1.0, -1.0, z),
+        Vec3::new(-1.0, -1.0, z),
+    ];
+    let t = [
+        Vec2::new(0.0, 0.0),
+        Vec2::new(1.0, 0.0),
+        Vec2::new(1.0, 1.0),
+        Vec2::new(0.0, 1.0),
+    ];
     let tri = |i: [usize; 3]| Triangle {
         positions: i.map(|k| p[k]),
         normals: [Vec3::Z; 3],
@@ -63,7 +95,11 @@ fn textured_scene(sampler: Sampler) -> Scene {
     s
 }
 
-const NEAREST_REPEAT: Sampler = Sampler { wrap_s: Wrap::Repeat, wrap_t: Wrap::Repeat, filter: Filter::Nearest };
+const NEAREST_REPEAT: Sampler = Sampler {
+    wrap_s: Wrap::Repeat,
+    wrap_t: Wrap::Repeat,
+    filter: Filter::Nearest,
+};
 
 fn lut(v: u32) -> f32 {
     texture::srgb_lut()[v as usize]
@@ -80,25 +116,60 @@ fn srgb_table_matches_the_transfer_function() {
 
 #[test]
 fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
-    let smp = |ws, wt, f| Sampler { wrap_s: ws, wrap_t: wt, filter: f };
+    let smp = |ws, wt, f| Sampler {
+        wrap_s: ws,
+        wrap_t: wt,
+        filter: f,
+    };
     let g = SceneGeometry::new(&textured_scene(NEAREST_REPEAT), BvhPreset::Fast);
-    let bits = |s: Sampler| g.materials[0].sampler_bits & !0x1f | s.wrap_s as u32 | (s.wrap_t as u32) << 2 | (s.filter as u32) << 4;
-    let texel = |x: u32, y: u32| Vec4::new(lut(40 * x + 10), lut(40 * y + 20), lut(if x == 0 && y == 0 { 200 } else { 5 }), 1.0);
+    let bits = |s: Sampler| {
+        g.materials[0].sampler_bits & !0x1f
+            | s.wrap_s as u32
+            | (s.wrap_t as u32) << 2
+            | (s.filter as u32) << 4
+    };
+    let texel = |x: u32, y: u32| {
+        Vec4::new(
+            lut(40 * x + 10),
+            lut(40 * y + 20),
+            lut(if x == 0 && y == 0 { 200 } else { 5 }),
+            1.0,
+        )
+    };
     // Texel centres, nearest and bilinear: exactly the texel's linear value.
     for f in [Filter::Nearest, Filter::Linear] {
         for (x, y) in [(0, 0), (1, 2), (2, 1)] {
             let uv = Vec2::new((x as f32 + 0.5) / 3.0, (y as f32 + 0.5) / 3.0);
-            assert_eq!(texture::sample(&g, 0, bits(smp(Wrap::Repeat, Wrap::Repeat, f)), uv), texel(x, y), "{f:?} ({x},{y})");
+            assert_eq!(
+                texture::sample(&g, 0, bits(smp(Wrap::Repeat, Wrap::Repeat, f)), uv),
+                texel(x, y),
+                "{f:?} ({x},{y})"
+            );
         }
     }
     // Top-left texel is v = 0: row 0 of the image.
-    assert_eq!(texture::sample(&g, 0, bits(NEAREST_REPEAT), Vec2::new(0.1, 0.1)).z, lut(200));
+    assert_eq!(
+        texture::sample(&g, 0, bits(NEAREST_REPEAT), Vec2::new(0.1, 0.1)).z,
+        lut(200)
+    );
     // Borders: u just outside [0, 1] on each side.
     let row = 0.5;
-    for (mode, left, right) in [(Wrap::Repeat, 2, 0), (Wrap::ClampToEdge, 0, 2), (Wrap::MirroredRepeat, 0, 2)] {
+    for (mode, left, right) in [
+        (Wrap::Repeat, 2, 0),
+        (Wrap::ClampToEdge, 0, 2),
+        (Wrap::MirroredRepeat, 0, 2),
+    ] {
         let b = bits(smp(mode, Wrap::Repeat, Filter::Nearest));
-        assert_eq!(texture::sample(&g, 0, b, Vec2::new(-0.1, row)), texel(left, 1), "{mode:?} left");
-        assert_eq!(texture::sample(&g, 0, b, Vec2::new(1.2, row)), texel(right, 1), "{mode:?} right");
+        assert_eq!(
+            texture::sample(&g, 0, b, Vec2::new(-0.1, row)),
+            texel(left, 1),
+            "{mode:?} left"
+        );
+        assert_eq!(
+            texture::sample(&g, 0, b, Vec2::new(1.2, row)),
+            texel(right, 1),
+            "{mode:?} right"
+        );
     }
     // Mirrored repeat one period out: u in (1, 2) runs backwards.
     let m = bits(smp(Wrap::MirroredRepeat, Wrap::Repeat, Filter::Nearest));
@@ -108,10 +179,18 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
     let b = bits(smp(Wrap::Repeat, Wrap::Repeat, Filter::Linear));
     let mid = texture::sample(&g, 0, b, Vec2::new(1.0 / 3.0, 0.5 / 3.0));
     let expect = texel(0, 0) * 0.5 + texel(1, 0) * 0.5;
-    assert!((mid - expect).abs().max_element() < 1e-7, "{mid} vs {expect}");
+    assert!(
+        (mid - expect).abs().max_element() < 1e-7,
+        "{mid} vs {expect}"
+    );
     // Bilinear across the repeat seam at u = 0 mixes the last and first columns.
     let seam = texture::sample(&g, 0, b, Vec2::new(0.0, 0.5));
-    assert!((seam - (texel(2, 1) * 0.5 + texel(0, 1) * 0.5)).abs().max_element() < 1e-7);
+    assert!(
+        (seam - (texel(2, 1) * 0.5 + texel(0, 1) * 0.5))
+            .abs()
+            .max_element()
+            < 1e-7
+    );
 }
 
 /// Corner pixels of a render where the quad fills the frame show the corner texels, with the
@@ -122,7 +201,12 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
     let power = 100.0f32;
     scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 2.0), Vec3::splat(power))];
     // tan(vfov/2) = 1/2 at distance 2: the quad spans the frame exactly.
-    let cam = Camera { eye: Vec3::new(0.0, 0.0, 2.0), target: Vec3::ZERO, up: Vec3::Y, vfov: 2.0 * 0.5f32.atan() };
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.0, 2.0),
+        target: Vec3::ZERO,
+        up: Vec3::Y,
+        vfov: 2.0 * 0.5f32.atan(),
+    };
     let (w, h) = (6u32, 6u32);
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     let mut cpu = RayTracer::new();
@@ -131,20 +215,40 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
     g.set_scene(&geom).unwrap();
     for accel in [Accel::Array, Accel::Bvh] {
         let s = RenderSettings::new(w, h, 1, accel);
-        let images = [cpu.render(&s, &cam, None).unwrap(), g.render(&s, &cam).unwrap().image];
+        let images = [
+            cpu.render(&s, &cam, None).unwrap(),
+            g.render(&s, &cam).unwrap().image,
+        ];
         for img in &images {
-            for (x, y, tx, ty) in [(0, 0, 0, 0), (w - 1, 0, 2, 0), (0, h - 1, 0, 2), (w - 1, h - 1, 2, 2)] {
+            for (x, y, tx, ty) in [
+                (0, 0, 0, 0),
+                (w - 1, 0, 2, 0),
+                (0, h - 1, 0, 2),
+                (w - 1, h - 1, 2, 2),
+            ] {
                 // The hit point in the plane z = 0 and the formula in f64.
                 let r = cam.frame(w, h).ray(x, y);
                 let t = -r.origin.z as f64 / r.dir.z as f64;
-                let p = [r.origin.x as f64 + t * r.dir.x as f64, r.origin.y as f64 + t * r.dir.y as f64];
+                let p = [
+                    r.origin.x as f64 + t * r.dir.x as f64,
+                    r.origin.y as f64 + t * r.dir.y as f64,
+                ];
                 let d2 = p[0] * p[0] + p[1] * p[1] + 4.0;
                 let cos = 2.0 / d2.sqrt();
-                let k = [lut(40 * tx + 10), lut(40 * ty + 20), lut(if tx == 0 && ty == 0 { 200 } else { 5 })];
+                let k = [
+                    lut(40 * tx + 10),
+                    lut(40 * ty + 20),
+                    lut(if tx == 0 && ty == 0 { 200 } else { 5 }),
+                ];
                 let l = img.get(x, y).to_array();
                 for c in 0..3 {
-                    let e = power as f64 / (4.0 * std::f64::consts::PI * d2) * cos * k[c] as f64 / std::f64::consts::PI;
-                    assert!(((l[c] as f64 - e) / e).abs() < 1e-5, "{accel:?} pixel ({x},{y}) channel {c}: {} vs {e}", l[c]);
+                    let e = power as f64 / (4.0 * std::f64::consts::PI * d2) * cos * k[c] as f64
+                        / std::f64::consts::PI;
+                    assert!(
+                        ((l[c] as f64 - e) / e).abs() < 1e-5,
+                        "{accel:?} pixel ({x},{y}) channel {c}: {} vs {e}",
+                        l[c]
+                    );
                 }
             }
         }
@@ -155,12 +259,28 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
 fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
     // Front quad: a 2×1 texture whose left texel is transparent; behind it, an untextured quad.
     let mut scene = common::scene_from(&[]);
-    scene.triangles = quad(0.0, 0, true).into_iter().chain(quad(-1.0, 1, false)).collect();
+    scene.triangles = quad(0.0, 0, true)
+        .into_iter()
+        .chain(quad(-1.0, 1, false))
+        .collect();
     scene.materials = vec![
-        Material { alpha_mode: AlphaMode::Mask, alpha_cutoff: 0.5, double_sided: true, ..textured_material(NEAREST_REPEAT) },
-        Material { base_color: [0.2, 0.9, 0.2, 1.0], ..Material::default() },
+        Material {
+            alpha_mode: AlphaMode::Mask,
+            alpha_cutoff: 0.5,
+            double_sided: true,
+            ..textured_material(NEAREST_REPEAT)
+        },
+        Material {
+            base_color: [0.2, 0.9, 0.2, 1.0],
+            ..Material::default()
+        },
     ];
-    scene.images = vec![Image { name: "hole".into(), width: 2, height: 1, texels: vec![px(255, 0, 0, 0), px(255, 0, 0, 255)] }];
+    scene.images = vec![Image {
+        name: "hole".into(),
+        width: 2,
+        height: 1,
+        texels: vec![px(255, 0, 0, 0), px(255, 0, 0, 255)],
+    }];
     scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
     // The frame (±0.79 × ±0.39 at the front quad) lies inside both quads.
     let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
@@ -180,8 +300,16 @@ fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
                 let hit = geom.closest_hit(&f.ray(x, y), accel).map(|h| h.prim);
                 // Triangles 0, 1: front quad; 2, 3: back quad.
                 let expect_back = x < w / 2;
-                assert_eq!(hit.map(|p| p >= 2), Some(expect_back), "cpu {accel:?} ({x},{y})");
-                assert_eq!(gr.hit_ids[(y * w + x) as usize], hit.unwrap(), "gpu {accel:?} ({x},{y})");
+                assert_eq!(
+                    hit.map(|p| p >= 2),
+                    Some(expect_back),
+                    "cpu {accel:?} ({x},{y})"
+                );
+                assert_eq!(
+                    gr.hit_ids[(y * w + x) as usize],
+                    hit.unwrap(),
+                    "gpu {accel:?} ({x},{y})"
+                );
                 let c = cimg.get(x, y);
                 assert_eq!(c.y > c.x, expect_back, "back quad is green, front red");
             }
@@ -194,7 +322,10 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
     let cam = scene.camera(None).unwrap();
     if scene.lights.is_empty() {
         let d = (cam.eye - cam.target).length();
-        scene.lights = vec![Light::point(cam.eye + Vec3::new(0.3, 0.5, 0.2) * d, Vec3::splat(20.0 * d * d))];
+        scene.lights = vec![Light::point(
+            cam.eye + Vec3::new(0.3, 0.5, 0.2) * d,
+            Vec3::splat(20.0 * d * d),
+        )];
     }
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     assert!(geom.textured(), "{name} is textured");
@@ -207,9 +338,15 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
         let s = RenderSettings::new(w, h, 2, accel);
         let reference = cpu.render(&s, &cam, None).unwrap();
         let gr = g.render(&s, &cam).unwrap();
-        let ids: Vec<u32> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| geom.closest_hit(&f.ray(x, y), accel).map_or(u32::MAX, |h| h.prim)).collect();
-        let same = ids.iter().zip(&gr.hit_ids).filter(|(a, b)| a == b).count() as f64 / ids.len() as f64;
+        let ids: Vec<u32> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                geom.closest_hit(&f.ray(x, y), accel)
+                    .map_or(u32::MAX, |h| h.prim)
+            })
+            .collect();
+        let same =
+            ids.iter().zip(&gr.hit_ids).filter(|(a, b)| a == b).count() as f64 / ids.len() as f64;
         let (mut num, mut den) = (0f64, 0f64);
         for (p, q) in gr.image.pixels.iter().zip(&reference.pixels) {
             num += (*p - *q).length_squared() as f64;
@@ -217,7 +354,10 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
         }
         assert!(den > 0.0, "{name}: the reference image is not black");
         let err = (num / den).sqrt();
-        assert!(same >= 0.9999 && err <= 1e-5, "{name} {accel:?}: same triangle {same}, relative RMSE {err:e}");
+        assert!(
+            same >= 0.9999 && err <= 1e-5,
+            "{name} {accel:?}: same triangle {same}, relative RMSE {err:e}"
+        );
         assert_eq!(gr.image.non_finite_count(), 0);
     }
 }
@@ -226,10 +366,30 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
 fn gpu_matches_cpu_on_textured_scenes() {
     common::set_scene_path();
     let d = common::shared_scenes();
-    parity_with_light("BoxTextured", Scene::load(&d.join("BoxTextured/glTF-Binary/BoxTextured.glb")).unwrap(), 48, 32);
-    parity_with_light("Duck", Scene::load(&d.join("Duck/glTF/Duck.gltf")).unwrap(), 48, 32);
-    parity_with_light("Dabrovic", Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap(), 64, 32);
-    parity_with_light("Crytek", Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap(), 32, 18);
+    parity_with_light(
+        "BoxTextured",
+        Scene::load(&d.join("BoxTextured/glTF-Binary/BoxTextured.glb")).unwrap(),
+        48,
+        32,
+    );
+    parity_with_light(
+        "Duck",
+        Scene::load(&d.join("Duck/glTF/Duck.gltf")).unwrap(),
+        48,
+        32,
+    );
+    parity_with_light(
+        "Dabrovic",
+        Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap(),
+        64,
+        32,
+    );
+    parity_with_light(
+        "Crytek",
+        Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap(),
+        32,
+        18,
+    );
 }
 
 /// Distinct images that base colours sample, counted from the glTF JSON itself.
@@ -265,9 +425,18 @@ fn only_base_colour_images_are_decoded() {
 /// A glTF whose material samples `uri`.
 fn textured_gltf(uri: &str) -> String {
     let tri = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(&tri, None, serde_json::json!([{"mesh": 0}]), &[0], serde_json::json!({}))).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
+        &tri,
+        None,
+        serde_json::json!([{"mesh": 0}]),
+        &[0],
+        serde_json::json!({}),
+    ))
+    .unwrap();
     // TEXCOORD_0 reuses the first 24 bytes of the position data as 3 float pairs.
-    v["accessors"].as_array_mut().unwrap().push(serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC2"}));
+    v["accessors"].as_array_mut().unwrap().push(
+        serde_json::json!({"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC2"}),
+    );
     v["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = 1.into();
     v["meshes"][0]["primitives"][0]["material"] = 0.into();
     v["materials"] = serde_json::json!([{"name": "brick", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
@@ -281,7 +450,11 @@ fn crc32(data: &[u8]) -> u32 {
     for &b in data {
         c ^= b as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xedb8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xedb8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -294,21 +467,38 @@ fn missing_corrupt_and_huge_images_are_clear_errors() {
     let run = |extra: &[&str]| {
         let out = tmp.path("o.png");
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args(["render", p.to_str().unwrap(), "-o", out.to_str().unwrap(), "--size", "8x8"])
+            .args([
+                "render",
+                p.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+                "--size",
+                "8x8",
+            ])
             .args(extra)
             .output()
             .unwrap();
-        (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned(), out.exists())
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+            out.exists(),
+        )
     };
     // Missing file.
     std::fs::write(&p, textured_gltf("nope.png")).unwrap();
     let (code, err, out) = run(&[]);
     assert_eq!(code, Some(1), "{err}");
-    assert!(err.contains("images[0]") && err.contains("brick") && err.contains("nope.png") && !out, "{err}");
+    assert!(
+        err.contains("images[0]") && err.contains("brick") && err.contains("nope.png") && !out,
+        "{err}"
+    );
     // With the flag: a loud warning and a magenta placeholder.
     let (code, err, out) = run(&["--texture-placeholder"]);
     assert_eq!(code, Some(0), "{err}");
-    assert!(err.contains("warning") && err.contains("placeholder") && out, "{err}");
+    assert!(
+        err.contains("warning") && err.contains("placeholder") && out,
+        "{err}"
+    );
     // Corrupt image.
     std::fs::write(tmp.path("bad.png"), b"\x89PNG\r\n\x1a\nthis is not a png").unwrap();
     std::fs::write(&p, textured_gltf("bad.png")).unwrap();
@@ -334,6 +524,9 @@ fn missing_corrupt_and_huge_images_are_clear_errors() {
     std::fs::write(&p, textured_gltf("huge.png")).unwrap();
     let (code, err, _) = run(&[]);
     assert_eq!(code, Some(1));
-    assert!(err.contains("100000x100000") && err.contains("refused"), "{err}");
+    assert!(
+        err.contains("100000x100000") && err.contains("refused"),
+        "{err}"
+    );
     assert!(!err.contains("panicked"));
 }

@@ -181,17 +181,23 @@ fn triangle_lanes(
 ) {
     let tri = &geom.triangles[slot];
     if geom.materials[tri.material as usize].alpha_mode == crate::accel::layout::ALPHA_MASK {
-        // Cut-outs need the texture at each candidate hit: lane by lane.
-        for i in (0..N).filter(|&i| mask[i]) {
-            let s = if i < sheared.len() {
-                &sheared[i]
-            } else {
-                &sheared[0]
-            };
-            scalar_lane(geom, l, s, slot, i);
-        }
-        return;
+        triangle_lanes_impl::<true>(geom, l, sheared, slot, mask);
+    } else {
+        triangle_lanes_impl::<false>(geom, l, sheared, slot, mask);
     }
+}
+
+/// With `MASKED`, a lane's improving hit is committed only if the alpha mask keeps it (the
+/// texture is read for those lanes alone); without, commits are branch-free selects.
+#[inline(always)]
+fn triangle_lanes_impl<const MASKED: bool>(
+    geom: &SceneGeometry,
+    l: &mut Lanes,
+    sheared: &[ShearedRay],
+    slot: usize,
+    mask: &[bool; N],
+) {
+    let tri = &geom.triangles[slot];
     let o = l.origin;
     let a = Vec3::from(tri.v0) - o;
     let b = Vec3::from(tri.v1) - o;
@@ -202,6 +208,8 @@ fn triangle_lanes(
     let (ckx, cky, ckz) = (c[kx], c[ky], c[kz]);
     let prim = tri.prim;
     let mut redo = [false; N];
+    let mut improves = [false; N];
+    let mut cand = [[0.0f32; N]; 4];
     for i in 0..N {
         let (sx, sy, sz) = (l.sx[i], l.sy[i], l.sz[i]);
         let ax = akx - sx * akz;
@@ -226,12 +234,34 @@ fn triangle_lanes(
         let best = l.best_t[i];
         let ok = mask[i] && !zero && !outside && det != 0.0 && t > 0.0 && t <= best;
         let better = ok && (t < best || (t == best && prim < l.best_prim[i]));
-        l.best_t[i] = if better { t } else { best };
-        l.best_prim[i] = if better { prim } else { l.best_prim[i] };
-        l.best_slot[i] = if better { slot as u32 } else { l.best_slot[i] };
-        l.bary[0][i] = if better { u * inv_det } else { l.bary[0][i] };
-        l.bary[1][i] = if better { v * inv_det } else { l.bary[1][i] };
-        l.bary[2][i] = if better { w * inv_det } else { l.bary[2][i] };
+        let (bu, bv, bw) = (u * inv_det, v * inv_det, w * inv_det);
+        if MASKED {
+            improves[i] = better;
+            cand[0][i] = t;
+            cand[1][i] = bu;
+            cand[2][i] = bv;
+            cand[3][i] = bw;
+        } else {
+            l.best_t[i] = if better { t } else { best };
+            l.best_prim[i] = if better { prim } else { l.best_prim[i] };
+            l.best_slot[i] = if better { slot as u32 } else { l.best_slot[i] };
+            l.bary[0][i] = if better { bu } else { l.bary[0][i] };
+            l.bary[1][i] = if better { bv } else { l.bary[1][i] };
+            l.bary[2][i] = if better { bw } else { l.bary[2][i] };
+        }
+    }
+    if MASKED {
+        for i in (0..N).filter(|&i| improves[i]) {
+            let bary = [cand[1][i], cand[2][i], cand[3][i]];
+            if crate::texture::alpha_passes(geom, tri, bary) {
+                l.best_t[i] = cand[0][i];
+                l.best_prim[i] = prim;
+                l.best_slot[i] = slot as u32;
+                for k in 0..3 {
+                    l.bary[k][i] = bary[k];
+                }
+            }
+        }
     }
     for i in (0..N).filter(|&i| redo[i]) {
         let s = if i < sheared.len() {

@@ -92,6 +92,7 @@ pub fn load_from_bytes(
         }
     }
     let mut scene = loader.scene;
+    let t = std::time::Instant::now();
     decode_used_images(
         &gltf.document,
         &buffers,
@@ -100,6 +101,7 @@ pub fn load_from_bytes(
         options,
         &mut scene,
     )?;
+    scene.decode_seconds = t.elapsed().as_secs_f64();
     Ok(scene)
 }
 
@@ -113,6 +115,15 @@ fn decode_used_images(
     options: &LoadOptions,
     scene: &mut Scene,
 ) -> Result<()> {
+    if options.no_textures {
+        for m in &mut scene.materials {
+            m.base_color_texture = None;
+        }
+        for t in &mut scene.triangles {
+            t.uvs = None;
+        }
+        return Ok(());
+    }
     let mut used = vec![false; scene.materials.len()];
     for t in &scene.triangles {
         used[t.material as usize] = true;
@@ -121,14 +132,19 @@ fn decode_used_images(
     let mut order: Vec<(u32, String)> = Vec::new();
     let mut remap: std::collections::BTreeMap<u32, u32> = Default::default();
     for (mi, m) in scene.materials.iter_mut().enumerate() {
-        let Some(tex) = &mut m.base_color_texture else { continue };
+        let Some(tex) = &mut m.base_color_texture else {
+            continue;
+        };
         if !used[mi] {
             m.base_color_texture = None;
             continue;
         }
         let next = remap.len() as u32;
         let new = *remap.entry(tex.image).or_insert_with(|| {
-            let gi = doc.images().nth(tex.image as usize).expect("validated index");
+            let gi = doc
+                .images()
+                .nth(tex.image as usize)
+                .expect("validated index");
             let element = format!(
                 "images[{}]{} (base colour of material '{}')",
                 gi.index(),
@@ -162,7 +178,9 @@ fn decode_used_images(
         let image = match d {
             Ok(img) => img,
             Err(e) if options.texture_placeholder => {
-                scene.warnings.push(format!("{e}; using a magenta placeholder"));
+                scene
+                    .warnings
+                    .push(format!("{e}; using a magenta placeholder"));
                 Image {
                     name: "placeholder".into(),
                     width: 1,

@@ -196,6 +196,8 @@ pub struct LoadOptions {
     /// Replace a missing or unreadable base-colour image with a magenta placeholder (with a
     /// warning) instead of failing.
     pub texture_placeholder: bool,
+    /// Ignore base-colour textures: materials keep their factors and no image is read.
+    pub no_textures: bool,
 }
 
 /// A loaded scene: flattened world-space triangles, materials, lights and cameras.
