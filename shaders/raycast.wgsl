@@ -3,20 +3,9 @@
 
 override USE_BVH: bool = true;
 
-@compute @workgroup_size(8, 8, 1)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if gid.x >= params.tile_w || gid.y >= params.tile_h {
-        return;
-    }
-    let x = params.tile_x + gid.x;
-    let y = params.tile_y + gid.y;
-    let u = (2.0 * (f32(x) + 0.5) / f32(params.width) - 1.0) * params.tan_half * params.aspect;
-    let v = (1.0 - 2.0 * (f32(y) + 0.5) / f32(params.height)) * params.tan_half;
-    let d = params.forward + u * params.right + v * params.true_up;
-    let dir = d / length(d);
-    let r = make_sheared(params.eye, dir);
-    // Closest hit that is not cut out by an alpha mask: trace, and while the hit is cut out,
-    // trace again for the next hit after it in (t, triangle) order.
+// The closest hit that is not cut out by an alpha mask: trace, and while the hit is cut out,
+// trace again for the next hit after it in (t, triangle) order.
+fn closest_visible_hit(r: ShearedRay, dir: vec3<f32>) -> Hit {
     var hit: Hit;
     var lo_t = 0.0;
     var lo_prim = INVALID_INDEX;
@@ -32,6 +21,22 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         lo_t = hit.t;
         lo_prim = hit.prim;
     }
+    return hit;
+}
+
+@compute @workgroup_size(8, 8, 1)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if gid.x >= params.tile_w || gid.y >= params.tile_h {
+        return;
+    }
+    let x = params.tile_x + gid.x;
+    let y = params.tile_y + gid.y;
+    let u = (2.0 * (f32(x) + 0.5) / f32(params.width) - 1.0) * params.tan_half * params.aspect;
+    let v = (1.0 - 2.0 * (f32(y) + 0.5) / f32(params.height)) * params.tan_half;
+    let d = params.forward + u * params.right + v * params.true_up;
+    let dir = d / length(d);
+    let r = make_sheared(params.eye, dir);
+    let hit = closest_visible_hit(r, dir);
     var l = params.background;
     if hit.found {
         l = shade_hit(hit, dir);

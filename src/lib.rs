@@ -19,6 +19,7 @@ pub mod camera;
 pub mod cpu;
 pub mod error;
 pub mod gpu;
+pub mod hardcases;
 pub mod image;
 pub mod scene;
 pub mod settings;

@@ -101,10 +101,17 @@ struct Kernel {
 }
 
 impl Kernel {
-    fn new(ctx: &Context, variant: shader::Variant) -> Result<Kernel> {
-        let (module, _) = shader::parse_variant(variant)?;
+    fn new(ctx: &Context, variant: shader::Variant, entry: shader::Entry) -> Result<Kernel> {
+        let compiled = [
+            shader::compile(false, variant, entry)?,
+            shader::compile(true, variant, entry)?,
+        ];
+        assert_eq!(
+            compiled[0].1, compiled[1].1,
+            "array and BVH kernels bind alike"
+        );
         let mut k = Kernel {
-            bindings: shader::bindings(&module),
+            bindings: compiled[0].1.clone(),
             set_layout: vk::DescriptorSetLayout::null(),
             pipeline_layout: vk::PipelineLayout::null(),
             pipelines: [vk::Pipeline::null(); 2],
@@ -112,7 +119,7 @@ impl Kernel {
             set: vk::DescriptorSet::null(),
         };
         // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
-        match unsafe { k.create(ctx, variant) } {
+        match unsafe { k.create(ctx, entry, [&compiled[0].0, &compiled[1].0]) } {
             Ok(()) => Ok(k),
             Err(e) => {
                 unsafe { k.destroy(&ctx.device) };
@@ -121,7 +128,12 @@ impl Kernel {
         }
     }
 
-    unsafe fn create(&mut self, ctx: &Context, variant: shader::Variant) -> Result<()> {
+    unsafe fn create(
+        &mut self,
+        ctx: &Context,
+        entry: shader::Entry,
+        spirv: [&[u32]; 2],
+    ) -> Result<()> {
         let d = &ctx.device;
         let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = self
             .bindings
@@ -153,15 +165,15 @@ impl Kernel {
                     None,
                 )
                 .map_err(vk_err("vkCreatePipelineLayout"))?;
-            for (i, use_bvh) in [false, true].into_iter().enumerate() {
-                let spirv = shader::compile(use_bvh, variant)?;
+            let name = std::ffi::CString::new(entry.name()).expect("no NUL in entry names");
+            for (i, code) in spirv.into_iter().enumerate() {
                 let sm = d
-                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&spirv), None)
+                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None)
                     .map_err(vk_err("vkCreateShaderModule"))?;
                 let stage = vk::PipelineShaderStageCreateInfo::default()
                     .stage(vk::ShaderStageFlags::COMPUTE)
                     .module(sm)
-                    .name(c"main");
+                    .name(&name);
                 let info = [vk::ComputePipelineCreateInfo::default()
                     .stage(stage)
                     .layout(self.pipeline_layout)];
@@ -207,8 +219,8 @@ impl Kernel {
 
 /// The Vulkan engine: the device context and everything created on it.
 pub struct GpuEngine {
-    /// Kernels by texturing variant (index 1: textured), created when first needed.
-    kernels: [Option<Kernel>; 2],
+    /// Kernels by (textured, entry point), created when first needed.
+    kernels: Vec<((bool, shader::Entry), Kernel)>,
     query_pool: Option<vk::QueryPool>,
     scene: Option<SceneBuffers>,
     output: Option<(Buffer, Buffer, u64)>,
@@ -238,14 +250,14 @@ impl GpuEngine {
             )));
         }
         let mut engine = GpuEngine {
-            kernels: [None, None],
+            kernels: Vec::new(),
             query_pool: None,
             scene: None,
             output: None,
             storage_limit,
             ctx,
         };
-        engine.kernel(false)?;
+        engine.kernel(false, shader::Entry::Image)?;
         if engine.ctx.timestamps {
             // SAFETY: valid device; destroyed in Drop.
             engine.query_pool = Some(
@@ -263,16 +275,25 @@ impl GpuEngine {
         Ok(engine)
     }
 
-    fn kernel(&mut self, textured: bool) -> Result<&Kernel> {
-        let i = textured as usize;
-        if self.kernels[i].is_none() {
+    fn kernel(&mut self, textured: bool, entry: shader::Entry) -> Result<&Kernel> {
+        let key = (textured, entry);
+        if !self.kernels.iter().any(|(k, _)| *k == key) {
             let v = shader::Variant {
                 textured,
                 float64: self.ctx.info.shader_float64,
             };
-            self.kernels[i] = Some(Kernel::new(&self.ctx, v)?);
+            let k = Kernel::new(&self.ctx, v, entry)?;
+            self.kernels.push((key, k));
         }
-        Ok(self.kernels[i].as_ref().expect("just created"))
+        Ok(self.find_kernel(textured, entry))
+    }
+
+    fn find_kernel(&self, textured: bool, entry: shader::Entry) -> &Kernel {
+        self.kernels
+            .iter()
+            .find(|(k, _)| *k == (textured, entry))
+            .map(|(_, k)| k)
+            .expect("kernel created before use")
     }
 
     pub fn device_info(&self) -> &DeviceInfo {
@@ -313,7 +334,7 @@ impl GpuEngine {
             .map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
         let start = Instant::now();
         let textured = geom.textured();
-        self.kernel(textured)?;
+        self.kernel(textured, shader::Entry::Image)?;
         let mut arrays: Vec<(&'static str, &[u8])> = vec![
             ("nodes", bytemuck::cast_slice(&geom.nodes)),
             ("triangles", bytemuck::cast_slice(&geom.triangles)),
@@ -419,15 +440,16 @@ impl GpuEngine {
         Ok(())
     }
 
-    fn write_descriptors(&self) {
+    /// Points every binding of `kernel` at the scene buffer or one of `extra` of that name.
+    fn write_descriptors(&self, kernel: &Kernel, extra: &[(&str, &Buffer)]) {
         let scene = self.scene.as_ref().expect("scene set");
-        let kernel = self.kernels[scene.textured as usize]
-            .as_ref()
-            .expect("created in set_scene");
-        let (r, h, _) = self.output.as_ref().expect("output allocated");
-        let mut all: Vec<(&str, &Buffer)> = scene.buffers.iter().map(|(n, b)| (*n, b)).collect();
-        all.push(("radiance", r));
-        all.push(("hit_ids", h));
+        let all: Vec<(&str, &Buffer)> = scene
+            .buffers
+            .iter()
+            .map(|(n, b)| (*n, b))
+            .chain(extra.iter().copied())
+            .filter(|(n, _)| kernel.bindings.contains_key(*n))
+            .collect();
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = all
             .iter()
             .map(|(_, b)| {
@@ -441,13 +463,9 @@ impl GpuEngine {
             .iter()
             .zip(&infos)
             .map(|((name, _), info)| {
-                let binding = kernel
-                    .bindings
-                    .get(*name)
-                    .unwrap_or_else(|| panic!("kernel declares no binding '{name}'"));
                 vk::WriteDescriptorSet::default()
                     .dst_set(kernel.set)
-                    .dst_binding(binding.binding)
+                    .dst_binding(kernel.bindings[*name].binding)
                     .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                     .buffer_info(info)
             })
@@ -459,6 +477,158 @@ impl GpuEngine {
         );
         // SAFETY: the set is not in use (every submission is waited for).
         unsafe { self.ctx.device.update_descriptor_sets(&writes, &[]) };
+    }
+
+    /// One submission: bind, push `params`, dispatch `groups`, make the writes visible to the
+    /// host, wait. Returns the GPU time in ns from timestamps (0 without timestamps).
+    fn dispatch(
+        &self,
+        pipeline: vk::Pipeline,
+        layout: vk::PipelineLayout,
+        set: vk::DescriptorSet,
+        params: &Params,
+        groups: (u32, u32),
+    ) -> Result<f64> {
+        let qp = self.query_pool;
+        self.ctx.submit_and_wait(|d, cmd| unsafe {
+            if let Some(q) = qp {
+                d.cmd_reset_query_pool(cmd, q, 0, 2);
+                d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
+            }
+            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
+            d.cmd_bind_descriptor_sets(cmd, vk::PipelineBindPoint::COMPUTE, layout, 0, &[set], &[]);
+            d.cmd_push_constants(
+                cmd,
+                layout,
+                vk::ShaderStageFlags::COMPUTE,
+                0,
+                bytemuck::bytes_of(params),
+            );
+            d.cmd_dispatch(cmd, groups.0, groups.1, 1);
+            if let Some(q) = qp {
+                d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, q, 1);
+            }
+            let barrier = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                .dst_access_mask(vk::AccessFlags::HOST_READ)];
+            d.cmd_pipeline_barrier(
+                cmd,
+                vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::PipelineStageFlags::HOST,
+                vk::DependencyFlags::empty(),
+                &barrier,
+                &[],
+                &[],
+            );
+        })?;
+        let Some(q) = self.query_pool else {
+            return Ok(0.0);
+        };
+        let mut ts = [0u64; 2];
+        // SAFETY: both queries were written by the submission just waited for.
+        unsafe {
+            self.ctx
+                .device
+                .get_query_pool_results(
+                    q,
+                    0,
+                    &mut ts,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+                .map_err(vk_err("vkGetQueryPoolResults"))?;
+        }
+        Ok(ts[1].wrapping_sub(ts[0]) as f64 * self.ctx.info.timestamp_period_ns as f64)
+    }
+
+    /// Closest hits of arbitrary rays (origin, direction; the direction need not be unit):
+    /// `Some((scene triangle, t))` or `None` per ray, in the units of each direction's length.
+    pub fn trace_rays(
+        &mut self,
+        rays: &[crate::camera::Ray],
+        accel: Accel,
+    ) -> Result<Vec<Option<(u32, f32)>>> {
+        let (tri_count, textured) = match &self.scene {
+            Some(s) => (s.tri_count, s.textured),
+            None => {
+                return Err(Error::Invalid(
+                    "no scene uploaded to the Vulkan engine".into(),
+                ))
+            }
+        };
+        if rays.is_empty() {
+            return Ok(vec![]);
+        }
+        let data: Vec<[f32; 8]> = rays
+            .iter()
+            .map(|r| {
+                [
+                    r.origin.x, r.origin.y, r.origin.z, 0.0, r.dir.x, r.dir.y, r.dir.z, 0.0,
+                ]
+            })
+            .collect();
+        let bytes: &[u8] = bytemuck::cast_slice(&data);
+        self.check_size("rays", bytes.len() as u64)?;
+        self.kernel(textured, shader::Entry::Rays)?;
+        let input = Buffer::new(
+            &self.ctx,
+            bytes.len() as u64,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            false,
+        )?;
+        let output = match Buffer::new(
+            &self.ctx,
+            rays.len() as u64 * 8,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            true,
+        ) {
+            Ok(b) => b,
+            Err(e) => {
+                unsafe { input.destroy(&self.ctx.device) };
+                return Err(e);
+            }
+        };
+        let result = (|| {
+            input.upload(&self.ctx, bytes)?;
+            let kernel = self.find_kernel(textured, shader::Entry::Rays);
+            self.write_descriptors(kernel, &[("rays", &input), ("ray_hits", &output)]);
+            let pipeline = kernel.pipelines[(accel == Accel::Bvh) as usize];
+            // Rays per submission: bounded by the work budget and the workgroup-count limit.
+            let per_ray = match accel {
+                Accel::Array => tri_count as u64,
+                Accel::Bvh => 64,
+            };
+            let max_groups = self.ctx.info.max_compute_work_group_count[0] as u64;
+            let chunk = (ARRAY_TESTS_PER_SUBMISSION / per_ray.max(1)).clamp(64, max_groups * 64);
+            let mut first = 0u64;
+            while first < rays.len() as u64 {
+                let n = chunk.min(rays.len() as u64 - first);
+                let p = Params {
+                    tri_count,
+                    tile_x: first as u32,
+                    tile_w: n as u32,
+                    ..Params::zeroed()
+                };
+                self.dispatch(
+                    pipeline,
+                    kernel.pipeline_layout,
+                    kernel.set,
+                    &p,
+                    (n.div_ceil(64) as u32, 1),
+                )?;
+                first += n;
+            }
+            output.read(&self.ctx, rays.len() * 8)
+        })();
+        unsafe {
+            input.destroy(&self.ctx.device);
+            output.destroy(&self.ctx.device);
+        }
+        let raw = result?;
+        let hits: &[[u32; 2]] = bytemuck::cast_slice(&raw);
+        Ok(hits
+            .iter()
+            .map(|&[prim, t]| (prim != u32::MAX).then(|| (prim, f32::from_bits(t))))
+            .collect())
     }
 
     /// Renders the uploaded scene.
@@ -487,7 +657,11 @@ impl GpuEngine {
         let (w, h) = (settings.width, settings.height);
         let pixels = w as u64 * h as u64;
         self.ensure_output(pixels)?;
-        self.write_descriptors();
+        {
+            let (r, h, _) = self.output.as_ref().expect("allocated");
+            let kernel = self.find_kernel(textured, shader::Entry::Image);
+            self.write_descriptors(kernel, &[("radiance", r), ("hit_ids", h)]);
+        }
         let f = camera.frame(w, h);
         let base = Params {
             eye: f.eye.into(),
@@ -515,9 +689,7 @@ impl GpuEngine {
         };
         let side =
             ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);
-        let kernel = self.kernels[textured as usize]
-            .as_ref()
-            .expect("created in set_scene");
+        let kernel = self.find_kernel(textured, shader::Entry::Image);
         let (pipeline, pipeline_layout, set) = (
             kernel.pipelines[(settings.accel == Accel::Bvh) as usize],
             kernel.pipeline_layout,
@@ -525,7 +697,6 @@ impl GpuEngine {
         );
         let mut gpu_ns = 0f64;
         let mut submissions = 0;
-        let valid_bits_mask = u64::MAX;
         for ty in (0..h).step_by(side as usize) {
             for tx in (0..w).step_by(side as usize) {
                 let p = Params {
@@ -536,63 +707,8 @@ impl GpuEngine {
                     ..base
                 };
                 let groups = (p.tile_w.div_ceil(WORKGROUP), p.tile_h.div_ceil(WORKGROUP));
-                let qp = self.query_pool;
-                self.ctx.submit_and_wait(|d, cmd| unsafe {
-                    if let Some(q) = qp {
-                        d.cmd_reset_query_pool(cmd, q, 0, 2);
-                        d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
-                    }
-                    d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
-                    d.cmd_bind_descriptor_sets(
-                        cmd,
-                        vk::PipelineBindPoint::COMPUTE,
-                        pipeline_layout,
-                        0,
-                        &[set],
-                        &[],
-                    );
-                    d.cmd_push_constants(
-                        cmd,
-                        pipeline_layout,
-                        vk::ShaderStageFlags::COMPUTE,
-                        0,
-                        bytemuck::bytes_of(&p),
-                    );
-                    d.cmd_dispatch(cmd, groups.0, groups.1, 1);
-                    if let Some(q) = qp {
-                        d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, q, 1);
-                    }
-                    let barrier = [vk::MemoryBarrier::default()
-                        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-                        .dst_access_mask(vk::AccessFlags::HOST_READ)];
-                    d.cmd_pipeline_barrier(
-                        cmd,
-                        vk::PipelineStageFlags::COMPUTE_SHADER,
-                        vk::PipelineStageFlags::HOST,
-                        vk::DependencyFlags::empty(),
-                        &barrier,
-                        &[],
-                        &[],
-                    );
-                })?;
+                gpu_ns += self.dispatch(pipeline, pipeline_layout, set, &p, groups)?;
                 submissions += 1;
-                if let Some(q) = self.query_pool {
-                    let mut ts = [0u64; 2];
-                    unsafe {
-                        self.ctx
-                            .device
-                            .get_query_pool_results(
-                                q,
-                                0,
-                                &mut ts,
-                                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
-                            )
-                            .map_err(vk_err("vkGetQueryPoolResults"))?;
-                    }
-                    gpu_ns += ((ts[1] & valid_bits_mask).wrapping_sub(ts[0] & valid_bits_mask))
-                        as f64
-                        * self.ctx.info.timestamp_period_ns as f64;
-                }
             }
         }
         let (rbuf, hbuf, _) = self.output.as_ref().expect("allocated");
@@ -631,7 +747,7 @@ impl Drop for GpuEngine {
             if let Some(q) = self.query_pool.take() {
                 d.destroy_query_pool(q, None);
             }
-            for k in self.kernels.iter_mut().rev().filter_map(Option::take) {
+            for (_, k) in self.kernels.drain(..).rev() {
                 k.destroy(d);
             }
         }

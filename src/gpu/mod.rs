@@ -21,14 +21,20 @@ pub use engine::{GpuEngine, GpuOptions, GpuRender, Params, UploadStats};
 mod tests {
     #[test]
     fn kernel_compiles() {
-        use super::shader::{bindings, compile, parse_variant, Variant};
+        use super::shader::{compile, Entry, Variant};
         for textured in [false, true] {
             for float64 in [false, true] {
                 let v = Variant { textured, float64 };
-                let (m, _) = parse_variant(v).unwrap();
-                assert_eq!(bindings(&m).len(), if textured { 11 } else { 7 });
                 for bvh in [false, true] {
-                    assert!(compile(bvh, v).unwrap().len() > 100);
+                    let (spirv, b) = compile(bvh, v, Entry::Image).unwrap();
+                    assert!(spirv.len() > 100);
+                    // Scene arrays + radiance and hit ids (+ the 4 texture arrays).
+                    assert_eq!(b.len(), if textured { 11 } else { 7 }, "{v:?}");
+                    assert!(!b.contains_key("rays"));
+                    // Ray lists need no shading data: nodes, triangles, materials, rays, hits.
+                    let (_, b) = compile(bvh, v, Entry::Rays).unwrap();
+                    assert_eq!(b.len(), if textured { 9 } else { 5 }, "{v:?}");
+                    assert!(b.contains_key("rays") && !b.contains_key("radiance"));
                 }
             }
         }

@@ -15,7 +15,7 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 use crate::error::{Error, Result};
 
 /// The kernel's WGSL files shared by every variant.
-pub const SOURCES: [(&str, &str); 4] = [
+pub const SOURCES: [(&str, &str); 5] = [
     ("common.wgsl", include_str!("../../shaders/common.wgsl")),
     (
         "intersect.wgsl",
@@ -23,6 +23,7 @@ pub const SOURCES: [(&str, &str); 4] = [
     ),
     ("shade.wgsl", include_str!("../../shaders/shade.wgsl")),
     ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
+    ("rays.wgsl", include_str!("../../shaders/rays.wgsl")),
 ];
 /// The exact edge function: f64 where the device has shaderFloat64, else an fma-based f32 one.
 pub const EDGE_F64: &str = include_str!("../../shaders/edge_f64.wgsl");
@@ -30,6 +31,24 @@ pub const EDGE_F32: &str = include_str!("../../shaders/edge_f32.wgsl");
 /// Base colour with textures (and their bindings), or from the material factor alone.
 pub const TEXTURE: &str = include_str!("../../shaders/texture.wgsl");
 pub const TEXTURE_NONE: &str = include_str!("../../shaders/texture_none.wgsl");
+
+/// The kernel's entry points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Entry {
+    /// `main`: one invocation per pixel of a camera image.
+    Image,
+    /// `trace_rays`: one invocation per ray of a ray list.
+    Rays,
+}
+
+impl Entry {
+    pub fn name(self) -> &'static str {
+        match self {
+            Entry::Image => "main",
+            Entry::Rays => "trace_rays",
+        }
+    }
+}
 
 /// Which kernel source to build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -106,14 +125,24 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
     out
 }
 
-/// SPIR-V for a variant with `USE_BVH` set.
-pub fn compile(use_bvh: bool, v: Variant) -> Result<Vec<u32>> {
+/// SPIR-V for one entry point of a variant with `USE_BVH` set, and the bindings that entry
+/// point uses (naga keeps only what the entry point reaches, so e.g. an untextured or ray-list
+/// kernel declares no buffer it does not read).
+pub fn compile(
+    use_bvh: bool,
+    v: Variant,
+    entry: Entry,
+) -> Result<(Vec<u32>, BTreeMap<String, BindingInfo>)> {
     let (module, info) = parse_variant(v)?;
     let mut constants = naga::back::PipelineConstants::default();
     constants.insert("USE_BVH".into(), if use_bvh { 1.0 } else { 0.0 });
-    let (module, info) =
-        naga::back::pipeline_constants::process_overrides(&module, &info, None, &constants)
-            .map_err(|e| Error::Gpu(format!("WGSL override error: {e}")))?;
+    let (module, info) = naga::back::pipeline_constants::process_overrides(
+        &module,
+        &info,
+        Some((naga::ShaderStage::Compute, entry.name())),
+        &constants,
+    )
+    .map_err(|e| Error::Gpu(format!("WGSL override error: {e}")))?;
     let policy = BoundsCheckPolicies {
         index: BoundsCheckPolicy::Restrict,
         buffer: BoundsCheckPolicy::Restrict,
@@ -128,8 +157,9 @@ pub fn compile(use_bvh: bool, v: Variant) -> Result<Vec<u32>> {
     };
     let pipeline = spv::PipelineOptions {
         shader_stage: naga::ShaderStage::Compute,
-        entry_point: "main".into(),
+        entry_point: entry.name().into(),
     };
-    spv::write_vec(&module, &info, &options, Some(&pipeline))
-        .map_err(|e| Error::Gpu(format!("SPIR-V generation failed: {e}")))
+    let spirv = spv::write_vec(&module, &info, &options, Some(&pipeline))
+        .map_err(|e| Error::Gpu(format!("SPIR-V generation failed: {e}")))?;
+    Ok((spirv, bindings(&module)))
 }
