@@ -16,6 +16,7 @@ use eyerays::scene::{Light, Scene};
 use eyerays::settings::{parse_size, Accel, RenderSettings};
 
 mod bench;
+mod stress;
 
 #[derive(Parser)]
 #[command(
@@ -45,6 +46,8 @@ enum Command {
     },
     /// Time renders and check each against the reference (see docs/benchmarks.md).
     Bench(bench::BenchArgs),
+    /// Count rays leaking out of closed meshes on hard cases (see docs/robustness.md).
+    Stress(stress::StressArgs),
     /// List Vulkan devices with the limits that matter to eyerays.
     Devices {
         /// Print JSON instead of text.
@@ -627,6 +630,7 @@ fn main() {
             texture_placeholder,
         } => info(&scene, json, texture_placeholder),
         Command::Bench(a) => bench::run(a),
+        Command::Stress(a) => stress::run(a),
         Command::Devices { json } => devices(json),
     };
     if let Err(e) = result {

@@ -234,3 +234,40 @@ fn render_and_info_succeed_with_json() {
     assert_eq!(j["triangles"], 30);
     assert_eq!(j["lights"], 1);
 }
+
+#[test]
+fn accessor_past_its_view_nan_positions_and_zero_triangles() {
+    let tmp = common::TempDir::new("more");
+    // An accessor claiming more elements than its bufferView holds.
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
+        &TRI,
+        None,
+        json!([{"mesh": 0}]),
+        &[0],
+        json!({}),
+    ))
+    .unwrap();
+    v["accessors"][0]["count"] = 4_000_000_000u64.into();
+    let p = tmp.path("count.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    expect_failure(&p, &["accessors[0]"], &tmp);
+    // A NaN and an infinite position.
+    for bad in [f32::NAN, f32::INFINITY] {
+        let tri = [[0.0, 0.0, 0.0], [bad, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let p = tmp.path("nan.gltf");
+        std::fs::write(
+            &p,
+            common::gltf_json(&tri, None, json!([{"mesh": 0}]), &[0], json!({})),
+        )
+        .unwrap();
+        expect_failure(&p, &["accessors[0]", "POSITION 1 is not finite"], &tmp);
+    }
+    // No triangles at all: a scene whose node has no mesh.
+    let p = tmp.path("empty.gltf");
+    std::fs::write(
+        &p,
+        common::gltf_json(&TRI, None, json!([{"name": "nothing"}]), &[0], json!({})),
+    )
+    .unwrap();
+    expect_failure(&p, &["scenes[0]", "no triangles"], &tmp);
+}

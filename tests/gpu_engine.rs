@@ -278,3 +278,40 @@ fn validation_layer_reports_nothing() {
     assert!(gpu.validation_enabled());
     assert_eq!(gpu.validation_messages(), Vec::<String>::new());
 }
+
+#[test]
+fn no_vulkan_library_is_a_clear_error_and_auto_falls_back() {
+    let tmp = common::TempDir::new("nolib");
+    let run = |engine: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
+            .args([
+                "render",
+                "--engine",
+                engine,
+                "--size",
+                "8x8",
+                "-o",
+                tmp.path("o.png").to_str().unwrap(),
+            ])
+            .env("EYERAYS_VULKAN_LIBRARY", tmp.path("libvulkan-missing.so"))
+            .output()
+            .unwrap()
+    };
+    let o = run("vulkan");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no Vulkan library") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    assert!(!tmp.path("o.png").exists());
+    let o = run("auto");
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("rendering on the CPU"));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(["devices"])
+        .env("EYERAYS_VULKAN_LIBRARY", tmp.path("libvulkan-missing.so"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+}

@@ -93,7 +93,7 @@ fn strips_fans_and_lines() {
         [1.0, 1.0, 0.0],
     ];
     let tmp = common::TempDir::new("modes");
-    for (mode, expect) in [(5, 2), (6, 2), (1, 0)] {
+    for (mode, expect) in [(5, 2), (6, 2)] {
         let mut text: serde_json::Value = serde_json::from_str(&common::gltf_json(
             &quad,
             None,
@@ -107,14 +107,24 @@ fn strips_fans_and_lines() {
         std::fs::write(&p, text.to_string()).unwrap();
         let s = Scene::load(&p).unwrap();
         assert_eq!(s.triangles.len(), expect, "mode {mode}");
-        if mode == 1 {
-            assert!(
-                s.warnings.iter().any(|w| w.contains("skipped")),
-                "{:?}",
-                s.warnings
-            );
-        }
     }
+    // Lines only: skipped, and a scene with nothing to render is an error naming the scene.
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
+        &quad,
+        None,
+        json!([{"mesh": 0}]),
+        &[0],
+        json!({}),
+    ))
+    .unwrap();
+    v["meshes"][0]["primitives"][0]["mode"] = 1.into();
+    let p = tmp.path("lines.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let e = Scene::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("scenes[0]") && e.contains("no triangles") && e.contains("1 primitive"),
+        "{e}"
+    );
 }
 
 #[test]

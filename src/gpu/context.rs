@@ -55,9 +55,16 @@ pub(crate) fn vk_err(what: &str) -> impl Fn(vk::Result) -> Error + '_ {
     }
 }
 
+/// Environment variable naming the Vulkan loader library to use instead of the system's.
+pub const VULKAN_LIBRARY_VAR: &str = "EYERAYS_VULKAN_LIBRARY";
+
 fn load_entry() -> Result<ash::Entry> {
-    // SAFETY: loading the system Vulkan loader; its initialisation has no preconditions.
-    unsafe { ash::Entry::load() }.map_err(|e| {
+    // SAFETY: loading a Vulkan loader; its initialisation has no preconditions.
+    let entry = match std::env::var_os(VULKAN_LIBRARY_VAR) {
+        Some(lib) => unsafe { ash::Entry::load_from(lib) },
+        None => unsafe { ash::Entry::load() },
+    };
+    entry.map_err(|e| {
         Error::Gpu(format!(
             "no Vulkan library could be loaded ({e}); install a Vulkan loader and driver \
              (Debian/Ubuntu: apt-get install libvulkan1 mesa-vulkan-drivers)"

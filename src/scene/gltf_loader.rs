@@ -54,6 +54,7 @@ pub fn load_from_bytes(
             ));
         }
     }
+    precheck(root, path)?;
     let mut first_error = None;
     root.validate(root, gltf::json::Path::new, &mut |p, e| {
         if first_error.is_none() {
@@ -85,11 +86,22 @@ pub fn load_from_bytes(
         .document
         .default_scene()
         .or_else(|| gltf.document.scenes().next());
+    let scene_element = scene
+        .as_ref()
+        .map_or("scenes".to_string(), |sc| format!("scenes[{}]", sc.index()));
     if let Some(scene) = scene {
         let mut on_path = vec![false; gltf.document.nodes().len()];
         for node in scene.nodes() {
             loader.visit(&node, Mat4::IDENTITY, &mut on_path, 0)?;
         }
+    }
+    if loader.scene.triangles.is_empty() {
+        let skipped = loader.scene.warnings.len();
+        return Err(Error::gltf(
+            path,
+            scene_element,
+            format!("the scene has no triangles to render ({skipped} primitive(s) or object(s) skipped)"),
+        ));
     }
     let mut scene = loader.scene;
     let t = std::time::Instant::now();
@@ -262,6 +274,48 @@ pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<I
         height,
         texels,
     })
+}
+
+/// Checks what the `gltf` crate dereferences without checking, before its validation runs: its
+/// POSITION validation indexes the accessor array directly, and `Image::source` unwraps the
+/// `mimeType` of a bufferView image and the `uri` of any other (both found by fuzzing).
+fn precheck(root: &gltf::json::Root, path: &Path) -> Result<()> {
+    let accessors = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let element = format!("meshes[{m}].primitives[{p}]");
+            for index in prim.attributes.values().chain(prim.indices.iter()) {
+                if index.value() >= accessors {
+                    return Err(Error::gltf(
+                        path,
+                        element,
+                        format!("refers to accessor {} of {accessors}", index.value()),
+                    ));
+                }
+            }
+        }
+    }
+    for (i, img) in root.images.iter().enumerate() {
+        let element = format!("images[{i}]");
+        match (&img.buffer_view, &img.uri, &img.mime_type) {
+            (Some(_), _, None) => {
+                return Err(Error::gltf(
+                    path,
+                    element,
+                    "bufferView image without mimeType",
+                ))
+            }
+            (None, None, _) => {
+                return Err(Error::gltf(
+                    path,
+                    element,
+                    "image has neither uri nor bufferView",
+                ))
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Result<Vec<Vec<u8>>> {

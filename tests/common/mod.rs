@@ -96,7 +96,7 @@ pub fn gltf_json(
     let mut views = vec![serde_json::json!({"buffer": 0, "byteOffset": 0, "byteLength": pos_len})];
     let mut min = [f32::INFINITY; 3];
     let mut max = [f32::NEG_INFINITY; 3];
-    for p in positions {
+    for p in positions.iter().filter(|p| p.iter().all(|c| c.is_finite())) {
         for i in 0..3 {
             min[i] = min[i].min(p[i]);
             max[i] = max[i].max(p[i]);
