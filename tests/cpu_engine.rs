@@ -313,3 +313,37 @@ fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
         }
     }
 }
+
+#[test]
+fn light_at_the_hit_point_and_zero_normals_give_finite_radiance() {
+    use eyerays::scene::Triangle;
+    // A light exactly on the surface the centre ray hits, plus one normal light.
+    let mut scene = common::scene_from(&big_quad_z0());
+    scene.lights = vec![
+        Light::point(Vec3::ZERO, Vec3::splat(100.0)),
+        Light::point(Vec3::new(0.0, 0.0, 2.0), Vec3::splat(100.0)),
+    ];
+    // Zero shading normals on one triangle: shading falls back to the geometric normal.
+    scene.triangles[1] = Triangle {
+        normals: [Vec3::ZERO; 3],
+        ..scene.triangles[1]
+    };
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 60.0);
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    for accel in [Accel::Array, Accel::Bvh] {
+        let img = rt
+            .render(&RenderSettings::new(33, 33, 2, accel), &cam, None)
+            .unwrap();
+        assert_eq!(img.non_finite_count(), 0, "{accel:?}");
+        // The second light alone lights the centre: the first contributes zero, not NaN.
+        let expected = 100.0 / (4.0 * PI * 4.0) / PI * 1.0;
+        let c = img.get(16, 16).x as f64;
+        assert!(
+            ((c - expected) / expected).abs() < 1e-5,
+            "{c} vs {expected}"
+        );
+        // Pixels on the zero-normal triangle are lit like the other one (same plane, same normal).
+        assert!(img.pixels.iter().all(|p| p.x > 0.0));
+    }
+}

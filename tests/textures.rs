@@ -530,3 +530,61 @@ fn missing_corrupt_and_huge_images_are_clear_errors() {
     );
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
+    // KHR_texture_transform: offset (0.5037, 0.2519), rotation π/2, scale (2, 3): M = T·R·S.
+    // (An offset off the texel grid: Vulkan may fuse the transform into an fma, so a uv exactly
+    // on a texel boundary could pick the neighbouring texel on the GPU.)
+    let mut v: serde_json::Value = serde_json::from_str(&textured_gltf("t.png")).unwrap();
+    v["extensionsUsed"] = serde_json::json!(["KHR_texture_transform"]);
+    v["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] = serde_json::json!({
+        "KHR_texture_transform": {"offset": [0.5037, 0.2519], "rotation": std::f32::consts::FRAC_PI_2, "scale": [2.0, 3.0]}
+    });
+    let tmp = common::TempDir::new("xform");
+    let mut png = std::io::Cursor::new(Vec::new());
+    image::RgbaImage::from_fn(3, 3, |x, y| {
+        image::Rgba([40 * x as u8 + 10, 40 * y as u8 + 20, 5, 255])
+    })
+    .write_to(&mut png, image::ImageFormat::Png)
+    .unwrap();
+    std::fs::write(tmp.path("t.png"), png.get_ref()).unwrap();
+    let p = tmp.path("x.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let scene = Scene::load(&p).unwrap();
+    let m = scene.materials[0].base_color_texture.unwrap().transform;
+    let expect = [[0.0, 3.0, 0.5037], [-2.0, 0.0, 0.2519]];
+    for r in 0..2 {
+        for c in 0..3 {
+            assert!((m[r][c] - expect[r][c]).abs() < 1e-6, "{m:?}");
+        }
+    }
+    // The same transformed texture on a full-frame quad: CPU and GPU give the same image.
+    let mut s = textured_scene(NEAREST_REPEAT);
+    s.materials[0]
+        .base_color_texture
+        .as_mut()
+        .unwrap()
+        .transform = m;
+    s.lights = vec![Light::point(Vec3::new(0.0, 0.0, 2.0), Vec3::splat(50.0))];
+    let cam = Camera {
+        eye: Vec3::new(0.0, 0.0, 2.0),
+        target: Vec3::ZERO,
+        up: Vec3::Y,
+        vfov: 2.0 * 0.5f32.atan(),
+    };
+    let geom = SceneGeometry::new(&s, BvhPreset::Fast);
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    let mut g = gpu();
+    g.set_scene(&geom).unwrap();
+    let st = RenderSettings::new(12, 12, 1, Accel::Bvh);
+    let a = cpu.render(&st, &cam, None).unwrap();
+    assert!(a == g.render(&st, &cam).unwrap().image);
+    // Pixel (0, 0) has uv ≈ (1/24, 1/24) → (0.5037 + 3·v, 0.2519 − 2·u) ≈ (0.629, 0.169): texel (1, 0).
+    let r = cam.frame(12, 12).ray(0, 0);
+    let hit = geom.closest_hit(&r, Accel::Bvh).unwrap();
+    let k = texture::base_color(&geom, &geom.triangles[hit.slot as usize], hit.bary);
+    assert_eq!(k.x, lut(50));
+    assert_eq!(k.y, lut(20));
+}
