@@ -82,7 +82,7 @@ struct Params {
     tile_w: u32,
     tile_h: u32,
     light_count: u32,
-    _pad0: u32,
+    spp_side: u32,
     _pad1: u32,
     _pad2: u32,
 }

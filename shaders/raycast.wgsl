@@ -31,17 +31,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let x = params.tile_x + gid.x;
     let y = params.tile_y + gid.y;
-    let u = (2.0 * (f32(x) + 0.5) / f32(params.width) - 1.0) * params.tan_half * params.aspect;
-    let v = (1.0 - 2.0 * (f32(y) + 0.5) / f32(params.height)) * params.tan_half;
-    let d = params.forward + u * params.right + v * params.true_up;
-    let dir = d / length(d);
-    let r = make_sheared(params.eye, dir);
-    let hit = closest_visible_hit(r, dir);
-    var l = params.background;
-    if hit.found {
-        l = shade_hit(hit, dir);
+    // k² stratified samples at the strata centres (i + 0.5) / k; k = 1 is the pixel centre.
+    let k = max(params.spp_side, 1u);
+    var sum = vec3<f32>(0.0);
+    var first = INVALID_INDEX;
+    for (var sy = 0u; sy < k; sy++) {
+        for (var sx = 0u; sx < k; sx++) {
+            let ox = (f32(sx) + 0.5) / f32(k);
+            let oy = (f32(sy) + 0.5) / f32(k);
+            let u = (2.0 * (f32(x) + ox) / f32(params.width) - 1.0) * params.tan_half * params.aspect;
+            let v = (1.0 - 2.0 * (f32(y) + oy) / f32(params.height)) * params.tan_half;
+            let d = params.forward + u * params.right + v * params.true_up;
+            let dir = d / length(d);
+            let hit = closest_visible_hit(make_sheared(params.eye, dir), dir);
+            if sx == 0u && sy == 0u {
+                first = hit.prim;
+            }
+            var l = params.background;
+            if hit.found {
+                l = shade_hit(hit, dir);
+            }
+            sum += l;
+        }
     }
     let i = y * params.width + x;
-    radiance[i] = vec4<f32>(l, 1.0);
-    hit_ids[i] = hit.prim;
+    radiance[i] = vec4<f32>(sum / f32(k * k), 1.0);
+    hit_ids[i] = first;
 }

@@ -40,6 +40,9 @@ pub(crate) struct BenchArgs {
     /// Print JSON lines instead of a Markdown table.
     #[arg(long)]
     json: bool,
+    /// Samples per pixel (a square: 1, 4, 9, 16, …), stratified.
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
     /// Engines to time, comma-separated: cpu, vulkan.
     #[arg(long, value_delimiter = ',', default_value = "cpu")]
     engine: Vec<crate::Engine>,
@@ -106,7 +109,7 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
     }
     for &accel in &args.accel {
         for &t in &threads {
-            let settings = RenderSettings::new(w, h, t, accel);
+            let settings = RenderSettings::new(w, h, t, accel).with_spp(args.spp);
             settings.validate()?;
             for _ in 0..args.warmup {
                 rt.render(&settings, &camera, None)?;
@@ -131,7 +134,9 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
             let mut checked = 0;
             for i in (0..n).step_by(step) {
                 let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-                if cpu::trace_pixel(geom, &frame, other, x, y) != image.get(x, y) {
+                if cpu::trace_pixel(geom, &frame, other, settings.spp_side(), x, y)
+                    != image.get(x, y)
+                {
                     mismatches += 1;
                 }
                 checked += 1;
@@ -141,7 +146,7 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
             let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
             let tmax = times.iter().cloned().fold(0.0, f64::max);
             let med = median(&mut times);
-            let rays = settings.pixel_count() as f64;
+            let rays = settings.pixel_count() as f64 * settings.spp as f64;
             let tests = if accel == Accel::Array {
                 rays * triangles as f64 / med
             } else {
@@ -211,16 +216,15 @@ fn bench_gpu(
     }
     let frame = camera.frame(w, h);
     for &accel in &args.accel {
-        let settings = RenderSettings::new(w, h, crate::default_threads(), accel);
-        let reference = rt.render(
-            &RenderSettings::new(w, h, crate::default_threads(), Accel::Bvh),
-            camera,
-            None,
-        )?;
+        let settings =
+            RenderSettings::new(w, h, crate::default_threads(), accel).with_spp(args.spp);
+        let reference = rt.render(&settings.with_accel(Accel::Bvh), camera, None)?;
         let ref_ids: Vec<u32> = (0..h)
             .flat_map(|y| (0..w).map(move |x| (x, y)))
             .map(|(x, y)| {
-                geom.closest_hit_bvh(&frame.ray(x, y))
+                // The GPU reports the triangle of each pixel's first stratum.
+                let o = eyerays::camera::stratum(0, settings.spp_side());
+                geom.closest_hit_bvh(&frame.ray_at(x, y, o, o))
                     .map_or(u32::MAX, |h| h.prim)
             })
             .collect();
@@ -257,7 +261,7 @@ fn bench_gpu(
         let tmax = times.iter().cloned().fold(0.0, f64::max);
         let med = median(&mut times);
         let gmed = median(&mut gpu_times);
-        let rays = settings.pixel_count() as f64;
+        let rays = settings.pixel_count() as f64 * settings.spp as f64;
         if args.json {
             println!(
                 "{}",

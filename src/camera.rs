@@ -110,12 +110,24 @@ impl CameraFrame {
     /// The eye ray through the centre of pixel (x, y); y = 0 is the top row.
     #[inline]
     pub fn ray(&self, x: u32, y: u32) -> Ray {
-        let u = (2.0 * (x as f32 + 0.5) / self.width as f32 - 1.0) * self.tan_half * self.aspect;
-        let v = (1.0 - 2.0 * (y as f32 + 0.5) / self.height as f32) * self.tan_half;
+        self.ray_at(x, y, 0.5, 0.5)
+    }
+
+    /// The eye ray through point (x + ox, y + oy) of the image plane, 0 ≤ ox, oy < 1.
+    #[inline]
+    pub fn ray_at(&self, x: u32, y: u32, ox: f32, oy: f32) -> Ray {
+        let u = (2.0 * (x as f32 + ox) / self.width as f32 - 1.0) * self.tan_half * self.aspect;
+        let v = (1.0 - 2.0 * (y as f32 + oy) / self.height as f32) * self.tan_half;
         let d = self.forward + u * self.right + v * self.true_up;
         Ray {
             origin: self.eye,
             dir: d / d.length(),
         }
     }
+}
+
+/// Offset of stratum `i` of `k` along one pixel axis: the stratum's centre, (i + ½)/k.
+#[inline]
+pub fn stratum(i: u32, k: u32) -> f32 {
+    (i as f32 + 0.5) / k as f32
 }

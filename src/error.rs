@@ -56,7 +56,7 @@ impl Error {
         Error::Gltf {
             path: path.to_path_buf(),
             element: element.into(),
-            message: message.into(),
+            message: one_line(message.into()),
         }
     }
 
@@ -68,7 +68,20 @@ impl Error {
         Error::Manifest {
             path: path.to_path_buf(),
             element: element.into(),
-            message: message.into(),
+            message: one_line(message.into()),
         }
+    }
+}
+
+/// Error messages are one line: parsers' multi-line messages are joined with "; ".
+fn one_line(m: String) -> String {
+    if m.contains('\n') {
+        m.lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+            .join("; ")
+    } else {
+        m
     }
 }

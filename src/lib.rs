@@ -21,6 +21,8 @@ pub mod error;
 pub mod gpu;
 pub mod hardcases;
 pub mod image;
+pub mod metrics;
+pub mod reference;
 pub mod scene;
 pub mod settings;
 pub mod shading;

@@ -137,6 +137,9 @@ struct RenderArgs {
     /// BVH build preset: fastest, very-fast, fast, medium, slow.
     #[arg(long, default_value = "fast")]
     bvh_preset: BvhPreset,
+    /// Samples per pixel, a square (1, 4, 9, 16, …): the centres of a k×k grid of strata.
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
     /// Trace only pixel x,y and print every step of it.
     #[arg(long, value_parser = parse_pixel)]
     pixel: Option<(u32, u32)>,
@@ -248,7 +251,8 @@ fn render(args: RenderArgs) -> Result<()> {
         height,
         args.threads.unwrap_or_else(default_threads),
         args.accel,
-    );
+    )
+    .with_spp(args.spp);
     settings.validate()?;
     let output = match (&args.output, args.pixel) {
         (Some(o), _) => Some(o.clone()),
@@ -320,11 +324,12 @@ fn render(args: RenderArgs) -> Result<()> {
     }
     let engine = if gpu.is_some() { "vulkan" } else { "cpu" };
     let render_seconds = t1.elapsed().as_secs_f64();
-    let rays = if args.pixel.is_some() {
-        1
-    } else {
-        settings.pixel_count()
-    };
+    let rays = settings.spp as u64
+        * if args.pixel.is_some() {
+            1
+        } else {
+            settings.pixel_count()
+        };
     if let Some(o) = &output {
         image.save(o)?;
     }

@@ -34,6 +34,9 @@ impl std::str::FromStr for Accel {
 /// The four resolutions of the course assignment.
 pub const NAMED_RESOLUTIONS: [(u32, u32); 4] = [(256, 128), (320, 200), (640, 400), (1280, 720)];
 
+/// Most samples per pixel accepted.
+pub const MAX_SPP: u32 = 1024;
+
 /// Largest width or height accepted (keeps image allocations bounded).
 pub const MAX_DIMENSION: u32 = 16384;
 
@@ -45,6 +48,8 @@ pub struct RenderSettings {
     /// Worker threads; 1 renders on the calling thread.
     pub threads: usize,
     pub accel: Accel,
+    /// Samples per pixel, a square k² (1: the pixel centre; else a k×k grid of stratum centres).
+    pub spp: u32,
 }
 
 impl Default for RenderSettings {
@@ -54,6 +59,7 @@ impl Default for RenderSettings {
             height: 400,
             threads: 1,
             accel: Accel::Bvh,
+            spp: 1,
         }
     }
 }
@@ -65,7 +71,23 @@ impl RenderSettings {
             height,
             threads,
             accel,
+            spp: 1,
         }
+    }
+
+    /// The same settings with another acceleration.
+    pub fn with_accel(self, accel: Accel) -> Self {
+        RenderSettings { accel, ..self }
+    }
+
+    /// The same settings with `spp` samples per pixel.
+    pub fn with_spp(self, spp: u32) -> Self {
+        RenderSettings { spp, ..self }
+    }
+
+    /// k for k² samples per pixel.
+    pub fn spp_side(&self) -> u32 {
+        (self.spp as f64).sqrt().round() as u32
     }
 
     /// Checks size and thread count.
@@ -84,6 +106,13 @@ impl RenderSettings {
         }
         if self.threads == 0 {
             return Err(Error::Invalid("thread count must be at least 1".into()));
+        }
+        let k = self.spp_side();
+        if self.spp == 0 || k * k != self.spp || self.spp > MAX_SPP {
+            return Err(Error::Invalid(format!(
+                "samples per pixel {} must be a square (1, 4, 9, 16, …) of at most {MAX_SPP}",
+                self.spp
+            )));
         }
         Ok(())
     }

@@ -1,10 +1,10 @@
-//! One source of truth for host↔shader layouts: every struct in shaders/common.wgsl is parsed
-//! with naga and its member offsets and size compared with the Rust `#[repr(C)]` twin.
+//! One source of truth for host↔shader layouts: every struct the WGSL shares with the host is
+//! parsed with naga and its member offsets and size compared with the Rust `#[repr(C)]` twin.
 
 use std::mem::{offset_of, size_of};
 
 use eyerays::accel::layout::{
-    BvhNode, GpuImage, GpuLight, GpuMaterial, GpuShading, GpuTriangle, GpuUv,
+    BvhNode, GpuImage, GpuLight, GpuMaterial, GpuRay, GpuShading, GpuTriangle, GpuUv,
 };
 use eyerays::gpu::Params;
 
@@ -17,82 +17,17 @@ macro_rules! rust_layout {
 #[test]
 fn wgsl_structs_match_rust_structs() {
     let (module, _) = eyerays::gpu::shader::parse().unwrap();
+    #[rustfmt::skip]
     let expected = vec![
-        rust_layout!(BvhNode {
-            left_min,
-            left_child,
-            left_max,
-            left_count,
-            right_min,
-            right_child,
-            right_max,
-            right_count
-        }),
-        rust_layout!(GpuTriangle {
-            v0,
-            prim,
-            v1,
-            material,
-            v2,
-            uv_index
-        }),
-        rust_layout!(GpuUv {
-            uv0,
-            uv1,
-            uv2,
-            _pad
-        }),
-        rust_layout!(GpuImage {
-            offset,
-            width,
-            height,
-            _pad
-        }),
-        rust_layout!(GpuShading {
-            n0,
-            _pad0,
-            n1,
-            _pad1,
-            n2,
-            _pad2
-        }),
-        rust_layout!(GpuMaterial {
-            base_color,
-            alpha_cutoff,
-            alpha_mode,
-            texture,
-            sampler_bits,
-            uv_row0,
-            uv_row1
-        }),
-        rust_layout!(GpuLight {
-            position,
-            kind,
-            power,
-            cos_outer,
-            direction,
-            cos_inner
-        }),
-        rust_layout!(Params {
-            eye,
-            width,
-            forward,
-            height,
-            right,
-            tan_half,
-            true_up,
-            aspect,
-            background,
-            tri_count,
-            tile_x,
-            tile_y,
-            tile_w,
-            tile_h,
-            light_count,
-            _pad0,
-            _pad1,
-            _pad2
-        }),
+        rust_layout!(BvhNode { left_min, left_child, left_max, left_count, right_min, right_child, right_max, right_count }),
+        rust_layout!(GpuTriangle { v0, prim, v1, material, v2, uv_index }),
+        rust_layout!(GpuUv { uv0, uv1, uv2, _pad }),
+        rust_layout!(GpuRay { origin, _pad0, dir, _pad1 }),
+        rust_layout!(GpuImage { offset, width, height, _pad }),
+        rust_layout!(GpuShading { n0, _pad0, n1, _pad1, n2, _pad2 }),
+        rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, sampler_bits, uv_row0, uv_row1 }),
+        rust_layout!(GpuLight { position, kind, power, cos_outer, direction, cos_inner }),
+        rust_layout!(Params { eye, width, forward, height, right, tan_half, true_up, aspect, background, tri_count, tile_x, tile_y, tile_w, tile_h, light_count, spp_side, _pad1, _pad2 }),
     ];
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();
@@ -129,25 +64,13 @@ fn every_binding_is_a_storage_buffer_in_group_0() {
     let (module, _) = eyerays::gpu::shader::parse().unwrap();
     let b = eyerays::gpu::shader::bindings(&module);
     let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
-    assert_eq!(
-        names,
-        [
-            "hit_ids",
-            "images",
-            "lights",
-            "materials",
-            "nodes",
-            "radiance",
-            "shading",
-            "srgb_lut",
-            "texels",
-            "triangles",
-            "uvs"
-        ]
-    );
+    #[rustfmt::skip]
+    let expected = ["hit_ids", "images", "lights", "materials", "nodes", "radiance", "ray_hits", "rays", "shading", "srgb_lut", "texels", "triangles", "uvs"];
+    assert_eq!(names, expected);
     let mut nums: Vec<u32> = b.values().map(|i| i.binding).collect();
     nums.sort();
     nums.dedup();
     assert_eq!(nums.len(), b.len(), "binding numbers are unique");
-    assert!(!b["radiance"].read_only && !b["hit_ids"].read_only && b["nodes"].read_only);
+    assert!(!b["radiance"].read_only && !b["hit_ids"].read_only && !b["ray_hits"].read_only);
+    assert!(b["nodes"].read_only && b["rays"].read_only);
 }

@@ -130,3 +130,14 @@ pub struct GpuLight {
     pub cos_inner: f32,
 }
 const _: () = assert!(std::mem::size_of::<GpuLight>() == 48);
+
+/// A ray of the ray-list kernel (32 bytes); the direction need not be unit length.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct GpuRay {
+    pub origin: [f32; 3],
+    pub _pad0: u32,
+    pub dir: [f32; 3],
+    pub _pad1: u32,
+}
+const _: () = assert!(std::mem::size_of::<GpuRay>() == 32);

@@ -103,13 +103,20 @@ impl RayTracer {
         if let Some((x, y)) = pixel {
             check_pixel(settings, x, y)?;
             let i = (y * settings.width + x) as usize;
-            image.pixels[i] = trace_pixel(geom, &frame, settings.accel, x, y);
+            image.pixels[i] = trace_pixel(geom, &frame, settings.accel, settings.spp_side(), x, y);
             return Ok(image);
         }
         let tiles = tiles(settings.width, settings.height);
         let trace_tile = |&(x0, y0, x1, y1): &(u32, u32, u32, u32)| {
             let mut out = vec![Vec3::ZERO; ((x1 - x0) * (y1 - y0)) as usize];
-            trace_region(geom, &frame, settings.accel, (x0, y0, x1, y1), &mut out);
+            trace_region(
+                geom,
+                &frame,
+                settings.accel,
+                settings.spp_side(),
+                (x0, y0, x1, y1),
+                &mut out,
+            );
             progress(out.len() as u64);
             out
         };
@@ -200,12 +207,14 @@ pub fn tiles(width: u32, height: u32) -> Vec<(u32, u32, u32, u32)> {
     v
 }
 
-/// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide). The BVH path
-/// traces 8×8 packets ([`packet`]); the array path is the scalar reference loop.
+/// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide) with k² stratified
+/// samples per pixel (`spp_side` = k). The BVH path traces 8×8 packets ([`packet`]), one
+/// packet per stratum; the array path is the scalar reference loop.
 pub fn trace_region(
     geom: &SceneGeometry,
     frame: &CameraFrame,
     accel: Accel,
+    spp_side: u32,
     (x0, y0, x1, y1): (u32, u32, u32, u32),
     out: &mut [Vec3],
 ) {
@@ -214,53 +223,81 @@ pub fn trace_region(
         for y in y0..y1 {
             for x in x0..x1 {
                 out[(y - y0) as usize * w + (x - x0) as usize] =
-                    trace_pixel(geom, frame, accel, x, y);
+                    trace_pixel(geom, frame, accel, spp_side, x, y);
             }
         }
         return;
     }
+    let k = spp_side.max(1);
     let mut rays = Vec::with_capacity(packet::N);
     let mut pix = Vec::with_capacity(packet::N);
     let mut hits = [None; packet::N];
+    let mut sums = [Vec3::ZERO; packet::N];
     for py in (y0..y1).step_by(packet::PH as usize) {
         for px in (x0..x1).step_by(packet::PW as usize) {
-            rays.clear();
             pix.clear();
             for y in py..(py + packet::PH).min(y1) {
                 for x in px..(px + packet::PW).min(x1) {
-                    rays.push(frame.ray(x, y));
-                    pix.push((y - y0) as usize * w + (x - x0) as usize);
+                    pix.push((x, y, (y - y0) as usize * w + (x - x0) as usize));
                 }
             }
-            let hits = &mut hits[..rays.len()];
-            packet::closest_hits(geom, &rays, hits);
-            for ((ray, hit), &i) in rays.iter().zip(hits.iter()).zip(&pix) {
-                out[i] = match hit {
-                    Some(h) => shading::shade(geom, &shading::surface_point(geom, h, ray)),
-                    None => geom.background,
-                };
+            sums[..pix.len()].fill(Vec3::ZERO);
+            for sy in 0..k {
+                for sx in 0..k {
+                    let (ox, oy) = (crate::camera::stratum(sx, k), crate::camera::stratum(sy, k));
+                    rays.clear();
+                    rays.extend(pix.iter().map(|&(x, y, _)| frame.ray_at(x, y, ox, oy)));
+                    let hits = &mut hits[..rays.len()];
+                    packet::closest_hits(geom, &rays, hits);
+                    for ((ray, hit), sum) in rays.iter().zip(hits.iter()).zip(sums.iter_mut()) {
+                        *sum += radiance(geom, ray, hit.as_ref());
+                    }
+                }
+            }
+            for (&(_, _, i), sum) in pix.iter().zip(&sums) {
+                out[i] = *sum / (k * k) as f32;
             }
         }
     }
 }
 
-/// Radiance of pixel (x, y).
+/// Radiance of pixel (x, y): the mean of its k² stratified samples (`spp_side` = k).
 #[inline]
 pub fn trace_pixel(
     geom: &SceneGeometry,
     frame: &CameraFrame,
     accel: Accel,
+    spp_side: u32,
     x: u32,
     y: u32,
 ) -> Vec3 {
-    trace_ray(geom, &frame.ray(x, y), accel, 0)
+    let k = spp_side.max(1);
+    let mut sum = Vec3::ZERO;
+    for sy in 0..k {
+        for sx in 0..k {
+            let r = frame.ray_at(
+                x,
+                y,
+                crate::camera::stratum(sx, k),
+                crate::camera::stratum(sy, k),
+            );
+            sum += trace_ray(geom, &r, accel, 0);
+        }
+    }
+    sum / (k * k) as f32
+}
+
+/// Shading of a hit, or the background for a miss.
+#[inline]
+fn radiance(geom: &SceneGeometry, ray: &Ray, hit: Option<&Hit>) -> Vec3 {
+    match hit {
+        Some(h) => shading::shade(geom, &shading::surface_point(geom, h, ray)),
+        None => geom.background,
+    }
 }
 
 /// Radiance along `ray`: direct light at the closest hit, or the background.
 #[inline]
 pub fn trace_ray(geom: &SceneGeometry, ray: &Ray, accel: Accel, _bounces_left: u32) -> Vec3 {
-    match geom.closest_hit(ray, accel) {
-        Some(hit) => shading::shade(geom, &shading::surface_point(geom, &hit, ray)),
-        None => geom.background,
-    }
+    radiance(geom, ray, geom.closest_hit(ray, accel).as_ref())
 }

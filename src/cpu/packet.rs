@@ -257,8 +257,8 @@ fn triangle_lanes_impl<const MASKED: bool>(
                 l.best_t[i] = cand[0][i];
                 l.best_prim[i] = prim;
                 l.best_slot[i] = slot as u32;
-                for k in 0..3 {
-                    l.bary[k][i] = bary[k];
+                for (lane, b) in l.bary.iter_mut().zip(bary) {
+                    lane[i] = b;
                 }
             }
         }

@@ -45,7 +45,8 @@ pub struct Params {
     pub tile_w: u32,
     pub tile_h: u32,
     pub light_count: u32,
-    pub _pad0: u32,
+    /// k for k² stratified samples per pixel.
+    pub spp_side: u32,
     pub _pad1: u32,
     pub _pad2: u32,
 }
@@ -558,12 +559,13 @@ impl GpuEngine {
         if rays.is_empty() {
             return Ok(vec![]);
         }
-        let data: Vec<[f32; 8]> = rays
+        let data: Vec<crate::accel::layout::GpuRay> = rays
             .iter()
-            .map(|r| {
-                [
-                    r.origin.x, r.origin.y, r.origin.z, 0.0, r.dir.x, r.dir.y, r.dir.z, 0.0,
-                ]
+            .map(|r| crate::accel::layout::GpuRay {
+                origin: r.origin.into(),
+                _pad0: 0,
+                dir: r.dir.into(),
+                _pad1: 0,
             })
             .collect();
         let bytes: &[u8] = bytemuck::cast_slice(&data);
@@ -679,13 +681,14 @@ impl GpuEngine {
             tile_w: 0,
             tile_h: 0,
             light_count,
-            _pad0: 0,
+            spp_side: settings.spp_side(),
             _pad1: 0,
             _pad2: 0,
         };
+        let spp = settings.spp as u64;
         let tile_pixels = match settings.accel {
-            Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64).max(1)).max(64),
-            Accel::Bvh => BVH_PIXELS_PER_SUBMISSION,
+            Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64 * spp).max(1)).max(64),
+            Accel::Bvh => (BVH_PIXELS_PER_SUBMISSION / spp).max(64),
         };
         let side =
             ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);

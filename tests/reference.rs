@@ -1,0 +1,125 @@
+//! The f64 reference and stratified sampling: the BVH-culled reference equals the exhaustive
+//! f64 loop, the f32 engines sit within f32 rounding of it, and error against a high-sample
+//! reference falls as samples per pixel grow — on both engines.
+
+mod common;
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::SceneGeometry;
+use eyerays::cpu::RayTracer;
+use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions};
+use eyerays::metrics::compare;
+use eyerays::reference;
+use eyerays::scene::Scene;
+use eyerays::settings::{Accel, RenderSettings};
+
+fn gpu() -> GpuEngine {
+    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
+    GpuEngine::new(&GpuOptions {
+        device: Some(DeviceSelector::Name(name)),
+        ..Default::default()
+    })
+    .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
+}
+
+#[test]
+fn bvh_culled_reference_equals_the_exhaustive_f64_loop() {
+    common::set_scene_path();
+    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let cam = scene.camera(None).unwrap();
+    let (w, h) = (24u32, 12u32);
+    let f = cam.frame(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let r = f.ray(x, y);
+            let (o, d) = (r.origin.as_dvec3(), r.dir.as_dvec3());
+            assert_eq!(
+                reference::closest_hit(&geom, o, d),
+                reference::closest_hit_exhaustive(&geom, o, d),
+                "({x},{y})"
+            );
+        }
+    }
+}
+
+#[test]
+fn engines_are_within_f32_rounding_of_the_reference() {
+    common::set_scene_path();
+    // Untextured: f32 rounding of rays and shading, ~3e-6. Textured: bilinear weights come from
+    // u·width in f32, and repeated UVs reach u·width ≈ 4000 (ulp 2.4e-4), ~2e-5.
+    let sponza = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    for (name, scene, bound) in [
+        ("cornell", Scene::cornell_box(), 1e-5),
+        ("dabrovic", sponza, 1e-4),
+    ] {
+        let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+        let cam = scene.camera(None).unwrap();
+        let (w, h) = (64u32, 40u32);
+        let r = reference::render(&geom, &cam, w, h, 1, 2);
+        let mut cpu = RayTracer::new();
+        cpu.set_geometry(geom.clone());
+        let img = cpu
+            .render(&RenderSettings::new(w, h, 2, Accel::Bvh), &cam, None)
+            .unwrap();
+        let f = cam.frame(w, h);
+        let ids: Vec<u32> = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| {
+                geom.closest_hit_bvh(&f.ray(x, y))
+                    .map_or(u32::MAX, |h| h.prim)
+            })
+            .collect();
+        let e = compare(&img, Some((&ids, &r.hit_ids)), &r.image);
+        eprintln!("{name}: cpu vs f64 reference {e:?}");
+        assert_eq!(e.non_finite, 0);
+        assert!(
+            e.rel_rmse < bound && e.hit_mismatch < 0.002,
+            "{name}: {e:?}"
+        );
+    }
+}
+
+#[test]
+fn stratified_samples_agree_across_engines_and_converge() {
+    let scene = Scene::cornell_box();
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let cam = scene.camera(None).unwrap();
+    let (w, h) = (40u32, 25u32);
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    let mut g = gpu();
+    g.set_scene(&geom).unwrap();
+    // High-sample f64 reference: 16×16 strata.
+    let truth = reference::render(&geom, &cam, w, h, 16, 2).image;
+    let mut last = f64::INFINITY;
+    for spp in [1u32, 4, 16, 64] {
+        let s = RenderSettings::new(w, h, 2, Accel::Bvh).with_spp(spp);
+        let a = cpu.render(&s, &cam, None).unwrap();
+        // Array and BVH (packets) give identical images at every sample count.
+        assert!(
+            a == cpu.render(&s.with_accel(Accel::Array), &cam, None).unwrap(),
+            "spp {spp}"
+        );
+        let gi = g.render(&s, &cam).unwrap().image;
+        let eg = compare(&gi, None, &a);
+        assert!(eg.rel_rmse < 1e-5, "spp {spp}: GPU vs CPU {eg:?}");
+        let e = compare(&a, None, &truth);
+        eprintln!(
+            "spp {spp}: relative RMSE against the 256-spp reference {:.3e}",
+            e.rel_rmse
+        );
+        assert!(
+            e.rel_rmse < last,
+            "error falls with samples: {spp} spp gives {e:?}"
+        );
+        last = e.rel_rmse;
+    }
+    assert!(
+        RenderSettings::new(8, 8, 1, Accel::Bvh)
+            .with_spp(3)
+            .validate()
+            .is_err(),
+        "3 is not a square"
+    );
+}
