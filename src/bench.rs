@@ -37,6 +37,22 @@ pub(crate) struct BenchArgs {
     /// Pixels checked against the exhaustive reference (spread evenly over the image).
     #[arg(long, default_value_t = 256)]
     check_pixels: usize,
+    /// Run the whole matrix instead (scenes × engines × accelerations × sizes, then speed
+    /// against error and BVH presets); writes matrix.md/.csv/.json and SVG plots to --out.
+    #[arg(long)]
+    matrix: bool,
+    /// Output folder of --matrix.
+    #[arg(long, default_value = "docs/bench")]
+    out: std::path::PathBuf,
+    /// Sizes of --matrix.
+    #[arg(long, value_delimiter = ',', value_parser = parse_size, default_value = "256x128,320x200,640x400,1280x720")]
+    sizes: Vec<(u32, u32)>,
+    /// Size of the speed-against-error runs of --matrix.
+    #[arg(long, value_parser = parse_size, default_value = "320x200")]
+    error_size: (u32, u32),
+    /// Leave the Vulkan engine out of --matrix.
+    #[arg(long)]
+    no_vulkan: bool,
     /// Print JSON lines instead of a Markdown table.
     #[arg(long)]
     json: bool,
@@ -58,6 +74,16 @@ fn median(v: &mut [f64]) -> f64 {
 pub(crate) fn run(args: BenchArgs) -> Result<()> {
     if args.repeats == 0 {
         bail!("--repeats must be at least 1");
+    }
+    if args.matrix {
+        return crate::matrix::run(crate::matrix::MatrixOptions {
+            out: args.out.clone(),
+            sizes: args.sizes.clone(),
+            error_size: args.error_size,
+            repeats: args.repeats,
+            warmup: args.warmup,
+            gpu: (!args.no_vulkan).then(|| args.gpu.options()),
+        });
     }
     let t0 = Instant::now();
     let scene = args.scene.load()?;

@@ -22,6 +22,7 @@ pub mod gpu;
 pub mod hardcases;
 pub mod image;
 pub mod metrics;
+pub mod plot;
 pub mod reference;
 pub mod scene;
 pub mod settings;

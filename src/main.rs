@@ -16,6 +16,7 @@ use eyerays::scene::{Light, Scene};
 use eyerays::settings::{parse_size, Accel, RenderSettings};
 
 mod bench;
+mod matrix;
 mod stress;
 
 #[derive(Parser)]

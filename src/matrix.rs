@@ -1,0 +1,512 @@
+//! `eyerays bench --matrix`: the timing matrix (scenes × engines × accelerations × resolutions)
+//! and the speed-against-error runs, each result checked before it is timed; writes Markdown,
+//! CSV, JSON and SVG plots (docs/report.md shows them).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::SceneGeometry;
+use eyerays::camera::Camera;
+use eyerays::cpu::RayTracer;
+use eyerays::gpu::GpuEngine;
+use eyerays::image::RadianceImage;
+use eyerays::metrics::{compare, ErrorStats};
+use eyerays::plot::{self, Point};
+use eyerays::reference;
+use eyerays::scene::{Filter, Scene};
+use eyerays::settings::{Accel, RenderSettings};
+
+/// The scenes of the matrix: name and file (None: the built-in Cornell box).
+pub const SCENES: [(&str, Option<&str>); 4] = [
+    ("cornell-box", None),
+    ("sponza", Some("scenes/sponza.toml")),
+    ("crytek-sponza", Some("scenes/crytek-sponza.toml")),
+    ("texture-showcase", Some("scenes/texture-showcase.gltf")),
+];
+
+/// The exhaustive loop runs only on scenes of at most this many triangles (the Sponzas would
+/// take minutes per image).
+pub const ARRAY_MAX_TRIANGLES: usize = 1000;
+
+pub(crate) struct MatrixOptions {
+    pub out: PathBuf,
+    pub sizes: Vec<(u32, u32)>,
+    pub error_size: (u32, u32),
+    pub repeats: usize,
+    pub warmup: usize,
+    pub gpu: Option<eyerays::gpu::GpuOptions>,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+struct Row {
+    scene: String,
+    triangles: usize,
+    width: u32,
+    height: u32,
+    engine: String,
+    accel: &'static str,
+    threads: Option<usize>,
+    load_s: f64,
+    build_s: f64,
+    upload_s: Option<f64>,
+    render_s: f64,
+    render_min_s: f64,
+    render_max_s: f64,
+    time_to_image_s: f64,
+    mrays_per_s: f64,
+    peak_rss_mib: Option<f64>,
+    rel_rmse: f64,
+    max_abs: f64,
+    hit_mismatch: f64,
+    non_finite: usize,
+    check: String,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+struct ErrorPoint {
+    scene: String,
+    engine: String,
+    spp: u32,
+    filter: &'static str,
+    render_s: f64,
+    rel_rmse: f64,
+    pareto: bool,
+}
+
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    (v[v.len() / 2], v[0], v[v.len() - 1])
+}
+
+fn timed<T>(repeats: usize, mut f: impl FnMut() -> Result<T>) -> Result<(Vec<f64>, T)> {
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let t = Instant::now();
+        last = Some(f()?);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    Ok((times, last.expect("repeats >= 1")))
+}
+
+/// Resets the kernel's peak-RSS counter (Linux), so each configuration reports its own peak.
+fn reset_peak() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+fn load(file: Option<&str>) -> Result<Scene> {
+    Ok(match file {
+        None => Scene::cornell_box(),
+        Some(f) => Scene::load(Path::new(f))
+            .with_context(|| format!("matrix scene {f} (run from the repository root)"))?,
+    })
+}
+
+fn hit_ids(geom: &SceneGeometry, cam: &Camera, w: u32, h: u32) -> Vec<u32> {
+    let f = cam.frame(w, h);
+    (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            geom.closest_hit_bvh(&f.ray(x, y))
+                .map_or(u32::MAX, |h| h.prim)
+        })
+        .collect()
+}
+
+pub(crate) fn run(o: MatrixOptions) -> Result<()> {
+    std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
+    let all = crate::default_threads();
+    let mut gpu = match &o.gpu {
+        Some(opts) => Some(GpuEngine::new(opts)?),
+        None => None,
+    };
+    let device = gpu.as_ref().map(|g| g.device_info().name.clone());
+    let mut rows: Vec<Row> = Vec::new();
+    let mut points: Vec<ErrorPoint> = Vec::new();
+    let mut presets = String::new();
+    for (name, file) in SCENES {
+        let (load_t, scene) = timed(o.repeats, || load(file))?;
+        let (load_s, _, _) = stats(load_t);
+        let (build_t, geom) = timed(o.repeats, || {
+            Ok(SceneGeometry::new(&scene, BvhPreset::Fast))
+        })?;
+        let build_s = stats(build_t).0;
+        let cam = scene.camera(None)?;
+        let tris = scene.triangles.len();
+        let mut cpu = RayTracer::new();
+        cpu.set_geometry(geom.clone());
+        let upload_s = match gpu.as_mut() {
+            Some(g) => Some(stats(timed(o.repeats, || Ok(g.set_scene(&geom)?))?.0).0),
+            None => None,
+        };
+        eprintln!("matrix: {name} ({tris} triangles)");
+        for &(w, h) in &o.sizes {
+            let base = RenderSettings::new(w, h, 1, Accel::Bvh);
+            let reference_f32 = cpu.render(&base, &cam, None)?;
+            let ids = hit_ids(&geom, &cam, w, h);
+            let truth = reference::render(&geom, &cam, w, h, 1, all);
+            let accels: &[Accel] = if tris <= ARRAY_MAX_TRIANGLES {
+                &[Accel::Bvh, Accel::Array]
+            } else {
+                &[Accel::Bvh]
+            };
+            for &accel in accels {
+                for engine in ["cpu-1", "cpu-all", "vulkan"] {
+                    let threads = match engine {
+                        "cpu-1" => 1,
+                        _ => all,
+                    };
+                    let s = RenderSettings::new(w, h, threads, accel);
+                    let render =
+                        |g: &mut Option<GpuEngine>| -> Result<(RadianceImage, Option<Vec<u32>>)> {
+                            Ok(match engine {
+                                "vulkan" => {
+                                    let r = g.as_mut().expect("gpu").render(&s, &cam)?;
+                                    (r.image, Some(r.hit_ids))
+                                }
+                                _ => (cpu.render(&s, &cam, None)?, None),
+                            })
+                        };
+                    if engine == "vulkan" && gpu.is_none() {
+                        continue;
+                    }
+                    // Check first; a result that disagrees is reported and not timed.
+                    let (img, gids) = render(&mut gpu)?;
+                    let vs_cpu = compare(
+                        &img,
+                        gids.as_deref().map(|g| (g, ids.as_slice())),
+                        &reference_f32,
+                    );
+                    let ok = match engine {
+                        "vulkan" => {
+                            vs_cpu.hit_mismatch <= 1e-4
+                                && vs_cpu.rel_rmse <= 1e-5
+                                && vs_cpu.non_finite == 0
+                        }
+                        _ => img == reference_f32,
+                    };
+                    let err: ErrorStats = compare(
+                        &img,
+                        Some((gids.as_deref().unwrap_or(&ids), &truth.hit_ids)),
+                        &truth.image,
+                    );
+                    let mut row = Row {
+                        scene: name.into(),
+                        triangles: tris,
+                        width: w,
+                        height: h,
+                        engine: if engine == "vulkan" {
+                            format!("vulkan ({})", device.clone().unwrap_or_default())
+                        } else {
+                            engine.into()
+                        },
+                        accel: accel.name(),
+                        threads: (engine != "vulkan").then_some(threads),
+                        load_s,
+                        build_s,
+                        upload_s: if engine == "vulkan" { upload_s } else { None },
+                        render_s: f64::NAN,
+                        render_min_s: f64::NAN,
+                        render_max_s: f64::NAN,
+                        time_to_image_s: f64::NAN,
+                        mrays_per_s: f64::NAN,
+                        peak_rss_mib: None,
+                        rel_rmse: err.rel_rmse,
+                        max_abs: err.max_abs,
+                        hit_mismatch: err.hit_mismatch,
+                        non_finite: err.non_finite,
+                        check: if ok {
+                            "ok".into()
+                        } else {
+                            format!("FAILED vs CPU: {vs_cpu:?}")
+                        },
+                    };
+                    if ok {
+                        for _ in 0..o.warmup {
+                            render(&mut gpu)?;
+                        }
+                        let peak = reset_peak();
+                        let (t, _) = timed(o.repeats, || render(&mut gpu))?;
+                        let (med, min, max) = stats(t);
+                        row.render_s = med;
+                        row.render_min_s = min;
+                        row.render_max_s = max;
+                        row.time_to_image_s = load_s + build_s + row.upload_s.unwrap_or(0.0) + med;
+                        row.mrays_per_s = (w as f64 * h as f64) / med / 1e6;
+                        row.peak_rss_mib = if peak {
+                            crate::peak_memory_bytes().map(|b| b as f64 / (1 << 20) as f64)
+                        } else {
+                            None
+                        };
+                    }
+                    rows.push(row);
+                }
+            }
+        }
+        // Speed against error: samples per pixel × texture filter, against a 64-spp f64 reference.
+        let (w, h) = o.error_size;
+        let textured = geom.textured();
+        let filters: &[(Option<Filter>, &str)] = if textured {
+            &[(None, "scene"), (Some(Filter::Nearest), "nearest")]
+        } else {
+            &[(None, "scene")]
+        };
+        let truth = reference::render(&geom, &cam, w, h, 8, all).image;
+        for &(filter, fname) in filters {
+            let g2 = match filter {
+                None => geom.clone(),
+                Some(f) => {
+                    let mut s2 = scene.clone();
+                    for m in &mut s2.materials {
+                        if let Some(t) = &mut m.base_color_texture {
+                            t.sampler.filter = f;
+                        }
+                    }
+                    SceneGeometry::new(&s2, BvhPreset::Fast)
+                }
+            };
+            let mut c2 = RayTracer::new();
+            c2.set_geometry(g2.clone());
+            if let Some(g) = gpu.as_mut() {
+                g.set_scene(&g2)?;
+            }
+            for spp in [1u32, 4, 16] {
+                let s = RenderSettings::new(w, h, all, Accel::Bvh).with_spp(spp);
+                let (t, img) = timed(o.repeats, || Ok(c2.render(&s, &cam, None)?))?;
+                points.push(ErrorPoint {
+                    scene: name.into(),
+                    engine: "cpu-all".into(),
+                    spp,
+                    filter: fname,
+                    render_s: stats(t).0,
+                    rel_rmse: compare(&img, None, &truth).rel_rmse,
+                    pareto: false,
+                });
+                if let Some(g) = gpu.as_mut() {
+                    let gi = g.render(&s, &cam)?.image;
+                    if compare(&gi, None, &img).rel_rmse > 1e-5 {
+                        bail!("{name}: Vulkan disagrees with the CPU at {spp} spp");
+                    }
+                    let (t, gi) = timed(o.repeats, || Ok(g.render(&s, &cam)?.image))?;
+                    points.push(ErrorPoint {
+                        scene: name.into(),
+                        engine: "vulkan".into(),
+                        spp,
+                        filter: fname,
+                        render_s: stats(t).0,
+                        rel_rmse: compare(&gi, None, &truth).rel_rmse,
+                        pareto: false,
+                    });
+                }
+            }
+        }
+        // BVH presets: build time against render time (CPU, all threads, largest size).
+        let &(w, h) = o.sizes.last().expect("at least one size");
+        let _ = writeln!(presets, "\n**{name}** ({tris} triangles, {w}×{h}, cpu {all} threads)\n\n| preset | build s | render s | nodes |\n|---|---|---|---|");
+        for p in BvhPreset::ALL {
+            let (bt, g) = timed(o.repeats, || Ok(SceneGeometry::new(&scene, p)))?;
+            let mut c = RayTracer::with_preset(p);
+            let nodes = g.nodes.len();
+            c.set_geometry(g);
+            let s = RenderSettings::new(w, h, all, Accel::Bvh);
+            let (rt, _) = timed(o.repeats, || Ok(c.render(&s, &cam, None)?))?;
+            let _ = writeln!(
+                presets,
+                "| {} | {:.4} | {:.4} | {nodes} |",
+                p.name(),
+                stats(bt).0,
+                stats(rt).0
+            );
+        }
+    }
+    write_outputs(&o, &rows, &mut points, &presets, device.as_deref())
+}
+
+fn write_outputs(
+    o: &MatrixOptions,
+    rows: &[Row],
+    points: &mut [ErrorPoint],
+    presets: &str,
+    device: Option<&str>,
+) -> Result<()> {
+    // Pareto per scene (time and error both smaller is better).
+    for (name, _) in SCENES {
+        let idx: Vec<usize> = (0..points.len())
+            .filter(|&i| points[i].scene == name)
+            .collect();
+        let mut pts: Vec<Point> = idx
+            .iter()
+            .map(|&i| Point {
+                x: points[i].render_s,
+                y: points[i].rel_rmse,
+                label: String::new(),
+                series: 0,
+                pareto: false,
+            })
+            .collect();
+        plot::mark_pareto(&mut pts);
+        for (k, &i) in idx.iter().enumerate() {
+            points[i].pareto = pts[k].pareto;
+        }
+    }
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            "–".into()
+        }
+    };
+    let mut md = String::new();
+    let _ = writeln!(md, "Machine: {} CPU threads; Vulkan device: {}. Times are medians of {} runs after {} warm-up (min–max beside the render time). Every row was checked first: CPU images bit-identical to the single-thread BVH image, Vulkan within 0.01 % of pixels on another triangle and 1e-5 relative RMSE; a failed check is reported and not timed. Error columns compare with the f64 reference at the same size (1 sample per pixel).\n", crate::default_threads(), device.unwrap_or("none"), o.repeats, o.warmup);
+    let _ = writeln!(md, "| scene | size | engine | accel | load s | build s | upload s | render s (min–max) | time to image s | Mrays/s | peak RSS MiB | rel. RMSE vs f64 | max abs | hit ≠ | NaN | check |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        let _ = writeln!(md, "| {} | {}×{} | {} | {} | {} | {} | {} | {} ({}–{}) | {} | {} | {} | {:.2e} | {:.2e} | {:.4} % | {} | {} |",
+            r.scene, r.width, r.height, r.engine, r.accel, f(r.load_s), f(r.build_s), r.upload_s.map_or("–".into(), f),
+            f(r.render_s), f(r.render_min_s), f(r.render_max_s), f(r.time_to_image_s), f(r.mrays_per_s),
+            r.peak_rss_mib.map_or("–".into(), |m| format!("{m:.0}")), r.rel_rmse, r.max_abs, r.hit_mismatch * 100.0, r.non_finite, r.check);
+    }
+    let _ = writeln!(md, "\n### Speed against error ({}×{}, against a 64-spp f64 reference)\n\n| scene | engine | spp | texture filter | render s | rel. RMSE | Pareto-best |\n|---|---|---|---|---|---|---|", o.error_size.0, o.error_size.1);
+    for p in points.iter() {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {:.4} | {:.3e} | {} |",
+            p.scene,
+            p.engine,
+            p.spp,
+            p.filter,
+            p.render_s,
+            p.rel_rmse,
+            if p.pareto { "**yes**" } else { "" }
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n### BVH build presets: build time against render time\n{presets}"
+    );
+    std::fs::write(o.out.join("matrix.md"), &md)?;
+    std::fs::write(
+        o.out.join("matrix.json"),
+        serde_json::to_string_pretty(&serde_json::json!({"rows": rows, "speed_error": points}))?,
+    )?;
+    let mut csv = String::from("scene,width,height,engine,accel,threads,load_s,build_s,upload_s,render_s,render_min_s,render_max_s,time_to_image_s,mrays_per_s,peak_rss_mib,rel_rmse,max_abs,hit_mismatch,non_finite,check\n");
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.scene,
+            r.width,
+            r.height,
+            r.engine.replace(',', ";"),
+            r.accel,
+            r.threads.map_or(String::new(), |t| t.to_string()),
+            r.load_s,
+            r.build_s,
+            r.upload_s.map_or(String::new(), |u| u.to_string()),
+            r.render_s,
+            r.render_min_s,
+            r.render_max_s,
+            r.time_to_image_s,
+            r.mrays_per_s,
+            r.peak_rss_mib.map_or(String::new(), |m| m.to_string()),
+            r.rel_rmse,
+            r.max_abs,
+            r.hit_mismatch,
+            r.non_finite,
+            r.check.replace(',', ";")
+        );
+    }
+    std::fs::write(o.out.join("matrix.csv"), csv)?;
+    // Throughput at the largest size, BVH, by scene and engine.
+    let &(w, h) = o.sizes.last().expect("a size");
+    let engines: Vec<String> = {
+        let mut e: Vec<String> = rows.iter().map(|r| r.engine.clone()).collect();
+        e.dedup();
+        let mut u = Vec::new();
+        for x in e {
+            if !u.contains(&x) {
+                u.push(x)
+            }
+        }
+        u
+    };
+    let groups: Vec<String> = SCENES.iter().map(|s| s.0.to_string()).collect();
+    let values: Vec<Vec<f64>> = groups
+        .iter()
+        .map(|g| {
+            engines
+                .iter()
+                .map(|e| {
+                    rows.iter()
+                        .find(|r| {
+                            &r.scene == g
+                                && &r.engine == e
+                                && r.accel == "bvh"
+                                && (r.width, r.height) == (w, h)
+                        })
+                        .map_or(f64::NAN, |r| r.mrays_per_s)
+                })
+                .collect()
+        })
+        .collect();
+    std::fs::write(
+        o.out.join("throughput.svg"),
+        plot::grouped_bars(
+            &format!("Throughput, BVH, {w}×{h} (Mrays/s)"),
+            "Mrays/s",
+            &groups,
+            &engines,
+            &values,
+        ),
+    )?;
+    let series: Vec<String> = vec!["cpu-all".into(), "vulkan".into()];
+    let panels: Vec<(String, Vec<Point>)> = SCENES
+        .iter()
+        .map(|(name, _)| {
+            (
+                name.to_string(),
+                points
+                    .iter()
+                    .filter(|p| p.scene == *name)
+                    .map(|p| Point {
+                        x: p.render_s,
+                        y: p.rel_rmse,
+                        label: format!(
+                            "{} spp{}",
+                            p.spp,
+                            if p.filter == "scene" {
+                                String::new()
+                            } else {
+                                format!(", {}", p.filter)
+                            }
+                        ),
+                        series: (p.engine == "vulkan") as usize,
+                        pareto: p.pareto,
+                    })
+                    .collect(),
+            )
+        })
+        .collect();
+    std::fs::write(
+        o.out.join("speed-error.svg"),
+        plot::scatter_panels(
+            &format!(
+                "Speed against error ({}×{})",
+                o.error_size.0, o.error_size.1
+            ),
+            "render time (s)",
+            "relative RMSE vs 64-spp f64 reference",
+            &series,
+            &panels,
+        ),
+    )?;
+    println!("{md}");
+    eprintln!(
+        "matrix: wrote matrix.md, matrix.csv, matrix.json, throughput.svg, speed-error.svg to {}",
+        o.out.display()
+    );
+    Ok(())
+}
