@@ -49,6 +49,17 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Count rays leaking out of closed meshes on hard cases (see docs/robustness.md).
     Stress(stress::StressArgs),
+    /// Compare two images (PNG or EXR): print the error metrics and write |a − b| × scale.
+    Diff {
+        a: PathBuf,
+        b: PathBuf,
+        /// Output PNG of the amplified difference.
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Multiplier of the difference image.
+        #[arg(long, default_value_t = 1.0)]
+        scale: f32,
+    },
     /// List Vulkan devices with the limits that matter to eyerays.
     Devices {
         /// Print JSON instead of text.
@@ -141,6 +152,9 @@ struct RenderArgs {
     /// Samples per pixel, a square (1, 4, 9, 16, …): the centres of a k×k grid of strata.
     #[arg(long, default_value_t = 1)]
     spp: u32,
+    /// Render the f64 reference instead (the exact answer of the algorithm; CPU, slow).
+    #[arg(long)]
+    reference: bool,
     /// Trace only pixel x,y and print every step of it.
     #[arg(long, value_parser = parse_pixel)]
     pixel: Option<(u32, u32)>,
@@ -273,6 +287,33 @@ fn render(args: RenderArgs) -> Result<()> {
         "materials_and_lights": b.materials + b.lights, "total": b.total(),
     });
 
+    if args.reference {
+        if args.engine != Engine::Cpu || args.pixel.is_some() {
+            bail!("--reference renders on the CPU, without --pixel");
+        }
+        let t1 = Instant::now();
+        let r = eyerays::reference::render(
+            &geom,
+            &camera,
+            width,
+            height,
+            settings.spp_side(),
+            settings.threads,
+        );
+        let render_seconds = t1.elapsed().as_secs_f64();
+        if let Some(o) = &output {
+            r.image.save(o)?;
+        }
+        if args.json {
+            println!(
+                "{}",
+                serde_json::json!({"engine": "reference-f64", "width": width, "height": height, "spp": settings.spp,
+                "triangles": triangles, "load_seconds": load_seconds, "build_seconds": build_seconds, "render_seconds": render_seconds,
+                "non_finite_pixels": r.image.non_finite_count()})
+            );
+        }
+        return Ok(());
+    }
     let mut gpu = None;
     if args.engine != Engine::Cpu {
         match eyerays::gpu::GpuEngine::new(&args.gpu.options()) {
@@ -579,6 +620,80 @@ impl Progress {
     }
 }
 
+fn read_image(p: &Path) -> Result<eyerays::image::RadianceImage> {
+    let img =
+        image::open(p).map_err(|e| anyhow::anyhow!("{}: cannot read image: {e}", p.display()))?;
+    let linear = p
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    let rgb = img.to_rgb32f();
+    // PNGs are sRGB-encoded: decode to linear so both kinds compare alike.
+    let decode = |c: f32| {
+        if linear {
+            c
+        } else if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    Ok(eyerays::image::RadianceImage {
+        width: rgb.width(),
+        height: rgb.height(),
+        pixels: rgb
+            .pixels()
+            .map(|p| Vec3::new(decode(p.0[0]), decode(p.0[1]), decode(p.0[2])))
+            .collect(),
+    })
+}
+
+fn diff(a: &Path, b: &Path, output: Option<&Path>, scale: f32) -> Result<()> {
+    let (ia, ib) = (read_image(a)?, read_image(b)?);
+    if (ia.width, ia.height) != (ib.width, ib.height) {
+        bail!(
+            "{} is {}x{} but {} is {}x{}",
+            a.display(),
+            ia.width,
+            ia.height,
+            b.display(),
+            ib.width,
+            ib.height
+        );
+    }
+    let e = eyerays::metrics::compare(&ia, None, &ib);
+    let differing = ia
+        .pixels
+        .iter()
+        .zip(&ib.pixels)
+        .filter(|(p, q)| p != q)
+        .count();
+    println!(
+        "{} vs {}: relative RMSE {:.3e}, max abs {:.3e}, {} of {} pixels differ, {} non-finite",
+        a.display(),
+        b.display(),
+        e.rel_rmse,
+        e.max_abs,
+        differing,
+        ia.pixels.len(),
+        e.non_finite
+    );
+    if let Some(o) = output {
+        let d = eyerays::image::RadianceImage {
+            width: ia.width,
+            height: ia.height,
+            pixels: ia
+                .pixels
+                .iter()
+                .zip(&ib.pixels)
+                .map(|(p, q)| (*p - *q).abs() * scale)
+                .collect(),
+        };
+        d.save(o)?;
+    }
+    Ok(())
+}
+
 fn devices(json: bool) -> Result<()> {
     let list = eyerays::gpu::list_devices()?;
     if json {
@@ -638,6 +753,12 @@ fn main() {
         Command::Bench(a) => bench::run(a),
         Command::Stress(a) => stress::run(a),
         Command::Devices { json } => devices(json),
+        Command::Diff {
+            a,
+            b,
+            output,
+            scale,
+        } => diff(&a, &b, output.as_deref(), scale),
     };
     if let Err(e) = result {
         eprintln!("eyerays: error: {e:#}");

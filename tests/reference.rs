@@ -123,3 +123,53 @@ fn stratified_samples_agree_across_engines_and_converge() {
         "3 is not a square"
     );
 }
+
+#[test]
+fn cli_reference_and_diff() {
+    let tmp = common::TempDir::new("refcli");
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let (f32_exr, f64_exr) = (tmp.path("a.exr"), tmp.path("b.exr"));
+    run(&["render", "--size", "40x25", "-o", f32_exr.to_str().unwrap()]);
+    run(&[
+        "render",
+        "--size",
+        "40x25",
+        "--reference",
+        "-o",
+        f64_exr.to_str().unwrap(),
+    ]);
+    let out = run(&[
+        "diff",
+        f32_exr.to_str().unwrap(),
+        f64_exr.to_str().unwrap(),
+        "-o",
+        tmp.path("d.png").to_str().unwrap(),
+    ]);
+    let rmse: f64 = out
+        .split("relative RMSE ")
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(rmse > 0.0 && rmse < 1e-5, "{out}");
+    assert!(tmp.path("d.png").exists());
+    let same = run(&["diff", f32_exr.to_str().unwrap(), f32_exr.to_str().unwrap()]);
+    assert!(
+        same.contains("relative RMSE 0.000e0") && same.contains(" 0 of 1000 pixels differ"),
+        "{same}"
+    );
+}
