@@ -51,8 +51,11 @@ struct Row {
     accel: &'static str,
     threads: Option<usize>,
     load_s: f64,
+    load_min_max_s: (f64, f64),
     build_s: f64,
+    build_min_max_s: (f64, f64),
     upload_s: Option<f64>,
+    upload_min_max_s: Option<(f64, f64)>,
     render_s: f64,
     render_min_s: f64,
     render_max_s: f64,
@@ -130,17 +133,17 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
     let mut presets = String::new();
     for (name, file) in SCENES {
         let (load_t, scene) = timed(o.repeats, || load(file))?;
-        let (load_s, _, _) = stats(load_t);
+        let (load_s, load_min, load_max) = stats(load_t);
         let (build_t, geom) = timed(o.repeats, || {
             Ok(SceneGeometry::new(&scene, BvhPreset::Fast))
         })?;
-        let build_s = stats(build_t).0;
+        let (build_s, build_min, build_max) = stats(build_t);
         let cam = scene.camera(None)?;
         let tris = scene.triangles.len();
         let mut cpu = RayTracer::new();
         cpu.set_geometry(geom.clone());
         let upload_s = match gpu.as_mut() {
-            Some(g) => Some(stats(timed(o.repeats, || Ok(g.set_scene(&geom)?))?.0).0),
+            Some(g) => Some(stats(timed(o.repeats, || Ok(g.set_scene(&geom)?))?.0)),
             None => None,
         };
         eprintln!("matrix: {name} ({tris} triangles)");
@@ -207,8 +210,19 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
                         accel: accel.name(),
                         threads: (engine != "vulkan").then_some(threads),
                         load_s,
+                        load_min_max_s: (load_min, load_max),
                         build_s,
-                        upload_s: if engine == "vulkan" { upload_s } else { None },
+                        build_min_max_s: (build_min, build_max),
+                        upload_s: if engine == "vulkan" {
+                            upload_s.map(|u| u.0)
+                        } else {
+                            None
+                        },
+                        upload_min_max_s: if engine == "vulkan" {
+                            upload_s.map(|u| (u.1, u.2))
+                        } else {
+                            None
+                        },
                         render_s: f64::NAN,
                         render_min_s: f64::NAN,
                         render_max_s: f64::NAN,
@@ -362,11 +376,16 @@ fn write_outputs(
     };
     let mut md = String::new();
     let _ = writeln!(md, "Machine: {} CPU threads; Vulkan device: {}. Times are medians of {} runs after {} warm-up (min–max beside the render time). Every row was checked first: CPU images bit-identical to the single-thread BVH image, Vulkan within 0.01 % of pixels on another triangle and 1e-5 relative RMSE; a failed check is reported and not timed. Error columns compare with the f64 reference at the same size (1 sample per pixel).\n", crate::default_threads(), device.unwrap_or("none"), o.repeats, o.warmup);
-    let _ = writeln!(md, "| scene | size | engine | accel | load s | build s | upload s | render s (min–max) | time to image s | Mrays/s | peak RSS MiB | rel. RMSE vs f64 | max abs | hit ≠ | NaN | check |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(md, "| scene | size | engine | accel | load s (min–max) | build s (min–max) | upload s (min–max) | render s (min–max) | time to image s | Mrays/s | peak RSS MiB | rel. RMSE vs f64 | max abs | hit ≠ | NaN | check |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mm = |v: f64, (a, b): (f64, f64)| format!("{} ({}–{})", f(v), f(a), f(b));
     for r in rows {
-        let _ = writeln!(md, "| {} | {}×{} | {} | {} | {} | {} | {} | {} ({}–{}) | {} | {} | {} | {:.2e} | {:.2e} | {:.4} % | {} | {} |",
-            r.scene, r.width, r.height, r.engine, r.accel, f(r.load_s), f(r.build_s), r.upload_s.map_or("–".into(), f),
-            f(r.render_s), f(r.render_min_s), f(r.render_max_s), f(r.time_to_image_s), f(r.mrays_per_s),
+        let upload = match (r.upload_s, r.upload_min_max_s) {
+            (Some(u), Some(m)) => mm(u, m),
+            _ => "–".into(),
+        };
+        let _ = writeln!(md, "| {} | {}×{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2e} | {:.2e} | {:.4} % | {} | {} |",
+            r.scene, r.width, r.height, r.engine, r.accel, mm(r.load_s, r.load_min_max_s), mm(r.build_s, r.build_min_max_s), upload,
+            mm(r.render_s, (r.render_min_s, r.render_max_s)), f(r.time_to_image_s), f(r.mrays_per_s),
             r.peak_rss_mib.map_or("–".into(), |m| format!("{m:.0}")), r.rel_rmse, r.max_abs, r.hit_mismatch * 100.0, r.non_finite, r.check);
     }
     let _ = writeln!(md, "\n### Speed against error ({}×{}, against a 64-spp f64 reference)\n\n| scene | engine | spp | texture filter | render s | rel. RMSE | Pareto-best |\n|---|---|---|---|---|---|---|", o.error_size.0, o.error_size.1);
