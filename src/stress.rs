@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::SceneGeometry;
 use eyerays::hardcases::{self, LeakRow};
-use eyerays::scene::{Material, Scene, Triangle};
+use eyerays::scene::Scene;
 use eyerays::settings::Accel;
 
 #[derive(Args)]
@@ -26,30 +26,7 @@ pub(crate) struct StressArgs {
 }
 
 fn geometry(tris: &[[glam::Vec3; 3]]) -> SceneGeometry {
-    let scene = Scene {
-        source: "<stress>".into(),
-        triangles: tris
-            .iter()
-            .map(|p| {
-                let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
-                Triangle {
-                    positions: *p,
-                    normals: [n; 3],
-                    uvs: None,
-                    material: 0,
-                }
-            })
-            .collect(),
-        materials: vec![Material::default()],
-        images: vec![],
-        lights: vec![],
-        cameras: vec![],
-        background: glam::Vec3::ZERO,
-        source_bytes: 0,
-        warnings: vec![],
-        decode_seconds: 0.0,
-    };
-    SceneGeometry::new(&scene, BvhPreset::Fast)
+    SceneGeometry::new(&Scene::from_triangles(tris), BvhPreset::Fast)
 }
 
 fn print(engine: &str, accel: Accel, rows: &[LeakRow], seconds: f64) {

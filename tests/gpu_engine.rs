@@ -13,20 +13,6 @@ use eyerays::scene::{Light, Scene};
 use eyerays::settings::{Accel, RenderSettings};
 use glam::Vec3;
 
-/// The test device: lavapipe unless EYERAYS_TEST_DEVICE names another.
-fn options() -> GpuOptions {
-    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
-    GpuOptions {
-        device: Some(DeviceSelector::Name(name)),
-        ..Default::default()
-    }
-}
-
-fn engine() -> GpuEngine {
-    GpuEngine::new(&options())
-        .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (run ci/install-deps.sh): {e}"))
-}
-
 /// Relative RMSE of radiance over all channels.
 fn rel_rmse(a: &RadianceImage, b: &RadianceImage) -> f64 {
     let (mut num, mut den) = (0f64, 0f64);
@@ -74,7 +60,7 @@ fn write_diff(name: &str, a: &RadianceImage, b: &RadianceImage) -> String {
 fn parity(name: &str, scene: &Scene, w: u32, h: u32) {
     let cam = scene.camera(None).unwrap();
     let geom = SceneGeometry::new(scene, BvhPreset::Fast);
-    let mut gpu = engine();
+    let mut gpu = common::gpu();
     gpu.set_scene(&geom).unwrap();
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
@@ -140,7 +126,7 @@ fn gpu_analytic_triangle() {
     scene.materials[0].base_color = [k, k, k, 1.0];
     scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, d), Vec3::splat(power))];
     let cam = Camera::new(Vec3::new(0.0, 0.0, 6.0), Vec3::ZERO, Vec3::Y, 40.0);
-    let mut gpu = engine();
+    let mut gpu = common::gpu();
     gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast))
         .unwrap();
     let expected = power as f64 / (4.0 * std::f64::consts::PI * (d as f64).powi(2)) * k as f64
@@ -165,7 +151,7 @@ fn scene_over_the_storage_buffer_limit_is_refused_with_the_limit_named() {
     // 30 triangles × 48 bytes = 1440 bytes: a 1 KiB limit cannot hold them.
     let mut gpu = GpuEngine::new(&GpuOptions {
         storage_buffer_limit: Some(1024),
-        ..options()
+        ..common::gpu_options()
     })
     .unwrap();
     let err = gpu.set_scene(&geom).unwrap_err().to_string();
@@ -262,7 +248,7 @@ fn validation_layer_reports_nothing() {
     // CI installs vulkan-validationlayers; this test then runs the whole path under validation.
     let mut gpu = GpuEngine::new(&GpuOptions {
         validation: true,
-        ..options()
+        ..common::gpu_options()
     })
     .unwrap_or_else(|e| panic!("validation layer needed (ci/install-deps.sh): {e}"));
     let scene = Scene::cornell_box();

@@ -7,20 +7,10 @@ mod common;
 use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::SceneGeometry;
 use eyerays::cpu::RayTracer;
-use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions};
 use eyerays::metrics::compare;
 use eyerays::reference;
 use eyerays::scene::Scene;
 use eyerays::settings::{Accel, RenderSettings};
-
-fn gpu() -> GpuEngine {
-    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
-    GpuEngine::new(&GpuOptions {
-        device: Some(DeviceSelector::Name(name)),
-        ..Default::default()
-    })
-    .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
-}
 
 #[test]
 fn bvh_culled_reference_equals_the_exhaustive_f64_loop() {
@@ -88,7 +78,7 @@ fn stratified_samples_agree_across_engines_and_converge() {
     let (w, h) = (40u32, 25u32);
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
-    let mut g = gpu();
+    let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     // High-sample f64 reference: 16×16 strata.
     let truth = reference::render(&geom, &cam, w, h, 16, 2).image;

@@ -9,20 +9,10 @@ use eyerays::accel::triangle::{intersect, ShearedRay};
 use eyerays::accel::SceneGeometry;
 use eyerays::camera::{Camera, Ray};
 use eyerays::cpu::RayTracer;
-use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions};
 use eyerays::hardcases::{self, LeakRow};
 use eyerays::scene::Scene;
 use eyerays::settings::{Accel, RenderSettings};
 use glam::Vec3;
-
-fn gpu() -> GpuEngine {
-    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
-    GpuEngine::new(&GpuOptions {
-        device: Some(DeviceSelector::Name(name)),
-        ..Default::default()
-    })
-    .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
-}
 
 fn geometry(tris: &[[Vec3; 3]]) -> SceneGeometry {
     SceneGeometry::new(&common::scene_from(tris), BvhPreset::Fast)
@@ -78,7 +68,7 @@ fn closed_meshes_do_not_leak_on_the_cpu() {
 
 #[test]
 fn closed_meshes_do_not_leak_on_the_gpu() {
-    let mut g = gpu();
+    let mut g = common::gpu();
     for accel in [Accel::Bvh, Accel::Array] {
         let per_case = if accel == Accel::Bvh { 2500 } else { 250 };
         let rows = hardcases::leak_suite(per_case, &hardcases::closed_meshes(), |tris, rays| {
@@ -113,7 +103,7 @@ fn shared_vertices_and_edges_of_a_flat_grid_always_hit() {
         }
     }
     let g = geometry(&tris);
-    let mut gpu = gpu();
+    let mut gpu = common::gpu();
     gpu.set_scene(&g).unwrap();
     // Interior vertices, the midpoints of interior edges (grid lines and diagonals): a point
     // next to any of them lies in some triangle. (On the grid's boundary a miss is legitimate.)
@@ -176,7 +166,7 @@ fn shared_vertices_and_edges_of_a_flat_grid_always_hit() {
 fn axis_parallel_negative_zero_on_face_grazing_and_degenerate_rays() {
     let cube = hardcases::placed_triangles(&hardcases::split_cube(4), &hardcases::PLACEMENTS[0]);
     let g = geometry(&cube);
-    let mut gpu = gpu();
+    let mut gpu = common::gpu();
     gpu.set_scene(&g).unwrap();
     let mut rays = vec![];
     // From the centre along each axis, with +0.0 and −0.0 in the other components.

@@ -7,7 +7,6 @@ use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::SceneGeometry;
 use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
-use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions};
 use eyerays::scene::{
     AlphaMode, Filter, Image, Light, Material, Sampler, Scene, TextureRef, Triangle, Wrap,
     IDENTITY_UV_TRANSFORM,
@@ -15,15 +14,6 @@ use eyerays::scene::{
 use eyerays::settings::{Accel, RenderSettings};
 use eyerays::texture;
 use glam::{Vec2, Vec3, Vec4};
-
-fn gpu() -> GpuEngine {
-    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
-    GpuEngine::new(&GpuOptions {
-        device: Some(DeviceSelector::Name(name)),
-        ..Default::default()
-    })
-    .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (ci/install-deps.sh): {e}"))
-}
 
 /// RGBA8 texel as the packed u32 the scene stores.
 fn px(r: u8, g: u8, b: u8, a: u8) -> u32 {
@@ -211,7 +201,7 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
-    let mut g = gpu();
+    let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     for accel in [Accel::Array, Accel::Bvh] {
         let s = RenderSettings::new(w, h, 1, accel);
@@ -287,7 +277,7 @@ fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     let (w, h) = (16u32, 8u32);
     let f = cam.frame(w, h);
-    let mut g = gpu();
+    let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
@@ -329,7 +319,7 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
     }
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     assert!(geom.textured(), "{name} is textured");
-    let mut g = gpu();
+    let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
@@ -576,7 +566,7 @@ fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
     let geom = SceneGeometry::new(&s, BvhPreset::Fast);
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
-    let mut g = gpu();
+    let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     let st = RenderSettings::new(12, 12, 1, Accel::Bvh);
     let a = cpu.render(&st, &cam, None).unwrap();

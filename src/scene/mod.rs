@@ -245,6 +245,34 @@ impl Scene {
         }
     }
 
+    /// A scene of raw triangles with one white material, geometric normals, no lights and no
+    /// camera (tests, the hard-case suite, synthetic scenes).
+    pub fn from_triangles(tris: &[[Vec3; 3]]) -> Scene {
+        Scene {
+            source: "<triangles>".into(),
+            triangles: tris
+                .iter()
+                .map(|p| {
+                    let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+                    Triangle {
+                        positions: *p,
+                        normals: [n; 3],
+                        uvs: None,
+                        material: 0,
+                    }
+                })
+                .collect(),
+            materials: vec![Material::default()],
+            images: vec![],
+            lights: vec![],
+            cameras: vec![],
+            background: Vec3::ZERO,
+            source_bytes: 0,
+            warnings: vec![],
+            decode_seconds: 0.0,
+        }
+    }
+
     /// The built-in default scene (the Cornell box).
     pub fn cornell_box() -> Scene {
         gltf_loader::load_from_bytes(

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use eyerays::scene::{Material, Scene, Triangle};
+use eyerays::scene::Scene;
 use glam::Vec3;
 
 /// `../shared/scenes` (or `EYERAYS_SCENE_PATH`'s first entry). Fails loudly when absent: CI
@@ -31,29 +31,22 @@ pub fn repo() -> PathBuf {
 
 /// A scene from raw triangles with one white material and no lights.
 pub fn scene_from(tris: &[[Vec3; 3]]) -> Scene {
-    Scene {
-        source: "<test>".into(),
-        triangles: tris
-            .iter()
-            .map(|p| {
-                let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
-                Triangle {
-                    positions: *p,
-                    normals: [n; 3],
-                    uvs: None,
-                    material: 0,
-                }
-            })
-            .collect(),
-        materials: vec![Material::default()],
-        images: vec![],
-        lights: vec![],
-        cameras: vec![],
-        background: Vec3::ZERO,
-        source_bytes: 0,
-        warnings: vec![],
-        decode_seconds: 0.0,
+    Scene::from_triangles(tris)
+}
+
+/// The Vulkan engine on the test device: lavapipe unless EYERAYS_TEST_DEVICE names another.
+/// Panics (never skips) when there is none: CI installs lavapipe.
+pub fn gpu_options() -> eyerays::gpu::GpuOptions {
+    let name = std::env::var("EYERAYS_TEST_DEVICE").unwrap_or_else(|_| "llvmpipe".into());
+    eyerays::gpu::GpuOptions {
+        device: Some(eyerays::gpu::DeviceSelector::Name(name)),
+        ..Default::default()
     }
+}
+
+pub fn gpu() -> eyerays::gpu::GpuEngine {
+    eyerays::gpu::GpuEngine::new(&gpu_options())
+        .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (run ci/install-deps.sh): {e}"))
 }
 
 /// A temporary directory removed on drop.
