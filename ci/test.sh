@@ -11,6 +11,5 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
   echo "ci/test.sh: lavapipe (mesa-vulkan-drivers) is not installed; run ci/install-deps.sh" >&2
   exit 1
 fi
-# Pin the Vulkan tests to lavapipe so results do not depend on the machine's GPU.
-export EYERAYS_REQUIRE_VULKAN=1
+# The Vulkan tests pick lavapipe by name (EYERAYS_TEST_DEVICE overrides) and fail without it.
 cargo test --locked -- --test-threads=2
