@@ -297,6 +297,9 @@ fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize,
     }
 }
 
+/// The walk of [`SceneGeometry::closest_hit_bvh`] with a lane mask per box. The descend-or-pop
+/// step is written out in both walks on purpose: a shared helper taking the stack by reference
+/// measured 5 % slower (the stack pointer no longer stays in a register).
 #[inline(always)]
 fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
     let mut stack = [0u32; MAX_DEPTH];
