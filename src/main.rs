@@ -392,6 +392,10 @@ fn render(args: RenderArgs) -> Result<()> {
             "time_to_image_seconds": t0.elapsed().as_secs_f64(),
             "rays_per_second": rays as f64 / render_seconds.max(1e-12),
             "non_finite_pixels": image.non_finite_count(),
+            // Pixels of radiance exactly 0, and exactly the background (misses, when the
+            // background is a colour no lit surface takes, e.g. --background 1,0,1).
+            "zero_pixels": image.pixels.iter().filter(|p| **p == Vec3::ZERO).count(),
+            "background_pixels": image.pixels.iter().filter(|p| **p == scene.background).count(),
             "peak_memory_bytes": peak_memory_bytes(),
             "scene_bytes": bytes_by_category,
             "output": output.as_ref().map(|o| o.display().to_string()),

@@ -213,3 +213,48 @@ fn default_scene_is_the_cornell_box() {
         "looks along +z"
     );
 }
+
+#[test]
+fn a_singular_transform_gives_finite_normals() {
+    // Scale z to 0: the inverse transpose of the node matrix does not exist; the loader falls
+    // back to the geometric normal instead of writing NaN.
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
+        &TRI,
+        None,
+        json!([{"mesh": 0, "scale": [1.0, 1.0, 0.0]}]),
+        &[0],
+        json!({}),
+    ))
+    .unwrap();
+    // NORMAL (0, 0, 1) for every vertex: reuse a view of three +z unit vectors.
+    use base64::Engine as _;
+    let normals: Vec<u8> = [[0f32, 0.0, 1.0]; 3]
+        .iter()
+        .flatten()
+        .flat_map(|f| f.to_le_bytes())
+        .collect();
+    v["buffers"].as_array_mut().unwrap().push(json!({"byteLength": normals.len(),
+        "uri": format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&normals))}));
+    v["bufferViews"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"buffer": 1, "byteLength": normals.len()}));
+    let view = v["bufferViews"].as_array().unwrap().len() - 1;
+    v["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"bufferView": view, "componentType": 5126, "count": 3, "type": "VEC3"}));
+    let acc = v["accessors"].as_array().unwrap().len() - 1;
+    v["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = acc.into();
+    let tmp = common::TempDir::new("singular");
+    let p = tmp.path("s.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let s = Scene::load(&p).unwrap();
+    for n in s.triangles[0].normals {
+        assert!(n.is_finite() && (n.length() - 1.0).abs() < 1e-6, "{n}");
+        assert!(
+            (n.z.abs() - 1.0).abs() < 1e-6,
+            "the geometric normal of the flattened triangle: {n}"
+        );
+    }
+}
