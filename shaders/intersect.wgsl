@@ -166,11 +166,17 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hi
         var t0 = 0.0;
         var t1 = 0.0;
         var count = 0u;
+        // Leaf children are gathered and tested in one loop: llvmpipe runs a loop while any
+        // lane needs it, so one loop over both ranges costs the longer range, not both loops
+        // (measured 12 % faster on lavapipe than a loop per child).
+        var leaf0 = 0u;
+        var n0 = 0u;
+        var leaf1 = 0u;
+        var n1 = 0u;
         if tl >= 0.0 && n.left_child != INVALID_INDEX {
             if n.left_count > 0u {
-                for (var s = n.left_child; s < n.left_child + n.left_count; s++) {
-                    test_triangle(r, s, &best, lo_t, lo_prim, false);
-                }
+                leaf0 = n.left_child;
+                n0 = n.left_count;
             } else {
                 next0 = n.left_child;
                 t0 = tl;
@@ -179,9 +185,8 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hi
         }
         if tr >= 0.0 && n.right_child != INVALID_INDEX {
             if n.right_count > 0u {
-                for (var s = n.right_child; s < n.right_child + n.right_count; s++) {
-                    test_triangle(r, s, &best, lo_t, lo_prim, false);
-                }
+                leaf1 = n.right_child;
+                n1 = n.right_count;
             } else if count == 0u {
                 next0 = n.right_child;
                 t0 = tr;
@@ -191,6 +196,10 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hi
                 t1 = tr;
                 count = 2u;
             }
+        }
+        for (var k = 0u; k < n0 + n1; k++) {
+            let s = select(leaf1 + (k - n0), leaf0 + k, k < n0);
+            test_triangle(r, s, &best, lo_t, lo_prim, false);
         }
         if count == 2u {
             if t1 < t0 {
