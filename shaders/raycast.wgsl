@@ -24,7 +24,10 @@ fn closest_visible_hit(r: ShearedRay, dir: vec3<f32>) -> Hit {
     return hit;
 }
 
-@compute @workgroup_size(8, 8, 1)
+// The workgroup's edge in pixels (the host sets it; 8 measured best on lavapipe).
+override WORKGROUP_SIDE: u32 = 8u;
+
+@compute @workgroup_size(WORKGROUP_SIDE, WORKGROUP_SIDE, 1)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if gid.x >= params.tile_w || gid.y >= params.tile_h {
         return;

@@ -301,3 +301,30 @@ fn no_vulkan_library_is_a_clear_error_and_auto_falls_back() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
 }
+
+#[test]
+fn workgroup_size_changes_nothing_but_speed_and_is_checked_against_the_limit() {
+    let scene = Scene::cornell_box();
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let cam = scene.camera(None).unwrap();
+    let s = RenderSettings::new(50, 30, 1, Accel::Bvh);
+    let mut images = vec![];
+    for wg in [4u32, 8, 16] {
+        let mut g = GpuEngine::new(&GpuOptions {
+            workgroup: Some(wg),
+            ..common::gpu_options()
+        })
+        .unwrap();
+        g.set_scene(&geom).unwrap();
+        images.push(g.render(&s, &cam).unwrap().image);
+    }
+    assert!(images[0] == images[1] && images[1] == images[2]);
+    let err = GpuEngine::new(&GpuOptions {
+        workgroup: Some(64),
+        ..common::gpu_options()
+    })
+    .err()
+    .unwrap()
+    .to_string();
+    assert!(err.contains("maxComputeWorkGroupInvocations"), "{err}");
+}

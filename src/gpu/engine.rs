@@ -16,7 +16,9 @@ use crate::error::{Error, Result};
 use crate::image::RadianceImage;
 use crate::settings::{Accel, RenderSettings};
 
-/// Workgroup edge (the kernel's `@workgroup_size(8, 8, 1)`).
+/// Default workgroup edge of the image kernel (`WORKGROUP_SIDE` in `shaders/raycast.wgsl`);
+/// 8×8 measured best on lavapipe (docs/design.md). `EYERAYS_GPU_WORKGROUP` or
+/// [`GpuOptions::workgroup`] choose another.
 pub const WORKGROUP: u32 = 8;
 
 /// Ray–triangle tests one array-loop submission may do; larger images are tiled so that no
@@ -62,6 +64,8 @@ pub struct GpuOptions {
     /// Treat the device's maxStorageBufferRange as at most this many bytes (tests use it to
     /// exercise the limit without a huge scene).
     pub storage_buffer_limit: Option<u64>,
+    /// Edge of the image kernel's square workgroups (default [`WORKGROUP`]).
+    pub workgroup: Option<u32>,
 }
 
 /// Timings of one upload.
@@ -102,10 +106,15 @@ struct Kernel {
 }
 
 impl Kernel {
-    fn new(ctx: &Context, variant: shader::Variant, entry: shader::Entry) -> Result<Kernel> {
+    fn new(
+        ctx: &Context,
+        variant: shader::Variant,
+        entry: shader::Entry,
+        workgroup: u32,
+    ) -> Result<Kernel> {
         let compiled = [
-            shader::compile(false, variant, entry)?,
-            shader::compile(true, variant, entry)?,
+            shader::compile(false, variant, entry, workgroup)?,
+            shader::compile(true, variant, entry, workgroup)?,
         ];
         assert_eq!(
             compiled[0].1, compiled[1].1,
@@ -226,6 +235,7 @@ pub struct GpuEngine {
     scene: Option<SceneBuffers>,
     output: Option<(Buffer, Buffer, u64)>,
     storage_limit: u64,
+    workgroup: u32,
     // Declared last: dropped after `Drop::drop` has destroyed everything above.
     ctx: Context,
 }
@@ -250,12 +260,29 @@ impl GpuEngine {
                 std::mem::size_of::<Params>()
             )));
         }
+        let workgroup = match options.workgroup {
+            Some(w) => w,
+            None => match std::env::var("EYERAYS_GPU_WORKGROUP") {
+                Ok(v) => v.parse().map_err(|_| {
+                    Error::Gpu(format!("EYERAYS_GPU_WORKGROUP '{v}' is not a number"))
+                })?,
+                Err(_) => WORKGROUP,
+            },
+        };
+        let limit = ctx.info.max_compute_work_group_invocations;
+        if workgroup == 0 || workgroup * workgroup > limit {
+            return Err(Error::Gpu(format!(
+                "{}: a {workgroup}×{workgroup} workgroup exceeds maxComputeWorkGroupInvocations {limit}",
+                ctx.info.name
+            )));
+        }
         let mut engine = GpuEngine {
             kernels: Vec::new(),
             query_pool: None,
             scene: None,
             output: None,
             storage_limit,
+            workgroup,
             ctx,
         };
         engine.kernel(false, shader::Entry::Image)?;
@@ -283,7 +310,7 @@ impl GpuEngine {
                 textured,
                 float64: self.ctx.info.shader_float64,
             };
-            let k = Kernel::new(&self.ctx, v, entry)?;
+            let k = Kernel::new(&self.ctx, v, entry, self.workgroup)?;
             self.kernels.push((key, k));
         }
         Ok(self.find_kernel(textured, entry))
@@ -690,8 +717,8 @@ impl GpuEngine {
             Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64 * spp).max(1)).max(64),
             Accel::Bvh => (BVH_PIXELS_PER_SUBMISSION / spp).max(64),
         };
-        let side =
-            ((tile_pixels as f64).sqrt() as u32 / WORKGROUP * WORKGROUP).clamp(WORKGROUP, 4096);
+        let side = ((tile_pixels as f64).sqrt() as u32 / self.workgroup * self.workgroup)
+            .clamp(self.workgroup, 4096);
         let kernel = self.find_kernel(textured, shader::Entry::Image);
         let (pipeline, pipeline_layout, set) = (
             kernel.pipelines[(settings.accel == Accel::Bvh) as usize],
@@ -709,7 +736,10 @@ impl GpuEngine {
                     tile_h: side.min(h - ty),
                     ..base
                 };
-                let groups = (p.tile_w.div_ceil(WORKGROUP), p.tile_h.div_ceil(WORKGROUP));
+                let groups = (
+                    p.tile_w.div_ceil(self.workgroup),
+                    p.tile_h.div_ceil(self.workgroup),
+                );
                 gpu_ns += self.dispatch(pipeline, pipeline_layout, set, &p, groups)?;
                 submissions += 1;
             }

@@ -26,13 +26,13 @@ mod tests {
             for float64 in [false, true] {
                 let v = Variant { textured, float64 };
                 for bvh in [false, true] {
-                    let (spirv, b) = compile(bvh, v, Entry::Image).unwrap();
+                    let (spirv, b) = compile(bvh, v, Entry::Image, 8).unwrap();
                     assert!(spirv.len() > 100);
                     // Scene arrays + radiance and hit ids (+ the 4 texture arrays).
                     assert_eq!(b.len(), if textured { 11 } else { 7 }, "{v:?}");
                     assert!(!b.contains_key("rays"));
                     // Ray lists need no shading data: nodes, triangles, materials, rays, hits.
-                    let (_, b) = compile(bvh, v, Entry::Rays).unwrap();
+                    let (_, b) = compile(bvh, v, Entry::Rays, 8).unwrap();
                     assert_eq!(b.len(), if textured { 9 } else { 5 }, "{v:?}");
                     assert!(b.contains_key("rays") && !b.contains_key("radiance"));
                 }

@@ -125,17 +125,20 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
     out
 }
 
-/// SPIR-V for one entry point of a variant with `USE_BVH` set, and the bindings that entry
+/// SPIR-V for one entry point of a variant with `USE_BVH` set and image workgroups of
+/// `workgroup`² invocations, and the bindings that entry
 /// point uses (naga keeps only what the entry point reaches, so e.g. an untextured or ray-list
 /// kernel declares no buffer it does not read).
 pub fn compile(
     use_bvh: bool,
     v: Variant,
     entry: Entry,
+    workgroup: u32,
 ) -> Result<(Vec<u32>, BTreeMap<String, BindingInfo>)> {
     let (module, info) = parse_variant(v)?;
     let mut constants = naga::back::PipelineConstants::default();
     constants.insert("USE_BVH".into(), if use_bvh { 1.0 } else { 0.0 });
+    constants.insert("WORKGROUP_SIDE".into(), workgroup as f64);
     let (module, info) = naga::back::pipeline_constants::process_overrides(
         &module,
         &info,
