@@ -168,7 +168,7 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hi
         var count = 0u;
         // Leaf children are gathered and tested in one loop: llvmpipe runs a loop while any
         // lane needs it, so one loop over both ranges costs the longer range, not both loops
-        // (measured 12 % faster on lavapipe than a loop per child).
+        // (on lavapipe ~12 % faster than a loop per child, in six alternating runs that all agreed).
         var leaf0 = 0u;
         var n0 = 0u;
         var leaf1 = 0u;

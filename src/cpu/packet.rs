@@ -299,7 +299,8 @@ fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize,
 
 /// The walk of [`SceneGeometry::closest_hit_bvh`] with a lane mask per box. The descend-or-pop
 /// step is written out in both walks on purpose: a shared helper taking the stack by reference
-/// measured 5 % slower (the stack pointer no longer stays in a register).
+/// was 3–8 % slower in three alternating runs (likely the stack pointer leaving its register;
+/// within this machine's run-to-run noise, so not certain).
 #[inline(always)]
 fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
     let mut stack = [0u32; MAX_DEPTH];
