@@ -245,15 +245,7 @@ fn bench_gpu(
         let settings =
             RenderSettings::new(w, h, crate::default_threads(), accel).with_spp(args.spp);
         let reference = rt.render(&settings.with_accel(Accel::Bvh), camera, None)?;
-        let ref_ids: Vec<u32> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| {
-                // The GPU reports the triangle of each pixel's first stratum.
-                let o = eyerays::camera::stratum(0, settings.spp_side());
-                geom.closest_hit_bvh(&frame.ray_at(x, y, o, o))
-                    .map_or(u32::MAX, |h| h.prim)
-            })
-            .collect();
+        let ref_ids = cpu::hit_ids(geom, &frame, Accel::Bvh, settings.spp_side());
         for _ in 0..args.warmup {
             gpu.render(&settings, camera)?;
         }
@@ -268,20 +260,8 @@ fn bench_gpu(
             last = Some(r);
         }
         let r = last.expect("repeats >= 1");
-        let same = r
-            .hit_ids
-            .iter()
-            .zip(&ref_ids)
-            .filter(|(a, b)| a == b)
-            .count() as f64
-            / ref_ids.len() as f64;
-        let (mut num, mut den) = (0f64, 0f64);
-        for (p, q) in r.image.pixels.iter().zip(&reference.pixels) {
-            num += (*p - *q).length_squared() as f64;
-            den += q.length_squared() as f64;
-        }
-        let rel_rmse = (num / den.max(1e-30)).sqrt();
-        let nonfinite = r.image.non_finite_count();
+        let e = eyerays::metrics::compare(&r.image, Some((&r.hit_ids, &ref_ids)), &reference);
+        let (same, rel_rmse, nonfinite) = (1.0 - e.hit_mismatch, e.rel_rmse, e.non_finite);
         let ok = same >= 0.9999 && rel_rmse <= 1e-5 && nonfinite == 0;
         let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
         let tmax = times.iter().cloned().fold(0.0, f64::max);

@@ -10,7 +10,6 @@ use anyhow::{bail, Context, Result};
 
 use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::SceneGeometry;
-use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
 use eyerays::gpu::GpuEngine;
 use eyerays::image::RadianceImage;
@@ -109,17 +108,6 @@ fn load(file: Option<&str>) -> Result<Scene> {
     })
 }
 
-fn hit_ids(geom: &SceneGeometry, cam: &Camera, w: u32, h: u32) -> Vec<u32> {
-    let f = cam.frame(w, h);
-    (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| {
-            geom.closest_hit_bvh(&f.ray(x, y))
-                .map_or(u32::MAX, |h| h.prim)
-        })
-        .collect()
-}
-
 pub(crate) fn run(o: MatrixOptions) -> Result<()> {
     std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
     let all = crate::default_threads();
@@ -150,7 +138,7 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
         for &(w, h) in &o.sizes {
             let base = RenderSettings::new(w, h, 1, Accel::Bvh);
             let reference_f32 = cpu.render(&base, &cam, None)?;
-            let ids = hit_ids(&geom, &cam, w, h);
+            let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(w, h), Accel::Bvh, 1);
             let truth = reference::render(&geom, &cam, w, h, 1, all);
             let accels: &[Accel] = if tris <= ARRAY_MAX_TRIANGLES {
                 &[Accel::Bvh, Accel::Array]

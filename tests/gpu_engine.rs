@@ -15,23 +15,7 @@ use glam::Vec3;
 
 /// Relative RMSE of radiance over all channels.
 fn rel_rmse(a: &RadianceImage, b: &RadianceImage) -> f64 {
-    let (mut num, mut den) = (0f64, 0f64);
-    for (p, q) in a.pixels.iter().zip(&b.pixels) {
-        num += (*p - *q).length_squared() as f64;
-        den += q.length_squared() as f64;
-    }
-    (num / den.max(1e-30)).sqrt()
-}
-
-fn cpu_hits(geom: &SceneGeometry, cam: &Camera, w: u32, h: u32, accel: Accel) -> Vec<u32> {
-    let f = cam.frame(w, h);
-    (0..h)
-        .flat_map(|y| (0..w).map(move |x| (x, y)))
-        .map(|(x, y)| {
-            geom.closest_hit(&f.ray(x, y), accel)
-                .map_or(u32::MAX, |h| h.prim)
-        })
-        .collect()
+    eyerays::metrics::compare(a, None, b).rel_rmse
 }
 
 /// Writes |gpu − cpu| scaled to [0, 1] for a failing comparison.
@@ -69,7 +53,7 @@ fn parity(name: &str, scene: &Scene, w: u32, h: u32) {
         let s = RenderSettings::new(w, h, 2, accel);
         let reference = cpu.render(&s, &cam, None).unwrap();
         let g = gpu.render(&s, &cam).unwrap();
-        let ids = cpu_hits(&geom, &cam, w, h, accel);
+        let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(w, h), accel, 1);
         let same = ids.iter().zip(&g.hit_ids).filter(|(a, b)| a == b).count();
         let frac = same as f64 / ids.len() as f64;
         let err = rel_rmse(&g.image, &reference);
@@ -139,8 +123,12 @@ fn gpu_analytic_triangle() {
             let rel = ((c as f64 - expected) / expected).abs();
             assert!(rel < 1e-5, "{accel:?}: {c} vs {expected}");
         }
-        // A miss returns the background.
-        assert_eq!(r.hit_ids.len(), 9);
+        // The quad fills the view: every pixel reports one of its two triangles.
+        assert!(
+            r.hit_ids.len() == 9 && r.hit_ids.iter().all(|&p| p < 2),
+            "{:?}",
+            r.hit_ids
+        );
     }
 }
 

@@ -52,14 +52,7 @@ fn engines_are_within_f32_rounding_of_the_reference() {
         let img = cpu
             .render(&RenderSettings::new(w, h, 2, Accel::Bvh), &cam, None)
             .unwrap();
-        let f = cam.frame(w, h);
-        let ids: Vec<u32> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| {
-                geom.closest_hit_bvh(&f.ray(x, y))
-                    .map_or(u32::MAX, |h| h.prim)
-            })
-            .collect();
+        let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(w, h), Accel::Bvh, 1);
         let e = compare(&img, Some((&ids, &r.hit_ids)), &r.image);
         eprintln!("{name}: cpu vs f64 reference {e:?}");
         assert_eq!(e.non_finite, 0);

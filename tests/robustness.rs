@@ -290,11 +290,7 @@ fn far_and_tiny_scenes_match_the_scene_at_the_origin() {
             .render(&RenderSettings::new(w, h, 2, Accel::Bvh), cam, None)
             .unwrap();
         let g = rt.geometry().unwrap();
-        let f = cam.frame(w, h);
-        let ids: Vec<Option<u32>> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| g.closest_hit(&f.ray(x, y), Accel::Bvh).map(|h| h.prim))
-            .collect();
+        let ids = eyerays::cpu::hit_ids(g, &cam.frame(w, h), Accel::Bvh, 1);
         (img, ids)
     };
     let (ref_img, ref_ids) = render(&base, &cam);
@@ -322,14 +318,8 @@ fn far_and_tiny_scenes_match_the_scene_at_the_origin() {
         };
         let (img, ids) = render(&scene, &c);
         assert_eq!(img.non_finite_count(), 0);
-        let same =
-            ids.iter().zip(&ref_ids).filter(|(a, b)| a == b).count() as f64 / ids.len() as f64;
-        let (mut num, mut den) = (0f64, 0f64);
-        for (p, q) in img.pixels.iter().zip(&ref_img.pixels) {
-            num += (*p - *q).length_squared() as f64;
-            den += q.length_squared() as f64;
-        }
-        let rmse = (num / den).sqrt();
+        let e = eyerays::metrics::compare(&img, Some((&ids, &ref_ids)), &ref_img);
+        let (same, rmse) = (1.0 - e.hit_mismatch, e.rel_rmse);
         eprintln!(
             "scale {s:e} offset {o:e}: same triangle {:.3} %, relative RMSE {rmse:.2e}",
             same * 100.0

@@ -328,22 +328,13 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
         let s = RenderSettings::new(w, h, 2, accel);
         let reference = cpu.render(&s, &cam, None).unwrap();
         let gr = g.render(&s, &cam).unwrap();
-        let ids: Vec<u32> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| (x, y)))
-            .map(|(x, y)| {
-                geom.closest_hit(&f.ray(x, y), accel)
-                    .map_or(u32::MAX, |h| h.prim)
-            })
-            .collect();
-        let same =
-            ids.iter().zip(&gr.hit_ids).filter(|(a, b)| a == b).count() as f64 / ids.len() as f64;
-        let (mut num, mut den) = (0f64, 0f64);
-        for (p, q) in gr.image.pixels.iter().zip(&reference.pixels) {
-            num += (*p - *q).length_squared() as f64;
-            den += q.length_squared() as f64;
-        }
-        assert!(den > 0.0, "{name}: the reference image is not black");
-        let err = (num / den).sqrt();
+        let ids = eyerays::cpu::hit_ids(&geom, &f, accel, 1);
+        assert!(
+            reference.pixels.iter().any(|p| *p != Vec3::ZERO),
+            "{name}: the reference image is not black"
+        );
+        let e = eyerays::metrics::compare(&gr.image, Some((&gr.hit_ids, &ids)), &reference);
+        let (same, err) = (1.0 - e.hit_mismatch, e.rel_rmse);
         assert!(
             same >= 0.9999 && err <= 1e-5,
             "{name} {accel:?}: same triangle {same}, relative RMSE {err:e}"

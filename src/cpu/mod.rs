@@ -261,6 +261,19 @@ pub fn trace_region(
     }
 }
 
+/// The scene triangle hit by each pixel's first stratum (`u32::MAX` for a miss), row-major: what
+/// the Vulkan engine reports as its hit ids, for comparing the engines.
+pub fn hit_ids(geom: &SceneGeometry, frame: &CameraFrame, accel: Accel, spp_side: u32) -> Vec<u32> {
+    let o = crate::camera::stratum(0, spp_side.max(1));
+    (0..frame.height)
+        .flat_map(|y| (0..frame.width).map(move |x| (x, y)))
+        .map(|(x, y)| {
+            geom.closest_hit(&frame.ray_at(x, y, o, o), accel)
+                .map_or(u32::MAX, |h| h.prim)
+        })
+        .collect()
+}
+
 /// Radiance of pixel (x, y): the mean of its k² stratified samples (`spp_side` = k).
 #[inline]
 pub fn trace_pixel(
