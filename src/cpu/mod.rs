@@ -1,9 +1,12 @@
 //! The CPU engine: the reference ray caster, single- or multi-threaded, array or BVH.
 //!
-//! Work is split into 16×16 tiles spread over a rayon pool of exactly `threads` threads; each
-//! pixel depends only on its own ray, so the image is bit-identical for any thread count.
+//! Work is split into bands of [`BAND`] rows spread over a rayon pool of exactly `threads`
+//! threads (kept between renders); each band is traced straight into the image. Each pixel
+//! depends only on its own ray, so the image is bit-identical for any thread count.
 
 pub mod packet;
+
+use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -17,8 +20,10 @@ use crate::scene::Scene;
 use crate::settings::{Accel, RenderSettings};
 use crate::shading::{self, SurfacePoint};
 
-/// Tile edge in pixels.
-pub const TILE: u32 = 16;
+/// Rows per band: one packet high, so a band is a row of 8×8 packets. 720 rows give 90 bands,
+/// fine enough that work stealing leaves no thread idle for long, coarse enough that nothing is
+/// allocated or copied per band.
+pub const BAND: u32 = packet::PH;
 
 /// Everything the debug trace of one pixel reports.
 #[derive(Clone, Debug)]
@@ -36,6 +41,8 @@ pub struct PixelTrace {
 pub struct RayTracer {
     preset: BvhPreset,
     geom: Option<SceneGeometry>,
+    /// The last thread pool used, kept so repeated renders do not start threads each time.
+    pool: Mutex<Option<Arc<rayon::ThreadPool>>>,
 }
 
 impl Default for RayTracer {
@@ -51,7 +58,11 @@ impl RayTracer {
 
     /// A ray tracer whose BVH is built with `preset`.
     pub fn with_preset(preset: BvhPreset) -> Self {
-        RayTracer { preset, geom: None }
+        RayTracer {
+            preset,
+            geom: None,
+            pool: Mutex::new(None),
+        }
     }
 
     /// Prepares `scene` (builds the BVH); returns the triangle count.
@@ -106,40 +117,59 @@ impl RayTracer {
             image.pixels[i] = trace_pixel(geom, &frame, settings.accel, settings.spp_side(), x, y);
             return Ok(image);
         }
-        let tiles = tiles(settings.width, settings.height);
-        let trace_tile = |&(x0, y0, x1, y1): &(u32, u32, u32, u32)| {
-            let mut out = vec![Vec3::ZERO; ((x1 - x0) * (y1 - y0)) as usize];
+        let (w, h) = (settings.width, settings.height);
+        let band_len = (w * BAND) as usize;
+        let trace_band = |(i, out): (usize, &mut [Vec3])| {
+            let y0 = i as u32 * BAND;
+            let y1 = (y0 + BAND).min(h);
+            let region = (0, y0, w, y1);
             trace_region(
                 geom,
                 &frame,
                 settings.accel,
                 settings.spp_side(),
-                (x0, y0, x1, y1),
-                &mut out,
+                region,
+                out,
             );
             progress(out.len() as u64);
-            out
         };
-        let results: Vec<Vec<Vec3>> = if settings.threads == 1 {
-            tiles.iter().map(trace_tile).collect()
+        if settings.threads == 1 {
+            image
+                .pixels
+                .chunks_mut(band_len)
+                .enumerate()
+                .for_each(trace_band);
         } else {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(settings.threads)
-                .build()
-                .map_err(|e| {
-                    Error::Invalid(format!("cannot start {} threads: {e}", settings.threads))
-                })?;
-            pool.install(|| tiles.par_iter().map(trace_tile).collect())
-        };
-        for (&(x0, y0, x1, y1), out) in tiles.iter().zip(results) {
-            let w = (x1 - x0) as usize;
-            for y in y0..y1 {
-                let row = (y - y0) as usize * w;
-                let dst = (y * settings.width + x0) as usize;
-                image.pixels[dst..dst + w].copy_from_slice(&out[row..row + w]);
-            }
+            self.pool(settings.threads)?.install(|| {
+                image
+                    .pixels
+                    .par_chunks_mut(band_len)
+                    // Every band its own job: rayon's default split makes about two pieces per
+                    // thread, and a thread that finishes early then has nothing to steal.
+                    .with_max_len(1)
+                    .enumerate()
+                    .for_each(trace_band)
+            });
         }
         Ok(image)
+    }
+
+    /// A rayon pool of exactly `threads` threads, reused while the count stays the same.
+    fn pool(&self, threads: usize) -> Result<Arc<rayon::ThreadPool>> {
+        let mut cached = self.pool.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(p) = cached
+            .as_ref()
+            .filter(|p| p.current_num_threads() == threads)
+        {
+            return Ok(Arc::clone(p));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Error::Invalid(format!("cannot start {threads} threads: {e}")))?;
+        let pool = Arc::new(pool);
+        *cached = Some(Arc::clone(&pool));
+        Ok(pool)
     }
 
     /// Radiance along one ray. `bounces_left` is reserved for indirect light; direct-only
@@ -194,17 +224,6 @@ fn check_pixel(settings: &RenderSettings, x: u32, y: u32) -> Result<()> {
         )));
     }
     Ok(())
-}
-
-/// The image split into tiles (x0, y0, x1, y1), row-major.
-pub fn tiles(width: u32, height: u32) -> Vec<(u32, u32, u32, u32)> {
-    let mut v = Vec::new();
-    for y0 in (0..height).step_by(TILE as usize) {
-        for x0 in (0..width).step_by(TILE as usize) {
-            v.push((x0, y0, (x0 + TILE).min(width), (y0 + TILE).min(height)));
-        }
-    }
-    v
 }
 
 /// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide) with k² stratified

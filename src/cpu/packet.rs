@@ -303,7 +303,9 @@ fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize,
 /// within this machine's run-to-run noise, so not certain).
 #[inline(always)]
 fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
-    let mut stack = [0u32; MAX_DEPTH];
+    // Each entry keeps the packet's nearest entry distance into it, so a popped subtree that
+    // starts beyond every lane's closest hit is skipped without reading it.
+    let mut stack = [(0u32, 0.0f32); MAX_DEPTH];
     let mut sp = 0usize;
     let mut node = 0u32;
     let mut mask = [false; N];
@@ -351,22 +353,30 @@ fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
         match count {
             2 => {
                 let (near, far) = if next_t[1] < next_t[0] {
-                    (next[1], next[0])
+                    (next[1], (next[0], next_t[0]))
                 } else {
-                    (next[0], next[1])
+                    (next[0], (next[1], next_t[1]))
                 };
                 stack[sp] = far;
                 sp += 1;
                 node = near;
             }
             1 => node = next[0],
-            _ => {
+            _ => loop {
                 if sp == 0 {
-                    break;
+                    return;
                 }
                 sp -= 1;
-                node = stack[sp];
-            }
+                let (far, far_t) = stack[sp];
+                let farthest = l
+                    .best_t
+                    .iter()
+                    .fold(0.0f32, |m, &t| if t > m { t } else { m });
+                if far_t <= farthest {
+                    node = far;
+                    break;
+                }
+            },
         }
     }
 }
