@@ -87,6 +87,39 @@ struct Params {
     _pad2: u32,
 }
 
+// Width in texels of the row images: the smallest maxImageDimension2D Vulkan allows.
+const ROW_IMAGE_WIDTH: u32 = 4096u;
+
+fn row_texel(img: texture_2d<u32>, record: u32, rows: u32, row: u32) -> vec4<u32> {
+    let per_line = ROW_IMAGE_WIDTH / rows;
+    let x = (record % per_line) * rows + row;
+    return textureLoad(img, vec2<u32>(x, record / per_line), 0);
+}
+
+fn load_node(i: u32) -> BvhNode {
+    let r0 = row_texel(node_rows, i, 4u, 0u);
+    let r1 = row_texel(node_rows, i, 4u, 1u);
+    let r2 = row_texel(node_rows, i, 4u, 2u);
+    let r3 = row_texel(node_rows, i, 4u, 3u);
+    return BvhNode(
+        bitcast<vec3<f32>>(r0.xyz), r0.w,
+        bitcast<vec3<f32>>(r1.xyz), r1.w,
+        bitcast<vec3<f32>>(r2.xyz), r2.w,
+        bitcast<vec3<f32>>(r3.xyz), r3.w,
+    );
+}
+
+fn load_triangle(i: u32) -> GpuTriangle {
+    let r0 = row_texel(triangle_rows, i, 3u, 0u);
+    let r1 = row_texel(triangle_rows, i, 3u, 1u);
+    let r2 = row_texel(triangle_rows, i, 3u, 2u);
+    return GpuTriangle(
+        bitcast<vec3<f32>>(r0.xyz), r0.w,
+        bitcast<vec3<f32>>(r1.xyz), r1.w,
+        bitcast<vec3<f32>>(r2.xyz), r2.w,
+    );
+}
+
 const INVALID_INDEX: u32 = 0xffffffffu;
 const LIGHT_HARD_SPOT: u32 = 1u;
 const LIGHT_SMOOTH_SPOT: u32 = 2u;
@@ -95,8 +128,10 @@ const ALPHA_MASK: u32 = 1u;
 
 const F32_MAX: f32 = 3.40282347e38;
 
-@group(0) @binding(0) var<storage, read> nodes: array<BvhNode>;
-@group(0) @binding(1) var<storage, read> triangles: array<GpuTriangle>;
+// The BVH nodes and triangles, one 16-byte row per texel (src/gpu/rows.rs says why they are
+// images): a record of k rows is texels x..x+k-1 of one image row.
+@group(0) @binding(0) var node_rows: texture_2d<u32>;
+@group(0) @binding(1) var triangle_rows: texture_2d<u32>;
 @group(0) @binding(2) var<storage, read> shading: array<GpuShading>;
 @group(0) @binding(3) var<storage, read> materials: array<GpuMaterial>;
 @group(0) @binding(4) var<storage, read> lights: array<GpuLight>;

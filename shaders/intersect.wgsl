@@ -114,7 +114,7 @@ struct Hit {
 // this loop cost 5x. The array loop tests alpha inline instead, because llvmpipe's loop budget
 // (65 535 iterations per invocation, all loops together) does not allow restarting it.
 fn test_triangle(r: ShearedRay, slot: u32, best: ptr<function, Hit>, lo_t: f32, lo_prim: u32, check_alpha: bool) {
-    let tri = triangles[slot];
+    let tri = load_triangle(slot);
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, (*best).t);
     let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
     if h.hit && after && (!(*best).found || h.t < (*best).t || (h.t == (*best).t && tri.prim < (*best).prim)) {
@@ -158,7 +158,7 @@ fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hi
     var sp = 0u;
     var node = 0u;
     loop {
-        let n = nodes[node];
+        let n = load_node(node);
         let tl = slab(r.origin, inv, n.left_min, n.left_max, best.t);
         let tr = slab(r.origin, inv, n.right_min, n.right_max, best.t);
         var next0 = INVALID_INDEX;

@@ -15,7 +15,7 @@ fn closest_visible_hit(r: ShearedRay, dir: vec3<f32>) -> Hit {
         } else {
             hit = closest_hit_array(r, lo_t, lo_prim);
         }
-        if !hit.found || alpha_passes(triangles[hit.slot], hit.bary) {
+        if !hit.found || alpha_passes(load_triangle(hit.slot), hit.bary) {
             break;
         }
         lo_t = hit.t;

@@ -19,7 +19,7 @@ fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
 }
 
 fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
-    let tri = triangles[hit.slot];
+    let tri = load_triangle(hit.slot);
     let sh = shading[hit.slot];
     let b = hit.bary;
     let p = b.x * tri.v0 + b.y * tri.v1 + b.z * tri.v2;

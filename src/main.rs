@@ -93,6 +93,7 @@ impl GpuArgs {
             device: self.device.clone(),
             validation: self.validation,
             storage_buffer_limit: None,
+            image_dimension_limit: None,
             workgroup: None,
         }
     }

@@ -133,10 +133,26 @@ fn gpu_analytic_triangle() {
 }
 
 #[test]
+fn scene_over_the_image_dimension_limit_is_refused_with_the_limit_named() {
+    let geom = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
+    // The node and triangle images are 4096 texels wide: a 2048 limit cannot hold them.
+    let mut gpu = GpuEngine::new(&GpuOptions {
+        image_dimension_limit: Some(2048),
+        ..common::gpu_options()
+    })
+    .unwrap();
+    let err = gpu.set_scene(&geom).unwrap_err().to_string();
+    assert!(
+        err.contains("maxImageDimension2D is 2048") && err.contains("node_rows"),
+        "{err}"
+    );
+}
+
+#[test]
 fn scene_over_the_storage_buffer_limit_is_refused_with_the_limit_named() {
     let scene = Scene::cornell_box();
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
-    // 30 triangles × 48 bytes = 1440 bytes: a 1 KiB limit cannot hold them.
+    // 30 triangles' shading normals × 48 bytes = 1440 bytes: a 1 KiB limit cannot hold them.
     let mut gpu = GpuEngine::new(&GpuOptions {
         storage_buffer_limit: Some(1024),
         ..common::gpu_options()

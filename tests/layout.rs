@@ -60,17 +60,34 @@ fn wgsl_structs_match_rust_structs() {
 }
 
 #[test]
-fn every_binding_is_a_storage_buffer_in_group_0() {
+fn bindings_are_storage_buffers_and_two_row_images_in_group_0() {
     let (module, _) = eyerays::gpu::shader::parse().unwrap();
     let b = eyerays::gpu::shader::bindings(&module);
     let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
     #[rustfmt::skip]
-    let expected = ["hit_ids", "images", "lights", "materials", "nodes", "radiance", "ray_hits", "rays", "shading", "srgb_lut", "texels", "triangles", "uvs"];
+    let expected = ["hit_ids", "images", "lights", "materials", "node_rows", "radiance", "ray_hits", "rays", "shading", "srgb_lut", "texels", "triangle_rows", "uvs"];
     assert_eq!(names, expected);
+    for (name, info) in &b {
+        let image = matches!(name.as_str(), "node_rows" | "triangle_rows");
+        assert_eq!(info.image, image, "{name}");
+    }
     let mut nums: Vec<u32> = b.values().map(|i| i.binding).collect();
     nums.sort();
     nums.dedup();
     assert_eq!(nums.len(), b.len(), "binding numbers are unique");
     assert!(!b["radiance"].read_only && !b["hit_ids"].read_only && !b["ray_hits"].read_only);
-    assert!(b["nodes"].read_only && b["rays"].read_only);
+    assert!(b["node_rows"].read_only && b["rays"].read_only);
+}
+
+/// The row images hold whole 16-byte rows (a record of k rows is k texels) in an image the
+/// shader's ROW_IMAGE_WIDTH wide, which every Vulkan device supports.
+#[test]
+fn row_image_records_are_whole_16_byte_rows() {
+    assert_eq!(size_of::<BvhNode>() % 16, 0);
+    assert_eq!(size_of::<GpuTriangle>() % 16, 0);
+    let w = eyerays::gpu::shader::row_image_width();
+    assert!(
+        w >= 64 && w <= 4096,
+        "{w}: Vulkan guarantees maxImageDimension2D >= 4096"
+    );
 }

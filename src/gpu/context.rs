@@ -17,6 +17,7 @@ pub struct DeviceInfo {
     pub driver: String,
     pub api_version: String,
     pub max_storage_buffer_range: u64,
+    pub max_image_dimension_2d: u32,
     pub max_push_constants_size: u32,
     pub max_compute_work_group_count: [u32; 3],
     pub max_compute_work_group_invocations: u32,
@@ -163,6 +164,7 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
                 vk::api_version_patch(v)
             ),
             max_storage_buffer_range: p.limits.max_storage_buffer_range as u64,
+            max_image_dimension_2d: p.limits.max_image_dimension2_d,
             max_push_constants_size: p.limits.max_push_constants_size,
             max_compute_work_group_count: p.limits.max_compute_work_group_count,
             max_compute_work_group_invocations: p.limits.max_compute_work_group_invocations,

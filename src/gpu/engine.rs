@@ -9,6 +9,7 @@ use glam::Vec3;
 
 use super::buffer::Buffer;
 use super::context::{vk_err, Context, DeviceInfo, DeviceSelector};
+use super::rows::{self, RowImage};
 use super::shader;
 use crate::accel::SceneGeometry;
 use crate::camera::Camera;
@@ -64,6 +65,9 @@ pub struct GpuOptions {
     /// Treat the device's maxStorageBufferRange as at most this many bytes (tests use it to
     /// exercise the limit without a huge scene).
     pub storage_buffer_limit: Option<u64>,
+    /// Treat the device's maxImageDimension2D as at most this (tests use it to exercise the
+    /// limit on the BVH node and triangle images).
+    pub image_dimension_limit: Option<u32>,
     /// Edge of the image kernel's square workgroups (default [`WORKGROUP`]).
     pub workgroup: Option<u32>,
 }
@@ -88,6 +92,7 @@ pub struct GpuRender {
 
 struct SceneBuffers {
     buffers: Vec<(&'static str, Buffer)>,
+    images: Vec<(&'static str, RowImage)>,
     tri_count: u32,
     light_count: u32,
     background: Vec3,
@@ -151,7 +156,7 @@ impl Kernel {
             .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(b.binding)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(descriptor_type(b))
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
@@ -191,9 +196,19 @@ impl Kernel {
                 d.destroy_shader_module(sm, None);
                 self.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
             }
-            let sizes = [vk::DescriptorPoolSize::default()
-                .ty(vk::DescriptorType::STORAGE_BUFFER)
-                .descriptor_count(self.bindings.len() as u32)];
+            let sizes: Vec<vk::DescriptorPoolSize> = [
+                vk::DescriptorType::STORAGE_BUFFER,
+                vk::DescriptorType::SAMPLED_IMAGE,
+            ]
+            .into_iter()
+            .map(|ty| {
+                let n = self.bindings.values().filter(|b| descriptor_type(b) == ty);
+                vk::DescriptorPoolSize::default()
+                    .ty(ty)
+                    .descriptor_count(n.count() as u32)
+            })
+            .filter(|s| s.descriptor_count > 0)
+            .collect();
             self.descriptor_pool = d
                 .create_descriptor_pool(
                     &vk::DescriptorPoolCreateInfo::default()
@@ -227,6 +242,27 @@ impl Kernel {
     }
 }
 
+fn descriptor_type(b: &shader::BindingInfo) -> vk::DescriptorType {
+    if b.image {
+        vk::DescriptorType::SAMPLED_IMAGE
+    } else {
+        vk::DescriptorType::STORAGE_BUFFER
+    }
+}
+
+/// # Safety
+/// None of them may be in use by the device.
+unsafe fn destroy_all(d: &ash::Device, buffers: &[(&str, Buffer)], images: &[(&str, RowImage)]) {
+    unsafe {
+        for (_, b) in buffers.iter().rev() {
+            b.destroy(d);
+        }
+        for (_, img) in images.iter().rev() {
+            img.destroy(d);
+        }
+    }
+}
+
 /// The Vulkan engine: the device context and everything created on it.
 pub struct GpuEngine {
     /// Kernels by (textured, entry point), created when first needed.
@@ -235,6 +271,7 @@ pub struct GpuEngine {
     scene: Option<SceneBuffers>,
     output: Option<(Buffer, Buffer, u64)>,
     storage_limit: u64,
+    image_limit: u32,
     workgroup: u32,
     // Declared last: dropped after `Drop::drop` has destroyed everything above.
     ctx: Context,
@@ -282,6 +319,11 @@ impl GpuEngine {
             scene: None,
             output: None,
             storage_limit,
+            image_limit: options
+                .image_dimension_limit
+                .map_or(ctx.info.max_image_dimension_2d, |l| {
+                    l.min(ctx.info.max_image_dimension_2d)
+                }),
             workgroup,
             ctx,
         };
@@ -363,9 +405,11 @@ impl GpuEngine {
         let start = Instant::now();
         let textured = geom.textured();
         self.kernel(textured, shader::Entry::Image)?;
+        let rows: [(&'static str, &[[u32; 4]], u32); 2] = [
+            ("node_rows", bytemuck::cast_slice(&geom.nodes), 4),
+            ("triangle_rows", bytemuck::cast_slice(&geom.triangles), 3),
+        ];
         let mut arrays: Vec<(&'static str, &[u8])> = vec![
-            ("nodes", bytemuck::cast_slice(&geom.nodes)),
-            ("triangles", bytemuck::cast_slice(&geom.triangles)),
             ("shading", bytemuck::cast_slice(&geom.shading)),
             ("materials", bytemuck::cast_slice(&geom.materials)),
             ("lights", bytemuck::cast_slice(&geom.lights)),
@@ -381,9 +425,28 @@ impl GpuEngine {
         for (name, bytes) in &arrays {
             self.check_size(name, bytes.len() as u64)?;
         }
+        let width = shader::row_image_width();
+        for (name, texels, k) in &rows {
+            let records = (texels.len() / *k as usize) as u64;
+            let height = rows::image_height(records, *k, width);
+            rows::check_dimensions(&self.ctx.info.name, name, width, height, self.image_limit)?;
+        }
         self.drop_scene();
-        let mut buffers = Vec::new();
+        let mut images: Vec<(&'static str, RowImage)> = Vec::new();
         let mut total = 0;
+        for (name, texels, k) in rows {
+            match RowImage::new(&self.ctx, texels, k, width) {
+                Ok(img) => images.push((name, img)),
+                Err(e) => {
+                    for (_, img) in &images {
+                        unsafe { img.destroy(&self.ctx.device) };
+                    }
+                    return Err(e);
+                }
+            }
+            total += std::mem::size_of_val(texels) as u64;
+        }
+        let mut buffers = Vec::new();
         for (name, bytes) in arrays {
             let created = Buffer::new(
                 &self.ctx,
@@ -394,24 +457,21 @@ impl GpuEngine {
             let b = match created {
                 Ok(b) => b,
                 Err(e) => {
-                    for (_, b) in &buffers {
-                        unsafe { Buffer::destroy(b, &self.ctx.device) };
-                    }
+                    unsafe { destroy_all(&self.ctx.device, &buffers, &images) };
                     return Err(e);
                 }
             };
             let up = b.upload(&self.ctx, bytes);
             buffers.push((name, b));
             if let Err(e) = up {
-                for (_, b) in &buffers {
-                    unsafe { Buffer::destroy(b, &self.ctx.device) };
-                }
+                unsafe { destroy_all(&self.ctx.device, &buffers, &images) };
                 return Err(e);
             }
             total += bytes.len() as u64;
         }
         self.scene = Some(SceneBuffers {
             buffers,
+            images,
             tri_count: geom.triangles.len() as u32,
             light_count: geom.lights.len() as u32,
             background: geom.background,
@@ -427,9 +487,7 @@ impl GpuEngine {
         if let Some(s) = self.scene.take() {
             unsafe {
                 let _ = self.ctx.device.device_wait_idle();
-                for (_, b) in &s.buffers {
-                    b.destroy(&self.ctx.device);
-                }
+                destroy_all(&self.ctx.device, &s.buffers, &s.images);
             }
         }
     }
@@ -487,6 +545,17 @@ impl GpuEngine {
                     .range(b.size)]
             })
             .collect();
+        let images: Vec<(&str, [vk::DescriptorImageInfo; 1])> = scene
+            .images
+            .iter()
+            .filter(|(n, _)| kernel.bindings.contains_key(*n))
+            .map(|(n, img)| {
+                let info = vk::DescriptorImageInfo::default()
+                    .image_view(img.view)
+                    .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL);
+                (*n, [info])
+            })
+            .collect();
         let writes: Vec<vk::WriteDescriptorSet> = all
             .iter()
             .zip(&infos)
@@ -497,6 +566,13 @@ impl GpuEngine {
                     .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
                     .buffer_info(info)
             })
+            .chain(images.iter().map(|(name, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(kernel.set)
+                    .dst_binding(kernel.bindings[*name].binding)
+                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
+                    .image_info(info)
+            }))
             .collect();
         assert_eq!(
             writes.len(),

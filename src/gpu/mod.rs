@@ -3,6 +3,7 @@
 //!
 //! - [`context`]: instance, device choice, compute queue, `submit_and_wait`; `Drop` waits idle.
 //! - [`buffer`]: storage buffers (mapped on unified memory, staged on discrete GPUs).
+//! - [`rows`]: the BVH nodes and triangles as 2D images of 16-byte texels, read by texel fetch.
 //! - [`shader`]: WGSL → SPIR-V with naga; the binding table reflected from the WGSL.
 //! - [`engine`]: uploads a scene, dispatches the kernel in tiles, reads the image back.
 //!
@@ -12,6 +13,7 @@
 mod buffer;
 pub mod context;
 pub mod engine;
+mod rows;
 pub mod shader;
 
 pub use context::{list_devices, DeviceInfo, DeviceSelector};

@@ -94,11 +94,13 @@ fn validator() -> Validator {
     )
 }
 
-/// A storage buffer the kernel declares: name → binding.
+/// A resource the kernel declares: name → binding.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BindingInfo {
     pub binding: u32,
     pub read_only: bool,
+    /// A sampled image (`texture_2d`) rather than a storage buffer.
+    pub image: bool,
 }
 
 /// The bindings of group 0, by variable name.
@@ -113,11 +115,13 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
                 }
                 _ => true,
             };
+            let image = matches!(module.types[var.ty].inner, naga::TypeInner::Image { .. });
             out.insert(
                 name.clone(),
                 BindingInfo {
                     binding: b.binding,
                     read_only,
+                    image,
                 },
             );
         }
@@ -129,6 +133,20 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
 /// `workgroup`² invocations, and the bindings that entry
 /// point uses (naga keeps only what the entry point reaches, so e.g. an untextured or ray-list
 /// kernel declares no buffer it does not read).
+/// `ROW_IMAGE_WIDTH` of the WGSL: the width in texels of the row images.
+pub fn row_image_width() -> u32 {
+    let (module, _) = parse().expect("the kernel parses");
+    let c = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some("ROW_IMAGE_WIDTH"))
+        .expect("ROW_IMAGE_WIDTH is declared");
+    match module.global_expressions[c.1.init] {
+        naga::Expression::Literal(naga::Literal::U32(w)) => w,
+        ref e => panic!("ROW_IMAGE_WIDTH is not a u32 literal: {e:?}"),
+    }
+}
+
 pub fn compile(
     use_bvh: bool,
     v: Variant,

@@ -1,0 +1,243 @@
+//! Read-only scene arrays stored as 2D `R32G32B32A32_UINT` sampled images ("row images") and
+//! read with `textureLoad`.
+//!
+//! Why: llvmpipe (lavapipe) loads from a storage buffer at a per-lane address one lane and one
+//! 32-bit component at a time, with a branch for each, while a texel fetch of a 128-bit format
+//! is one vector load per lane and a transpose, branch-free. The BVH nodes and triangles are
+//! read on every step of the walk, so they are also uploaded this way and the kernel reads
+//! those copies. Each 16-byte row of a record is one texel; a record never straddles two image
+//! rows because the image width is a multiple of the record's texel count.
+
+use ash::vk;
+
+use super::buffer::Buffer;
+use super::context::{vk_err, Context};
+use crate::error::{Error, Result};
+
+pub(crate) struct RowImage {
+    pub image: vk::Image,
+    pub memory: vk::DeviceMemory,
+    pub view: vk::ImageView,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Image rows needed for `records` records of `rows` texels in an image `width` texels wide
+/// (at least one, so an empty array still binds a valid image).
+pub fn image_height(records: u64, rows: u32, width: u32) -> u64 {
+    assert!(rows > 0 && rows <= width);
+    records.max(1).div_ceil((width / rows) as u64)
+}
+
+/// Refuses an image over `max` texels on a side, naming the array, the size and the limit.
+pub fn check_dimensions(device: &str, what: &str, width: u32, height: u64, max: u32) -> Result<()> {
+    if width > max || height > max as u64 {
+        return Err(Error::Gpu(format!(
+            "{device}: the scene's {what} need a {width}×{height} image but maxImageDimension2D is {max}; render this scene with --engine cpu"
+        )));
+    }
+    Ok(())
+}
+
+impl RowImage {
+    /// An image `width` texels wide holding records of `rows` texels (16 bytes each): as many
+    /// whole records per image row as fit (`width / rows`), the rest of each row zero. The
+    /// caller has checked the size with [`check_dimensions`].
+    pub fn new(ctx: &Context, texels: &[[u32; 4]], rows: u32, width: u32) -> Result<RowImage> {
+        assert!(texels.len() % rows as usize == 0);
+        let records = (texels.len() / rows as usize) as u64;
+        let height = image_height(records, rows, width) as u32;
+        let per_line = (width / rows) as u64;
+        let d = &ctx.device;
+        let mut out = RowImage {
+            image: vk::Image::null(),
+            memory: vk::DeviceMemory::null(),
+            view: vk::ImageView::null(),
+            width,
+            height,
+        };
+        // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
+        let mut padded = vec![[0u32; 4]; (width * height) as usize];
+        let line = (per_line * rows as u64) as usize;
+        for (dst, src) in padded.chunks_mut(width as usize).zip(texels.chunks(line)) {
+            dst[..src.len()].copy_from_slice(src);
+        }
+        match unsafe { out.create(ctx, &padded) } {
+            Ok(()) => Ok(out),
+            Err(e) => {
+                unsafe { out.destroy(d) };
+                Err(e)
+            }
+        }
+    }
+
+    unsafe fn create(&mut self, ctx: &Context, texels: &[[u32; 4]]) -> Result<()> {
+        let d = &ctx.device;
+        let format = vk::Format::R32G32B32A32_UINT;
+        let extent = vk::Extent3D {
+            width: self.width,
+            height: self.height,
+            depth: 1,
+        };
+        unsafe {
+            self.image = d
+                .create_image(
+                    &vk::ImageCreateInfo::default()
+                        .image_type(vk::ImageType::TYPE_2D)
+                        .format(format)
+                        .extent(extent)
+                        .mip_levels(1)
+                        .array_layers(1)
+                        .samples(vk::SampleCountFlags::TYPE_1)
+                        .tiling(vk::ImageTiling::OPTIMAL)
+                        .usage(vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST)
+                        .sharing_mode(vk::SharingMode::EXCLUSIVE)
+                        .initial_layout(vk::ImageLayout::UNDEFINED),
+                    None,
+                )
+                .map_err(vk_err("vkCreateImage"))?;
+            let req = d.get_image_memory_requirements(self.image);
+            let ty = ctx
+                .memory_type(
+                    req.memory_type_bits,
+                    vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                    vk::MemoryPropertyFlags::empty(),
+                )
+                .or_else(|| {
+                    ctx.memory_type(
+                        req.memory_type_bits,
+                        vk::MemoryPropertyFlags::empty(),
+                        vk::MemoryPropertyFlags::empty(),
+                    )
+                })
+                .ok_or_else(|| Error::Gpu("no memory type for a row image".into()))?;
+            self.memory = d
+                .allocate_memory(
+                    &vk::MemoryAllocateInfo::default()
+                        .allocation_size(req.size)
+                        .memory_type_index(ty),
+                    None,
+                )
+                .map_err(vk_err(&format!("allocating {} bytes", req.size)))?;
+            d.bind_image_memory(self.image, self.memory, 0)
+                .map_err(vk_err("vkBindImageMemory"))?;
+            let bytes: &[u8] = bytemuck::cast_slice(texels);
+            let staging = Buffer::new(
+                ctx,
+                bytes.len() as u64,
+                vk::BufferUsageFlags::TRANSFER_SRC,
+                true,
+            )?;
+            let image = self.image;
+            let range = vk::ImageSubresourceRange::default()
+                .aspect_mask(vk::ImageAspectFlags::COLOR)
+                .level_count(1)
+                .layer_count(1);
+            let result = staging.upload(ctx, bytes).and_then(|_| {
+                ctx.submit_and_wait(|d, cmd| {
+                    let to_dst = [vk::ImageMemoryBarrier::default()
+                        .src_access_mask(vk::AccessFlags::empty())
+                        .dst_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                        .old_layout(vk::ImageLayout::UNDEFINED)
+                        .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+                        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                        .image(image)
+                        .subresource_range(range)];
+                    d.cmd_pipeline_barrier(
+                        cmd,
+                        vk::PipelineStageFlags::TOP_OF_PIPE,
+                        vk::PipelineStageFlags::TRANSFER,
+                        vk::DependencyFlags::empty(),
+                        &[],
+                        &[],
+                        &to_dst,
+                    );
+                    let region = [vk::BufferImageCopy::default()
+                        .image_subresource(
+                            vk::ImageSubresourceLayers::default()
+                                .aspect_mask(vk::ImageAspectFlags::COLOR)
+                                .layer_count(1),
+                        )
+                        .image_extent(extent)];
+                    d.cmd_copy_buffer_to_image(
+                        cmd,
+                        staging.buffer,
+                        image,
+                        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                        &region,
+                    );
+                    let to_read = [vk::ImageMemoryBarrier::default()
+                        .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                        .dst_access_mask(vk::AccessFlags::SHADER_READ)
+                        .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
+                        .new_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
+                        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                        .image(image)
+                        .subresource_range(range)];
+                    d.cmd_pipeline_barrier(
+                        cmd,
+                        vk::PipelineStageFlags::TRANSFER,
+                        vk::PipelineStageFlags::COMPUTE_SHADER,
+                        vk::DependencyFlags::empty(),
+                        &[],
+                        &[],
+                        &to_read,
+                    );
+                })
+            });
+            staging.destroy(d);
+            result?;
+            self.view = d
+                .create_image_view(
+                    &vk::ImageViewCreateInfo::default()
+                        .image(self.image)
+                        .view_type(vk::ImageViewType::TYPE_2D)
+                        .format(format)
+                        .subresource_range(range),
+                    None,
+                )
+                .map_err(vk_err("vkCreateImageView"))?;
+        }
+        Ok(())
+    }
+
+    /// # Safety
+    /// The image must not be in use by the device.
+    pub unsafe fn destroy(&self, d: &ash::Device) {
+        unsafe {
+            d.destroy_image_view(self.view, None);
+            d.destroy_image(self.image, None);
+            d.free_memory(self.memory, None);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whole_records_per_image_row() {
+        // 4096 texels hold 1024 nodes (4 rows) or 1365 triangles (3 rows, one texel spare).
+        assert_eq!(image_height(0, 4, 4096), 1);
+        assert_eq!(image_height(1024, 4, 4096), 1);
+        assert_eq!(image_height(1025, 4, 4096), 2);
+        assert_eq!(image_height(1365, 3, 4096), 1);
+        assert_eq!(image_height(1366, 3, 4096), 2);
+        assert_eq!(image_height(262_087, 3, 4096), 193);
+    }
+
+    #[test]
+    fn oversized_images_are_refused_with_the_limit_named() {
+        assert!(check_dimensions("dev", "triangle_rows", 4096, 16384, 16384).is_ok());
+        let e = check_dimensions("dev", "triangle_rows", 4096, 16385, 16384).unwrap_err();
+        let e = e.to_string();
+        assert!(
+            e.contains("triangle_rows") && e.contains("4096×16385"),
+            "{e}"
+        );
+        assert!(e.contains("maxImageDimension2D is 16384"), "{e}");
+    }
+}
