@@ -87,7 +87,7 @@ fn row_image_records_are_whole_16_byte_rows() {
     assert_eq!(size_of::<GpuTriangle>() % 16, 0);
     let w = eyerays::gpu::shader::row_image_width();
     assert!(
-        w >= 64 && w <= 4096,
+        (64..=4096).contains(&w),
         "{w}: Vulkan guarantees maxImageDimension2D >= 4096"
     );
 }
