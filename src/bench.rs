@@ -134,20 +134,32 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
         return Ok(());
     }
     for &accel in &args.accel {
-        for &t in &threads {
-            let settings = RenderSettings::new(w, h, t, accel).with_spp(args.spp);
+        let all_settings: Vec<RenderSettings> = threads
+            .iter()
+            .map(|&t| RenderSettings::new(w, h, t, accel).with_spp(args.spp))
+            .collect();
+        for settings in &all_settings {
             settings.validate()?;
             for _ in 0..args.warmup {
-                rt.render(&settings, &camera, None)?;
+                rt.render(settings, &camera, None)?;
             }
-            let mut times = Vec::new();
-            let mut image = None;
-            for _ in 0..args.repeats {
+        }
+        // Thread counts take turns within each repeat, so a change in the machine's load hits
+        // all of them alike and the paired ratios below compare like with like.
+        let mut all_times = vec![Vec::new(); threads.len()];
+        let mut images = vec![None; threads.len()];
+        for _ in 0..args.repeats {
+            for (k, settings) in all_settings.iter().enumerate() {
                 let s = Instant::now();
-                let img = rt.render(&settings, &camera, None)?;
-                times.push(s.elapsed().as_secs_f64());
-                image = Some(img);
+                let img = rt.render(settings, &camera, None)?;
+                all_times[k].push(s.elapsed().as_secs_f64());
+                images[k] = Some(img);
             }
+        }
+        for (k, (settings, image)) in all_settings.iter().zip(images).enumerate() {
+            let t = threads[k];
+            let mut times = all_times[k].clone();
+            let settings = *settings;
             let image = image.expect("repeats >= 1");
             // Check sampled pixels against the other closest-hit query (exact equality).
             let other = match accel {
@@ -215,8 +227,40 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
                 bail!("benchmark result disagrees with the reference");
             }
         }
+        print_speedups(args.json, accel, &threads, &all_times);
     }
     Ok(())
+}
+
+/// Speed-up of each thread count over one thread: the median of the per-repeat ratios of
+/// back-to-back renders (min and max beside it).
+fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>]) {
+    let Some(one) = threads.iter().position(|&t| t == 1) else {
+        return;
+    };
+    for (k, &t) in threads.iter().enumerate().filter(|&(_, &t)| t != 1) {
+        let mut ratios: Vec<f64> = times[one]
+            .iter()
+            .zip(&times[k])
+            .map(|(a, b)| a / b)
+            .collect();
+        let lo = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = ratios.iter().cloned().fold(0.0, f64::max);
+        let med = median(&mut ratios);
+        if json {
+            println!(
+                "{}",
+                serde_json::json!({"accel": accel.name(), "threads": t, "speedup_over_1_thread_median": med,
+                    "speedup_min": lo, "speedup_max": hi, "pairs": ratios.len()})
+            );
+        } else {
+            println!(
+                "{t}-thread speed-up over 1 thread ({}): {med:.2}× (median of {} interleaved pairs; {lo:.2}–{hi:.2}×)",
+                accel.name(),
+                ratios.len()
+            );
+        }
+    }
 }
 
 /// Times the Vulkan engine; each configuration is first checked against the CPU image
