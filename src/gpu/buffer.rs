@@ -104,20 +104,28 @@ impl Buffer {
             }
             return Ok(());
         }
-        let staging = Buffer::new(
+        let staging = Buffer::staging(ctx, bytes)?;
+        let result = ctx.submit_and_wait(|d, cmd| unsafe {
+            let region = [vk::BufferCopy::default().size(bytes.len() as u64)];
+            d.cmd_copy_buffer(cmd, staging.buffer, self.buffer, &region);
+        });
+        unsafe { staging.destroy(&ctx.device) };
+        result
+    }
+
+    /// A host-visible transfer source holding `bytes`; the caller destroys it after the copy.
+    pub fn staging(ctx: &Context, bytes: &[u8]) -> Result<Buffer> {
+        let b = Buffer::new(
             ctx,
             bytes.len() as u64,
             vk::BufferUsageFlags::TRANSFER_SRC,
             true,
         )?;
-        let result = staging.upload(ctx, bytes).and_then(|_| {
-            ctx.submit_and_wait(|d, cmd| unsafe {
-                let region = [vk::BufferCopy::default().size(bytes.len() as u64)];
-                d.cmd_copy_buffer(cmd, staging.buffer, self.buffer, &region);
-            })
-        });
-        unsafe { staging.destroy(&ctx.device) };
-        result
+        if let Err(e) = b.upload(ctx, bytes) {
+            unsafe { b.destroy(&ctx.device) };
+            return Err(e);
+        }
+        Ok(b)
     }
 
     /// Reads `len` bytes from the start of a readback buffer.

@@ -121,71 +121,60 @@ impl RowImage {
                 .map_err(vk_err(&format!("allocating {} bytes", req.size)))?;
             d.bind_image_memory(self.image, self.memory, 0)
                 .map_err(vk_err("vkBindImageMemory"))?;
-            let bytes: &[u8] = bytemuck::cast_slice(texels);
-            let staging = Buffer::new(
-                ctx,
-                bytes.len() as u64,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                true,
-            )?;
+            let staging = Buffer::staging(ctx, bytemuck::cast_slice(texels))?;
             let image = self.image;
             let range = vk::ImageSubresourceRange::default()
                 .aspect_mask(vk::ImageAspectFlags::COLOR)
                 .level_count(1)
                 .layer_count(1);
-            let result = staging.upload(ctx, bytes).and_then(|_| {
-                ctx.submit_and_wait(|d, cmd| {
-                    let to_dst = [vk::ImageMemoryBarrier::default()
-                        .src_access_mask(vk::AccessFlags::empty())
-                        .dst_access_mask(vk::AccessFlags::TRANSFER_WRITE)
-                        .old_layout(vk::ImageLayout::UNDEFINED)
-                        .new_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-                        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .image(image)
-                        .subresource_range(range)];
-                    d.cmd_pipeline_barrier(
-                        cmd,
+            let result = ctx.submit_and_wait(|d, cmd| {
+                transition(
+                    d,
+                    cmd,
+                    image,
+                    range,
+                    (
+                        vk::ImageLayout::UNDEFINED,
+                        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    ),
+                    (vk::AccessFlags::empty(), vk::AccessFlags::TRANSFER_WRITE),
+                    (
                         vk::PipelineStageFlags::TOP_OF_PIPE,
                         vk::PipelineStageFlags::TRANSFER,
-                        vk::DependencyFlags::empty(),
-                        &[],
-                        &[],
-                        &to_dst,
-                    );
-                    let region = [vk::BufferImageCopy::default()
-                        .image_subresource(
-                            vk::ImageSubresourceLayers::default()
-                                .aspect_mask(vk::ImageAspectFlags::COLOR)
-                                .layer_count(1),
-                        )
-                        .image_extent(extent)];
-                    d.cmd_copy_buffer_to_image(
-                        cmd,
-                        staging.buffer,
-                        image,
+                    ),
+                );
+                let region = [vk::BufferImageCopy::default()
+                    .image_subresource(
+                        vk::ImageSubresourceLayers::default()
+                            .aspect_mask(vk::ImageAspectFlags::COLOR)
+                            .layer_count(1),
+                    )
+                    .image_extent(extent)];
+                d.cmd_copy_buffer_to_image(
+                    cmd,
+                    staging.buffer,
+                    image,
+                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                    &region,
+                );
+                transition(
+                    d,
+                    cmd,
+                    image,
+                    range,
+                    (
                         vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                        &region,
-                    );
-                    let to_read = [vk::ImageMemoryBarrier::default()
-                        .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
-                        .dst_access_mask(vk::AccessFlags::SHADER_READ)
-                        .old_layout(vk::ImageLayout::TRANSFER_DST_OPTIMAL)
-                        .new_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
-                        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-                        .image(image)
-                        .subresource_range(range)];
-                    d.cmd_pipeline_barrier(
-                        cmd,
+                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                    ),
+                    (
+                        vk::AccessFlags::TRANSFER_WRITE,
+                        vk::AccessFlags::SHADER_READ,
+                    ),
+                    (
                         vk::PipelineStageFlags::TRANSFER,
                         vk::PipelineStageFlags::COMPUTE_SHADER,
-                        vk::DependencyFlags::empty(),
-                        &[],
-                        &[],
-                        &to_read,
-                    );
-                })
+                    ),
+                );
             });
             staging.destroy(d);
             result?;
@@ -211,6 +200,39 @@ impl RowImage {
             d.destroy_image(self.image, None);
             d.free_memory(self.memory, None);
         }
+    }
+}
+
+/// Records a layout transition of `image`; each pair is (before, after).
+fn transition(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    range: vk::ImageSubresourceRange,
+    layouts: (vk::ImageLayout, vk::ImageLayout),
+    access: (vk::AccessFlags, vk::AccessFlags),
+    stages: (vk::PipelineStageFlags, vk::PipelineStageFlags),
+) {
+    let barrier = [vk::ImageMemoryBarrier::default()
+        .src_access_mask(access.0)
+        .dst_access_mask(access.1)
+        .old_layout(layouts.0)
+        .new_layout(layouts.1)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .image(image)
+        .subresource_range(range)];
+    // SAFETY: `cmd` is recording and `image` outlives the submission.
+    unsafe {
+        d.cmd_pipeline_barrier(
+            cmd,
+            stages.0,
+            stages.1,
+            vk::DependencyFlags::empty(),
+            &[],
+            &[],
+            &barrier,
+        );
     }
 }
 
