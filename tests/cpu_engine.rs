@@ -251,6 +251,40 @@ fn array_and_bvh_identical_on_the_cornell_box() {
     array_equals_bvh(&Scene::cornell_box(), 160, 100);
 }
 
+/// The BVH path shades whole packets at once (`cpu::packet_shade`), the array path one ray at a
+/// time (`shading`): every light kind, and triangles whose normals cancel (the scalar fallback
+/// inside the packet), must give the same bits.
+#[test]
+fn packet_shading_equals_scalar_shading_for_every_light_kind() {
+    use eyerays::scene::{Light, LightKind};
+    let mut scene = Scene::cornell_box();
+    let c = Vec3::new(0.278, 0.5488, 0.2796);
+    scene.lights = vec![
+        Light::point(c - Vec3::new(0.0, 0.01, 0.0), Vec3::splat(12.0)),
+        Light {
+            position: c + Vec3::new(-0.1, -0.05, 0.0),
+            power: Vec3::new(8.0, 4.0, 2.0),
+            kind: LightKind::HardSpot {
+                direction: Vec3::new(0.2, -1.0, 0.1).normalize(),
+                half_angle: 0.5,
+            },
+        },
+        Light {
+            position: c + Vec3::new(0.1, -0.05, -0.1),
+            power: Vec3::new(2.0, 4.0, 8.0),
+            kind: LightKind::SmoothSpot {
+                direction: Vec3::new(-0.3, -1.0, 0.2).normalize(),
+                inner: 0.3,
+                outer: 0.7,
+            },
+        },
+    ];
+    for t in scene.triangles.iter_mut().take(6) {
+        t.normals = [Vec3::ZERO; 3];
+    }
+    array_equals_bvh(&scene, 96, 64);
+}
+
 #[test]
 fn array_and_bvh_identical_on_dabrovic_sponza() {
     common::set_scene_path();

@@ -5,6 +5,7 @@
 //! depends only on its own ray, so the image is bit-identical for any thread count.
 
 pub mod packet;
+mod packet_shade;
 
 use std::sync::{Arc, Mutex};
 
@@ -251,6 +252,7 @@ pub fn trace_region(
     let mut rays = Vec::with_capacity(packet::N);
     let mut pix = Vec::with_capacity(packet::N);
     let mut hits = [None; packet::N];
+    let mut shaded = [Vec3::ZERO; packet::N];
     let mut sums = [Vec3::ZERO; packet::N];
     for py in (y0..y1).step_by(packet::PH as usize) {
         for px in (x0..x1).step_by(packet::PW as usize) {
@@ -268,8 +270,10 @@ pub fn trace_region(
                     rays.extend(pix.iter().map(|&(x, y, _)| frame.ray_at(x, y, ox, oy)));
                     let hits = &mut hits[..rays.len()];
                     packet::closest_hits(geom, &rays, hits);
-                    for ((ray, hit), sum) in rays.iter().zip(hits.iter()).zip(sums.iter_mut()) {
-                        *sum += radiance(geom, ray, hit.as_ref());
+                    let shaded = &mut shaded[..rays.len()];
+                    packet_shade::shade(geom, &rays, hits, shaded);
+                    for (s, sum) in shaded.iter().zip(sums.iter_mut()) {
+                        *sum += *s;
                     }
                 }
             }

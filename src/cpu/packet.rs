@@ -113,7 +113,7 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
 /// Widest vector extension to use: 2 AVX-512F, 1 AVX2, 0 baseline. `EYERAYS_SIMD=avx2|sse2`
 /// caps it (for benchmarks); the result is the same bits whatever the level.
 #[cfg(target_arch = "x86_64")]
-fn simd_level() -> u8 {
+pub(super) fn simd_level() -> u8 {
     static LEVEL: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
     *LEVEL.get_or_init(|| {
         let cap = match std::env::var("EYERAYS_SIMD").as_deref() {
