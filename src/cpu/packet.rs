@@ -29,6 +29,11 @@ struct Lanes {
     ky: usize,
     kz: usize,
     inv: [[f32; N]; 3],
+    /// Extremes of `inv` over the lanes per axis, for [`packet_misses`]; `bounds_ok` is false
+    /// when some inverse is not finite (the bounds would then not be safe).
+    inv_min: [f32; 3],
+    inv_max: [f32; 3],
+    bounds_ok: bool,
     sx: [f32; N],
     sy: [f32; N],
     sz: [f32; N],
@@ -66,6 +71,9 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
         ky: s0.ky,
         kz: s0.kz,
         inv: [[0.0; N]; 3],
+        inv_min: [0.0; 3],
+        inv_max: [0.0; 3],
+        bounds_ok: false,
         sx: [0.0; N],
         sy: [0.0; N],
         sz: [0.0; N],
@@ -85,6 +93,11 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
         l.sy[i] = sheared[k].sy;
         l.sz[i] = sheared[k].sz;
     }
+    for a in 0..3 {
+        l.inv_min[a] = l.inv[a].iter().fold(f32::INFINITY, |m, &v| m.min(v));
+        l.inv_max[a] = l.inv[a].iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
+    }
+    l.bounds_ok = (0..3).all(|a| l.inv_min[a].is_finite() && l.inv_max[a].is_finite());
     #[cfg(target_arch = "x86_64")]
     {
         let simd = simd_level();
@@ -142,6 +155,40 @@ unsafe fn traverse_avx512(geom: &SceneGeometry, l: &mut Lanes, sheared: &[Sheare
 #[target_feature(enable = "avx2")]
 unsafe fn traverse_avx2(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
     traverse(geom, l, sheared)
+}
+
+/// True when no lane of the packet can enter the box, decided from the packet's extreme inverse
+/// directions alone (Reshetov-style frustum bounds, but exact): with a shared origin each lane's
+/// slab distance is `d · inv`, monotonic in `inv`, so the extremes over the lanes are products
+/// of the extreme inverses — the same f32 products the lanes compute. The smallest possible
+/// entry distance is then compared with the largest possible exit distance and with the
+/// farthest closest hit of any lane (`farthest`). A box it culls fails [`slab_lanes`] on every
+/// lane, so skipping it changes nothing.
+#[inline(always)]
+fn packet_misses(l: &Lanes, min: [f32; 3], max: [f32; 3], farthest: f32) -> bool {
+    if !l.bounds_ok {
+        return false;
+    }
+    let o = l.origin;
+    let mut near = 0.0f32;
+    let mut far = f32::INFINITY;
+    for a in 0..3 {
+        let (lo, hi) = (l.inv_min[a], l.inv_max[a]);
+        let mut lo_t = f32::INFINITY;
+        let mut hi_t = f32::NEG_INFINITY;
+        for d in [min[a] - o[a], max[a] - o[a]] {
+            let (t_lo, t_hi) = if d >= 0.0 {
+                (d * lo, d * hi)
+            } else {
+                (d * hi, d * lo)
+            };
+            lo_t = lo_t.min(t_lo);
+            hi_t = hi_t.max(t_hi);
+        }
+        near = near.max(lo_t);
+        far = far.min(hi_t);
+    }
+    near > far * SLAB_FAR_SCALE || near > farthest
 }
 
 /// Lane mask and the nearest entry distance of the packet into one box.
@@ -309,6 +356,8 @@ fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
     let mut sp = 0usize;
     let mut node = 0u32;
     let mut mask = [false; N];
+    // The farthest closest hit of any lane, refreshed after every leaf.
+    let mut farthest = f32::MAX;
     loop {
         let n = &geom.nodes[node as usize];
         let mut next = [INVALID_INDEX; 2];
@@ -318,7 +367,7 @@ fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
             (n.left_min, n.left_max, n.left_child, n.left_count),
             (n.right_min, n.right_max, n.right_child, n.right_count),
         ] {
-            if child == INVALID_INDEX {
+            if child == INVALID_INDEX || packet_misses(l, min, max, farthest) {
                 continue;
             }
             let near = slab_lanes(l, min, max, &mut mask);
@@ -344,6 +393,10 @@ fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
                         triangle_lanes(geom, l, sheared, slot as usize, &mask);
                     }
                 }
+                farthest = l
+                    .best_t
+                    .iter()
+                    .fold(0.0f32, |m, &t| if t > m { t } else { m });
             } else {
                 next[count] = child;
                 next_t[count] = near;
@@ -368,10 +421,6 @@ fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
                 }
                 sp -= 1;
                 let (far, far_t) = stack[sp];
-                let farthest = l
-                    .best_t
-                    .iter()
-                    .fold(0.0f32, |m, &t| if t > m { t } else { m });
                 if far_t <= farthest {
                     node = far;
                     break;
