@@ -285,6 +285,31 @@ fn packet_shading_equals_scalar_shading_for_every_light_kind() {
     array_equals_bvh(&scene, 96, 64);
 }
 
+/// Axis-aligned views with odd sizes: the centre column and row have direction components
+/// that are exactly zero (inverse ±f32::MAX), which the packet's box bounds must survive.
+#[test]
+fn array_and_bvh_identical_for_axis_aligned_views() {
+    let scene = Scene::cornell_box();
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    let centre = Vec3::new(0.278, 0.274, 0.28);
+    for (eye, up) in [
+        (centre + Vec3::new(0.0, 0.0, -1.0), Vec3::Y),
+        (centre + Vec3::new(0.0, 0.2, 0.0), Vec3::Z),
+        (centre + Vec3::new(-0.2, 0.0, 0.0), Vec3::Y),
+    ] {
+        let cam = Camera::new(eye, centre, up, 70.0);
+        let a = rt
+            .render(&RenderSettings::new(33, 17, 1, Accel::Array), &cam, None)
+            .unwrap();
+        let b = rt
+            .render(&RenderSettings::new(33, 17, 1, Accel::Bvh), &cam, None)
+            .unwrap();
+        assert!(a == b, "eye {eye}: array and BVH differ");
+        assert!(a.pixels.iter().any(|p| *p != scene.background));
+    }
+}
+
 #[test]
 fn array_and_bvh_identical_on_dabrovic_sponza() {
     common::set_scene_path();
