@@ -129,24 +129,29 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
     out
 }
 
+/// `ROW_IMAGE_WIDTH` of the WGSL: the width in texels of the row images.
+/// The kernel's own source is compiled into the binary, so failing to read the constant is a
+/// bug (a panic), not a user error.
+pub fn row_image_width() -> u32 {
+    static WIDTH: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *WIDTH.get_or_init(|| {
+        let (module, _) = parse().expect("the kernel parses");
+        let c = module
+            .constants
+            .iter()
+            .find(|(_, c)| c.name.as_deref() == Some("ROW_IMAGE_WIDTH"))
+            .expect("ROW_IMAGE_WIDTH is declared");
+        match module.global_expressions[c.1.init] {
+            naga::Expression::Literal(naga::Literal::U32(w)) => w,
+            ref e => panic!("ROW_IMAGE_WIDTH is not a u32 literal: {e:?}"),
+        }
+    })
+}
+
 /// SPIR-V for one entry point of a variant with `USE_BVH` set and image workgroups of
 /// `workgroup`² invocations, and the bindings that entry
 /// point uses (naga keeps only what the entry point reaches, so e.g. an untextured or ray-list
 /// kernel declares no buffer it does not read).
-/// `ROW_IMAGE_WIDTH` of the WGSL: the width in texels of the row images.
-pub fn row_image_width() -> u32 {
-    let (module, _) = parse().expect("the kernel parses");
-    let c = module
-        .constants
-        .iter()
-        .find(|(_, c)| c.name.as_deref() == Some("ROW_IMAGE_WIDTH"))
-        .expect("ROW_IMAGE_WIDTH is declared");
-    match module.global_expressions[c.1.init] {
-        naga::Expression::Literal(naga::Literal::U32(w)) => w,
-        ref e => panic!("ROW_IMAGE_WIDTH is not a u32 literal: {e:?}"),
-    }
-}
-
 pub fn compile(
     use_bvh: bool,
     v: Variant,
