@@ -83,7 +83,8 @@ struct Params {
     tile_h: u32,
     light_count: u32,
     spp_side: u32,
-    _pad1: u32,
+    // Dispatch row r draws workgroup row (r * row_step) mod rows of the tile (see raycast.wgsl).
+    row_step: u32,
     _pad2: u32,
 }
 

@@ -28,7 +28,16 @@ fn closest_visible_hit(r: ShearedRay, dir: vec3<f32>) -> Hit {
 override WORKGROUP_SIDE: u32 = 8u;
 
 @compute @workgroup_size(WORKGROUP_SIDE, WORKGROUP_SIDE, 1)
-fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn main(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(local_invocation_id) lid: vec3<u32>,
+    @builtin(num_workgroups) groups: vec3<u32>,
+) {
+    // Workgroup rows are visited in a permuted order, so a driver that splits the grid into one
+    // contiguous range per thread (llvmpipe does) gives each thread an even mix of cheap and
+    // expensive parts of the image. row_step is coprime with the row count: a permutation.
+    let row = (wid.y * params.row_step) % groups.y;
+    let gid = vec2<u32>(wid.x * WORKGROUP_SIDE + lid.x, row * WORKGROUP_SIDE + lid.y);
     if gid.x >= params.tile_w || gid.y >= params.tile_h {
         return;
     }

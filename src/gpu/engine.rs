@@ -50,7 +50,9 @@ pub struct Params {
     pub light_count: u32,
     /// k for k² stratified samples per pixel.
     pub spp_side: u32,
-    pub _pad1: u32,
+    /// The image kernel draws workgroup row `(r · row_step) mod rows` as dispatch row r
+    /// ([`row_step`]).
+    pub row_step: u32,
     pub _pad2: u32,
 }
 const _: () = assert!(std::mem::size_of::<Params>() == 112);
@@ -240,6 +242,25 @@ impl Kernel {
             d.destroy_descriptor_set_layout(self.set_layout, None);
         }
     }
+}
+
+/// A step that visits `rows` workgroup rows in a well-spread order: coprime with `rows` (so
+/// `r · step mod rows` is a permutation) and near `rows / φ`, so that any contiguous range of
+/// dispatch rows samples the whole image evenly (the golden-ratio sequence). llvmpipe hands each
+/// of its threads one contiguous range of workgroups; in image order the two halves of a frame
+/// differ in cost by a third, in this order they do not. 1 where `r · step` could overflow.
+pub fn row_step(rows: u32) -> u32 {
+    if !(3..=65_535).contains(&rows) {
+        return 1;
+    }
+    let gcd = |mut a: u32, mut b: u32| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let start = (rows as f64 / 1.618_033_988_75).round() as u32;
+    (start..rows).find(|&s| gcd(s, rows) == 1).unwrap_or(1)
 }
 
 fn descriptor_type(b: &shader::BindingInfo) -> vk::DescriptorType {
@@ -785,7 +806,7 @@ impl GpuEngine {
             tile_h: 0,
             light_count,
             spp_side: settings.spp_side(),
-            _pad1: 0,
+            row_step: 1,
             _pad2: 0,
         };
         let spp = settings.spp as u64;
@@ -816,6 +837,10 @@ impl GpuEngine {
                     p.tile_w.div_ceil(self.workgroup),
                     p.tile_h.div_ceil(self.workgroup),
                 );
+                let p = Params {
+                    row_step: row_step(groups.1),
+                    ..p
+                };
                 gpu_ns += self.dispatch(pipeline, pipeline_layout, set, &p, groups)?;
                 submissions += 1;
             }

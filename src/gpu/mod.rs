@@ -22,6 +22,30 @@ pub use engine::{GpuEngine, GpuOptions, GpuRender, Params, UploadStats};
 #[cfg(test)]
 mod tests {
     #[test]
+    fn row_step_permutes_the_rows_and_spreads_them() {
+        for rows in 1..=400u32 {
+            let step = super::engine::row_step(rows);
+            let mut seen = vec![false; rows as usize];
+            for r in 0..rows {
+                seen[((r as u64 * step as u64) % rows as u64) as usize] = true;
+            }
+            assert!(seen.iter().all(|&s| s), "{rows} rows, step {step}");
+            if rows >= 16 {
+                // The first half of the dispatch draws from both halves of the image.
+                let top = (0..rows / 2)
+                    .filter(|&r| (r * step) % rows < rows / 2)
+                    .count();
+                let half = (rows / 2) as usize;
+                assert!(
+                    top > half / 3 && top < half - half / 3,
+                    "{rows} rows: {top} of {half}"
+                );
+            }
+        }
+        assert_eq!(super::engine::row_step(70_000), 1);
+    }
+
+    #[test]
     fn kernel_compiles() {
         use super::shader::{compile, Entry, Variant};
         for textured in [false, true] {
