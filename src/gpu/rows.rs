@@ -5,8 +5,9 @@
 //! 32-bit component at a time, with a branch for each, while a texel fetch of a 128-bit format
 //! is one vector load per lane and a transpose, branch-free. The BVH nodes and triangles are
 //! read on every step of the walk, so they are also uploaded this way and the kernel reads
-//! those copies. Each 16-byte row of a record is one texel; a record never straddles two image
-//! rows because the image width is a multiple of the record's texel count.
+//! those copies. Each 16-byte row of a record is one texel; an image row holds only whole
+//! records (`width / rows` of them, the rest zero), so a record never straddles two image rows
+//! (the shader's `row_texel` addresses them the same way).
 
 use ash::vk;
 
@@ -56,12 +57,12 @@ impl RowImage {
             width,
             height,
         };
-        // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
         let mut padded = vec![[0u32; 4]; (width * height) as usize];
         let line = (per_line * rows as u64) as usize;
         for (dst, src) in padded.chunks_mut(width as usize).zip(texels.chunks(line)) {
             dst[..src.len()].copy_from_slice(src);
         }
+        // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
         match unsafe { out.create(ctx, &padded) } {
             Ok(()) => Ok(out),
             Err(e) => {
