@@ -3,6 +3,9 @@
 
 mod common;
 
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
 use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::SceneGeometry;
 use eyerays::camera::Camera;
@@ -218,26 +221,28 @@ fn bad_device_index_or_name_is_a_clear_error() {
     assert!(!err.contains("panicked"));
 }
 
+/// `eyerays render --engine ENGINE --size 8x8 -o DIR/o.png` with `env` set.
+fn render_8x8(tmp: &common::TempDir, engine: &str, env: &[(&str, PathBuf)]) -> Output {
+    let out = tmp.path("o.png");
+    let args = ["render", "--engine", engine, "--size", "8x8", "-o"];
+    Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(args)
+        .arg(out)
+        .envs(env.iter().map(|(k, v)| (k, v)))
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn no_vulkan_device_falls_back_only_in_auto() {
     // An ICD list naming no driver leaves the loader with no device.
     let tmp = common::TempDir::new("noicd");
-    let run = |engine: &str| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args([
-                "render",
-                "--engine",
-                engine,
-                "--size",
-                "8x8",
-                "-o",
-                tmp.path("o.png").to_str().unwrap(),
-            ])
-            .env("VK_ICD_FILENAMES", tmp.path("none.json"))
-            .env("VK_DRIVER_FILES", tmp.path("none.json"))
-            .output()
-            .unwrap()
-    };
+    let none = tmp.path("none.json");
+    let env = [
+        ("VK_ICD_FILENAMES", none.clone()),
+        ("VK_DRIVER_FILES", none),
+    ];
+    let run = |engine: &str| render_8x8(&tmp, engine, &env);
     let o = run("vulkan");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -272,21 +277,8 @@ fn validation_layer_reports_nothing() {
 #[test]
 fn no_vulkan_library_is_a_clear_error_and_auto_falls_back() {
     let tmp = common::TempDir::new("nolib");
-    let run = |engine: &str| {
-        std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args([
-                "render",
-                "--engine",
-                engine,
-                "--size",
-                "8x8",
-                "-o",
-                tmp.path("o.png").to_str().unwrap(),
-            ])
-            .env("EYERAYS_VULKAN_LIBRARY", tmp.path("libvulkan-missing.so"))
-            .output()
-            .unwrap()
-    };
+    let env = [("EYERAYS_VULKAN_LIBRARY", tmp.path("libvulkan-missing.so"))];
+    let run = |engine: &str| render_8x8(&tmp, engine, &env);
     let o = run("vulkan");
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -298,9 +290,9 @@ fn no_vulkan_library_is_a_clear_error_and_auto_falls_back() {
     let o = run("auto");
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("rendering on the CPU"));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
         .args(["devices"])
-        .env("EYERAYS_VULKAN_LIBRARY", tmp.path("libvulkan-missing.so"))
+        .envs(env.iter().map(|(k, v)| (k, v)))
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));

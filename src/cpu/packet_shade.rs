@@ -114,6 +114,9 @@ fn shade_lanes(geom: &SceneGeometry, rays: &[Ray], hits: &[Option<Hit>], out: &m
             let wi = [l[0] / d, l[1] / d, l[2] / d];
             let cos = (wi[0] * nrm[0][i] + wi[1] * nrm[1][i] + wi[2] * nrm[2][i]).max(0.0);
             let lit = valid && cos > 0.0;
+            // shading::spot_factor with the light's constants hoisted out of the lane loop
+            // (calling it per lane was 6 % slower in three alternating runs); the packet test
+            // in tests/cpu_engine.rs holds the two to the same bits for every light kind.
             let cd = (-wi[0]) * ld[0] + (-wi[1]) * ld[1] + (-wi[2]) * ld[2];
             let spot = match kind {
                 LIGHT_HARD_SPOT => {

@@ -305,11 +305,11 @@ impl GpuEngine {
                 .map(|v| v == "1")
                 .unwrap_or(false);
         let ctx = Context::new(options.device.as_ref(), validation)?;
+        // A forced limit (tests) can only lower the device's.
         let storage_limit = options
             .storage_buffer_limit
-            .map_or(ctx.info.max_storage_buffer_range, |l| {
-                l.min(ctx.info.max_storage_buffer_range)
-            });
+            .unwrap_or(u64::MAX)
+            .min(ctx.info.max_storage_buffer_range);
         if ctx.info.max_push_constants_size < std::mem::size_of::<Params>() as u32 {
             return Err(Error::Gpu(format!(
                 "{}: maxPushConstantsSize {} is below the kernel's {} bytes",
@@ -342,9 +342,8 @@ impl GpuEngine {
             storage_limit,
             image_limit: options
                 .image_dimension_limit
-                .map_or(ctx.info.max_image_dimension_2d, |l| {
-                    l.min(ctx.info.max_image_dimension_2d)
-                }),
+                .unwrap_or(u32::MAX)
+                .min(ctx.info.max_image_dimension_2d),
             workgroup,
             ctx,
         };
@@ -459,9 +458,7 @@ impl GpuEngine {
             match RowImage::new(&self.ctx, texels, k, width) {
                 Ok(img) => images.push((name, img)),
                 Err(e) => {
-                    for (_, img) in &images {
-                        unsafe { img.destroy(&self.ctx.device) };
-                    }
+                    unsafe { destroy_all(&self.ctx.device, &[], &images) };
                     return Err(e);
                 }
             }
