@@ -40,20 +40,28 @@ total = sum(dsos.values())
 print("samples by object:")
 for d, n in dsos.most_common(6):
     print(f"  {100 * n / total:5.1f} %  {d}")
-funcs, start, s, n = [], None, 0, 0
+funcs, body, start, s = [], [], None, 0
 for line in open(f"{out}/jit.asm"):
     m = re.match(r"\s*([0-9a-f]+):\s+(?:[0-9a-f]{2} )+\s*(.*)", line)
     if not m:
         continue
     a, ins = int(m.group(1), 16), m.group(2).strip()
     start = a if start is None else start
-    s += ips.get(a, 0); n += 1
+    s += ips.get(a, 0); body.append((a, ins))
     if ins == "ret":
-        funcs.append((s, start, n)); start, s, n = None, 0, 0
+        funcs.append((s, start, body)); start, s, body = None, 0, []
 jit = sum(f[0] for f in funcs) or 1
 print("JIT functions (share of JIT samples, start, instructions):")
-for s, a, n in sorted(funcs, reverse=True)[:5]:
-    print(f"  {100 * s / jit:5.1f} %  {a:#x}  {n}")
+for s, a, b in sorted(funcs, key=lambda f: -f[0])[:5]:
+    print(f"  {100 * s / jit:5.1f} %  {a:#x}  {len(b)}")
+# Inside the biggest function (the kernel body): moves, and the hottest 100-instruction stretches.
+s, a, b = max(funcs, key=lambda f: f[0])
+s = s or 1
+moves = sum(ips.get(x, 0) for x, i in b if i.split()[:1] and i.split()[0].lstrip("v").startswith("mov"))
+print(f"kernel body: {100 * moves / s:.1f} % of its samples on mov instructions")
+windows = sorted(((sum(ips.get(x, 0) for x, _ in b[k:k + 100]), k) for k in range(0, len(b), 100)), reverse=True)
+for w, k in windows[:3]:
+    print(f"  {100 * w / s:5.1f} %  stretch at {b[k][0]:#x} (disassembly in jit.asm)")
 PY
 grep "| vulkan" "$out/bench.txt" || true
 echo "perf data, dumps and disassembly: $out"
