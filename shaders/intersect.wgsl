@@ -114,14 +114,20 @@ struct Hit {
 // this loop cost 5x. The array loop tests alpha inline instead, because llvmpipe's loop budget
 // (65 535 iterations per invocation, all loops together) does not allow restarting it.
 fn test_triangle(r: ShearedRay, slot: u32, best: ptr<function, Hit>, lo_t: f32, lo_prim: u32, check_alpha: bool) {
-    let tri = load_triangle(slot);
-    let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, (*best).t);
+    *best = tested(r, load_triangle(slot), slot, *best, lo_t, lo_prim, check_alpha);
+}
+
+// The closest hit after testing the fetched triangle `tri` at `slot` against `best` (a value,
+// not a pointer, so a packet can test one fetch against each of its rays).
+fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Hit, lo_t: f32, lo_prim: u32, check_alpha: bool) -> Hit {
+    let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, best.t);
     let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
-    if h.hit && after && (!(*best).found || h.t < (*best).t || (h.t == (*best).t && tri.prim < (*best).prim)) {
+    if h.hit && after && (!best.found || h.t < best.t || (h.t == best.t && tri.prim < best.prim)) {
         if !check_alpha || alpha_passes(tri, h.bary) {
-            (*best) = Hit(true, h.t, tri.prim, slot, h.bary);
+            return Hit(true, h.t, tri.prim, slot, h.bary);
         }
     }
+    return best;
 }
 
 fn no_hit() -> Hit {

@@ -811,8 +811,13 @@ impl GpuEngine {
             Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64 * spp).max(1)).max(64),
             Accel::Bvh => (BVH_PIXELS_PER_SUBMISSION / spp).max(64),
         };
-        let side = ((tile_pixels as f64).sqrt() as u32 / self.workgroup * self.workgroup)
-            .clamp(self.workgroup, 4096);
+        // One workgroup covers block_w × block_h pixels: workgroup² invocations, each drawing a
+        // packet of pixels (shaders/packet.wgsl).
+        let (pw, ph) = shader::packet_shape();
+        let (block_w, block_h) = (self.workgroup * pw, self.workgroup * ph);
+        let side = (tile_pixels as f64).sqrt() as u32;
+        let side_w = (side / block_w * block_w).clamp(block_w, 4096 / block_w * block_w);
+        let side_h = (side / block_h * block_h).clamp(block_h, 4096 / block_h * block_h);
         let kernel = self.find_kernel(textured, shader::Entry::Image);
         let (pipeline, pipeline_layout, set) = (
             kernel.pipelines[(settings.accel == Accel::Bvh) as usize],
@@ -821,19 +826,16 @@ impl GpuEngine {
         );
         let mut gpu_ns = 0f64;
         let mut submissions = 0;
-        for ty in (0..h).step_by(side as usize) {
-            for tx in (0..w).step_by(side as usize) {
+        for ty in (0..h).step_by(side_h as usize) {
+            for tx in (0..w).step_by(side_w as usize) {
                 let p = Params {
                     tile_x: tx,
                     tile_y: ty,
-                    tile_w: side.min(w - tx),
-                    tile_h: side.min(h - ty),
+                    tile_w: side_w.min(w - tx),
+                    tile_h: side_h.min(h - ty),
                     ..base
                 };
-                let groups = (
-                    p.tile_w.div_ceil(self.workgroup),
-                    p.tile_h.div_ceil(self.workgroup),
-                );
+                let groups = (p.tile_w.div_ceil(block_w), p.tile_h.div_ceil(block_h));
                 let p = Params {
                     row_step: row_step(groups.1),
                     ..p

@@ -15,13 +15,14 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 use crate::error::{Error, Result};
 
 /// The kernel's WGSL files shared by every variant.
-pub const SOURCES: [(&str, &str); 5] = [
+pub const SOURCES: [(&str, &str); 6] = [
     ("common.wgsl", include_str!("../../shaders/common.wgsl")),
     (
         "intersect.wgsl",
         include_str!("../../shaders/intersect.wgsl"),
     ),
     ("shade.wgsl", include_str!("../../shaders/shade.wgsl")),
+    ("packet.wgsl", include_str!("../../shaders/packet.wgsl")),
     ("raycast.wgsl", include_str!("../../shaders/raycast.wgsl")),
     ("rays.wgsl", include_str!("../../shaders/rays.wgsl")),
 ];
@@ -130,22 +131,30 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
 }
 
 /// `ROW_IMAGE_WIDTH` of the WGSL: the width in texels of the row images.
-/// The kernel's own source is compiled into the binary, so failing to read the constant is a
-/// bug (a panic), not a user error.
 pub fn row_image_width() -> u32 {
     static WIDTH: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
-    *WIDTH.get_or_init(|| {
-        let (module, _) = parse().expect("the kernel parses");
-        let c = module
-            .constants
-            .iter()
-            .find(|(_, c)| c.name.as_deref() == Some("ROW_IMAGE_WIDTH"))
-            .expect("ROW_IMAGE_WIDTH is declared");
-        match module.global_expressions[c.1.init] {
-            naga::Expression::Literal(naga::Literal::U32(w)) => w,
-            ref e => panic!("ROW_IMAGE_WIDTH is not a u32 literal: {e:?}"),
-        }
-    })
+    *WIDTH.get_or_init(|| u32_constant("ROW_IMAGE_WIDTH"))
+}
+
+/// `(PACKET_W, PACKET_H)` of the WGSL: the pixel block one image-kernel invocation draws.
+pub fn packet_shape() -> (u32, u32) {
+    static SHAPE: std::sync::OnceLock<(u32, u32)> = std::sync::OnceLock::new();
+    *SHAPE.get_or_init(|| (u32_constant("PACKET_W"), u32_constant("PACKET_H")))
+}
+
+/// A `const NAME: u32 = literal;` of the kernel. The kernel's own source is compiled into the
+/// binary, so failing to read one is a bug (a panic), not a user error.
+fn u32_constant(name: &str) -> u32 {
+    let (module, _) = parse().expect("the kernel parses");
+    let c = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("{name} is declared"));
+    match module.global_expressions[c.1.init] {
+        naga::Expression::Literal(naga::Literal::U32(w)) => w,
+        ref e => panic!("{name} is not a u32 literal: {e:?}"),
+    }
 }
 
 /// SPIR-V for one entry point of a variant with `USE_BVH` set and image workgroups of
