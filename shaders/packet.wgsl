@@ -14,17 +14,28 @@
 const PACKET_W: u32 = 2u;
 const PACKET_H: u32 = 2u;
 
-// One ray of a packet: the ray, its closest hit so far, and the lower bound (lo_t, lo_prim) in
-// (t, triangle) order after which hits count (the alpha restart).
+// One ray of a packet, and the pixel it samples. `best` is the closest hit so far, after the
+// lower bound (lo_t, lo_prim) in (t, triangle) order (the alpha restart); `todo` says whether
+// the ray still traces, `result` is its visible hit once it is done; `sum` and `first`
+// accumulate the pixel's radiance and first-sample hit over its samples.
 struct PacketRay {
+    pixel: vec2<u32>,
+    live: bool,
     r: ShearedRay,
+    dir: vec3<f32>,
     inv: vec3<f32>,
     lo_t: f32,
     lo_prim: u32,
     best: Hit,
+    todo: bool,
+    result: Hit,
+    sum: vec3<f32>,
+    first: u32,
 }
 
-// Rays a, b, c, d are the pixels (0,0), (1,0), (0,1), (1,1) of the block.
+// Rays a, b, c, d draw pixels (0,0), (1,0), (0,1), (1,1) of the block. Every packet operation
+// below is one line per ray (a function of that ray's PacketRay, by value: naga 27's SPIR-V
+// writer fails on a pointer to a member passed to a function).
 struct Packet {
     a: PacketRay,
     b: PacketRay,
@@ -32,13 +43,41 @@ struct Packet {
     d: PacketRay,
 }
 
-fn packet_ray(origin: vec3<f32>, dir: vec3<f32>) -> PacketRay {
-    return PacketRay(make_sheared(origin, dir), safe_inverse(dir), 0.0, INVALID_INDEX, no_hit());
+// The ray of pixel `base + offset`; rays outside the tile are not `live` and never trace.
+fn pixel_ray(base: vec2<u32>, offset: vec2<u32>) -> PacketRay {
+    var q: PacketRay;
+    q.pixel = vec2<u32>(params.tile_x, params.tile_y) + base + offset;
+    let g = base + offset;
+    q.live = g.x < params.tile_w && g.y < params.tile_h;
+    q.sum = vec3<f32>(0.0);
+    q.first = INVALID_INDEX;
+    return q;
+}
+
+// The ray aimed through point `o` ([0, 1)²) of its pixel, ready to trace.
+fn aim(q: PacketRay, o: vec2<f32>) -> PacketRay {
+    var r = q;
+    r.dir = eye_dir(q.pixel, o);
+    r.r = make_sheared(params.eye, r.dir);
+    r.inv = safe_inverse(r.dir);
+    r.lo_t = 0.0;
+    r.lo_prim = INVALID_INDEX;
+    r.todo = q.live;
+    r.result = no_hit();
+    return r;
 }
 
 // A hit record that no triangle can improve: for rays outside the tile and rays already done.
 fn dead_hit() -> Hit {
     return Hit(false, -1.0, INVALID_INDEX, 0u, vec3<f32>(0.0));
+}
+
+// The nearer of two slab entry distances, where -1 means missed.
+fn nearer(acc: f32, t: f32) -> f32 {
+    if t < 0.0 {
+        return acc;
+    }
+    return select(min(acc, t), t, acc < 0.0);
 }
 
 fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
@@ -48,23 +87,18 @@ fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
 // The nearest entry distance into the box over the packet's rays, or -1 if no ray enters it
 // before its closest hit so far.
 fn packet_slab(p: ptr<function, Packet>, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
-    let t = vec4<f32>(
-        ray_slab((*p).a, bmin, bmax),
-        ray_slab((*p).b, bmin, bmax),
-        ray_slab((*p).c, bmin, bmax),
-        ray_slab((*p).d, bmin, bmax),
-    );
-    let entered = t >= vec4<f32>(0.0);
-    let near = select(vec4<f32>(F32_MAX), t, entered);
-    return select(-1.0, min(min(near.x, near.y), min(near.z, near.w)), any(entered));
+    var t = -1.0;
+    t = nearer(t, ray_slab((*p).a, bmin, bmax));
+    t = nearer(t, ray_slab((*p).b, bmin, bmax));
+    t = nearer(t, ray_slab((*p).c, bmin, bmax));
+    t = nearer(t, ray_slab((*p).d, bmin, bmax));
+    return t;
 }
 
 fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Hit {
     return tested(q.r, tri, slot, q.best, q.lo_t, q.lo_prim, check_alpha);
 }
 
-// Function arguments below are values, not pointers into the packet: naga 27's SPIR-V writer
-// fails on a pointer to a member passed to a function.
 fn packet_test(p: ptr<function, Packet>, slot: u32, check_alpha: bool) {
     let tri = load_triangle(slot);
     (*p).a.best = ray_test((*p).a, tri, slot, check_alpha);
@@ -159,57 +193,84 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
 }
 
 // closest_visible_hit for the packet: rays whose hit is cut out by an alpha mask trace again
-// past it while the others sit the retrace out as dead rays. On return each ray's `best` is its
-// visible hit (unchanged for a ray not `live`).
-fn packet_visible_hits(p: ptr<function, Packet>, live: vec4<bool>) {
-    var todo = live;
-    var out = *p;
+// past it while the others sit the retrace out as dead rays. On return each live ray's
+// `result` is its visible hit.
+fn packet_visible_hits(p: ptr<function, Packet>) {
     loop {
-        (*p).a.best = start_hit(todo.x);
-        (*p).b.best = start_hit(todo.y);
-        (*p).c.best = start_hit(todo.z);
-        (*p).d.best = start_hit(todo.w);
+        (*p).a.best = start_hit((*p).a);
+        (*p).b.best = start_hit((*p).b);
+        (*p).c.best = start_hit((*p).c);
+        (*p).d.best = start_hit((*p).d);
         if USE_BVH {
             packet_hits_bvh(p);
         } else {
             packet_hits_array(p);
         }
-        // Dead rays find nothing, which counts as visible.
-        let done = vec4<bool>(visible((*p).a.best), visible((*p).b.best), visible((*p).c.best), visible((*p).d.best));
-        if todo.x && done.x { out.a.best = (*p).a.best; }
-        if todo.y && done.y { out.b.best = (*p).b.best; }
-        if todo.z && done.z { out.c.best = (*p).c.best; }
-        if todo.w && done.w { out.d.best = (*p).d.best; }
-        (*p).a = past_hit((*p).a);
-        (*p).b = past_hit((*p).b);
-        (*p).c = past_hit((*p).c);
-        (*p).d = past_hit((*p).d);
-        todo = todo & !done;
-        if !any(todo) {
+        (*p).a = settle((*p).a);
+        (*p).b = settle((*p).b);
+        (*p).c = settle((*p).c);
+        (*p).d = settle((*p).d);
+        var more = false;
+        more = more || (*p).a.todo;
+        more = more || (*p).b.todo;
+        more = more || (*p).c.todo;
+        more = more || (*p).d.todo;
+        if !more {
             break;
         }
     }
-    (*p).a.best = out.a.best;
-    (*p).b.best = out.b.best;
-    (*p).c.best = out.c.best;
-    (*p).d.best = out.d.best;
 }
 
-fn start_hit(todo: bool) -> Hit {
-    if todo {
+fn start_hit(q: PacketRay) -> Hit {
+    if q.todo {
         return no_hit();
     }
     return dead_hit();
 }
 
-fn visible(h: Hit) -> bool {
-    return !h.found || alpha_passes(load_triangle(h.slot), h.bary);
+// After a trace, a ray still to do keeps a visible hit and is done, or moves its lower bound
+// past a cut-out hit to trace again.
+fn settle(q: PacketRay) -> PacketRay {
+    var r = q;
+    if q.todo {
+        let h = q.best;
+        if !h.found || alpha_passes(load_triangle(h.slot), h.bary) {
+            r.result = h;
+            r.todo = false;
+        } else {
+            r.lo_t = h.t;
+            r.lo_prim = h.prim;
+        }
+    }
+    return r;
 }
 
-// The ray with its lower bound moved to its hit, for the next trace.
-fn past_hit(q: PacketRay) -> PacketRay {
+// The ray with its sample's radiance added (and its hit kept when it is the first sample).
+fn accumulate(q: PacketRay, first_sample: bool) -> PacketRay {
     var r = q;
-    r.lo_t = q.best.t;
-    r.lo_prim = q.best.prim;
+    var l = params.background;
+    if q.result.found {
+        l = shade_hit(q.result, q.dir);
+    }
+    r.sum += l;
+    if first_sample {
+        r.first = q.result.prim;
+    }
     return r;
+}
+
+fn store_pixel(q: PacketRay, samples: u32) {
+    if q.live {
+        let i = q.pixel.y * params.width + q.pixel.x;
+        radiance[i] = vec4<f32>(q.sum / f32(samples), 1.0);
+        hit_ids[i] = q.first;
+    }
+}
+
+// The camera convention's eye ray through point `o` ([0, 1)²) of pixel `px`, normalised.
+fn eye_dir(px: vec2<u32>, o: vec2<f32>) -> vec3<f32> {
+    let u = (2.0 * (f32(px.x) + o.x) / f32(params.width) - 1.0) * params.tan_half * params.aspect;
+    let v = (1.0 - 2.0 * (f32(px.y) + o.y) / f32(params.height)) * params.tan_half;
+    let d = params.forward + u * params.right + v * params.true_up;
+    return d / length(d);
 }

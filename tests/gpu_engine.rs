@@ -10,7 +10,7 @@ use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::SceneGeometry;
 use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
-use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions};
+use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions, GpuRender};
 use eyerays::image::RadianceImage;
 use eyerays::scene::{Light, Scene};
 use eyerays::settings::{Accel, RenderSettings};
@@ -44,7 +44,8 @@ fn write_diff(name: &str, a: &RadianceImage, b: &RadianceImage) -> String {
     path.display().to_string()
 }
 
-fn parity(name: &str, scene: &Scene, w: u32, h: u32) {
+/// GPU vs CPU, Array and Bvh; returns the GPU renders (Array first).
+fn parity(name: &str, scene: &Scene, w: u32, h: u32) -> Vec<GpuRender> {
     let cam = scene.camera(None).unwrap();
     let geom = SceneGeometry::new(scene, BvhPreset::Fast);
     let mut gpu = common::gpu();
@@ -80,6 +81,7 @@ fn parity(name: &str, scene: &Scene, w: u32, h: u32) {
         gpu_images[0].image == gpu_images[1].image,
         "{name}: GPU array vs BVH radiance"
     );
+    gpu_images
 }
 
 #[test]
@@ -88,10 +90,25 @@ fn gpu_matches_cpu_on_the_cornell_box() {
 }
 
 #[test]
+fn gpu_matches_cpu_at_odd_sizes_with_partial_packets() {
+    // 2×2 pixel packets per invocation: odd sizes leave packets with rays outside the image.
+    for (w, h) in [(1, 1), (3, 5), (37, 23)] {
+        parity(&format!("cornell-{w}x{h}"), &Scene::cornell_box(), w, h);
+    }
+}
+
+#[test]
 fn gpu_matches_cpu_on_dabrovic_sponza() {
     common::set_scene_path();
     let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
-    parity("sponza", &scene, 64, 32);
+    let renders = parity("sponza", &scene, 64, 32);
+    // The array loop's work budget splits this image into tiles (one submission each), so tile
+    // edges are covered too.
+    assert!(
+        renders[0].submissions > 1,
+        "{} submissions",
+        renders[0].submissions
+    );
 }
 
 #[test]

@@ -344,6 +344,85 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
 }
 
 #[test]
+fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
+    // The alpha quad of the test above at odd sizes and with supersampling: the GPU traces 2×2
+    // pixel packets, so some packets hold rays that retrace past the cut-out texel and rays
+    // that do not, and the last packet row and column stick out of the image.
+    let mut scene = common::scene_from(&[]);
+    scene.triangles = quad(0.0, 0, true)
+        .into_iter()
+        .chain(quad(-1.0, 1, false))
+        .collect();
+    scene.materials = vec![
+        Material {
+            alpha_mode: AlphaMode::Mask,
+            alpha_cutoff: 0.5,
+            double_sided: true,
+            ..textured_material(NEAREST_REPEAT)
+        },
+        Material {
+            base_color: [0.2, 0.9, 0.2, 1.0],
+            ..Material::default()
+        },
+    ];
+    scene.images = vec![Image {
+        name: "hole".into(),
+        width: 2,
+        height: 1,
+        texels: vec![px(255, 0, 0, 0), px(255, 0, 0, 255)],
+    }];
+    scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let mut g = common::gpu();
+    g.set_scene(&geom).unwrap();
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    for (w, h) in [(15u32, 7u32), (21, 9)] {
+        // Aim so that the texel edge (x = 0) falls 0.4 pixel into an odd column: inside a
+        // 2×2 block, between its two columns.
+        let half_w = 3.0 * 6f32.to_radians().tan() * w as f32 / h as f32;
+        let edge = (2 * (w / 4) + 1) as f32 + 0.4;
+        let x = half_w - edge * 2.0 * half_w / w as f32;
+        let cam = Camera::new(
+            Vec3::new(x, 0.05, 3.0),
+            Vec3::new(x, 0.05, 0.0),
+            Vec3::Y,
+            12.0,
+        );
+        let f = cam.frame(w, h);
+        let back: Vec<bool> = (0..w * h)
+            .map(|i| {
+                geom.closest_hit(&f.ray(i % w, i / w), Accel::Bvh)
+                    .unwrap()
+                    .prim
+                    >= 2
+            })
+            .collect();
+        let mixed = (0..h / 2).any(|by| {
+            (0..w / 2).any(|bx| {
+                let p = |x: u32, y: u32| back[(y * w + x) as usize];
+                let b = [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(x, y)| p(2 * bx + x, 2 * by + y));
+                b.contains(&true) && b.contains(&false)
+            })
+        });
+        assert!(mixed, "{w}x{h}: no 2×2 block mixes the two quads");
+        for accel in [Accel::Array, Accel::Bvh] {
+            for spp in [1, 4] {
+                let s = RenderSettings::new(w, h, 1, accel).with_spp(spp);
+                let gr = g.render(&s, &cam).unwrap();
+                let cimg = cpu.render(&s, &cam, None).unwrap();
+                let ids = eyerays::cpu::hit_ids(&geom, &f, accel, s.spp_side());
+                assert_eq!(gr.hit_ids, ids, "{w}x{h} {accel:?} spp {spp}: hits");
+                assert!(
+                    gr.image == cimg,
+                    "{w}x{h} {accel:?} spp {spp}: images differ"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn gpu_matches_cpu_on_textured_scenes() {
     common::set_scene_path();
     let d = common::shared_scenes();
