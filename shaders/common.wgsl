@@ -85,7 +85,8 @@ struct Params {
     spp_side: u32,
     // Dispatch row r draws workgroup row (r * row_step) mod rows of the tile (see raycast.wgsl).
     row_step: u32,
-    _pad2: u32,
+    // The stratum this dispatch traces, 0..k² (raycast.wgsl).
+    sample: u32,
 }
 
 // Width in texels of the row images: the smallest maxImageDimension2D Vulkan allows.

@@ -16,8 +16,7 @@ const PACKET_H: u32 = 2u;
 
 // One ray of a packet, and the pixel it samples. `best` is the closest hit so far, after the
 // lower bound (lo_t, lo_prim) in (t, triangle) order (the alpha restart); `todo` says whether
-// the ray still traces, `result` is its visible hit once it is done; `sum` and `first`
-// accumulate the pixel's radiance and first-sample hit over its samples.
+// the ray still traces, `result` is its visible hit once it is done.
 struct PacketRay {
     pixel: vec2<u32>,
     live: bool,
@@ -29,8 +28,6 @@ struct PacketRay {
     best: Hit,
     todo: bool,
     result: Hit,
-    sum: vec3<f32>,
-    first: u32,
 }
 
 // Rays a, b, c, d draw pixels (0,0), (1,0), (0,1), (1,1) of the block. Every packet operation
@@ -49,8 +46,6 @@ fn pixel_ray(base: vec2<u32>, offset: vec2<u32>) -> PacketRay {
     q.pixel = vec2<u32>(params.tile_x, params.tile_y) + base + offset;
     let g = base + offset;
     q.live = g.x < params.tile_w && g.y < params.tile_h;
-    q.sum = vec3<f32>(0.0);
-    q.first = INVALID_INDEX;
     return q;
 }
 
@@ -245,25 +240,29 @@ fn settle(q: PacketRay) -> PacketRay {
     return r;
 }
 
-// The ray with its sample's radiance added (and its hit kept when it is the first sample).
-fn accumulate(q: PacketRay, first_sample: bool) -> PacketRay {
-    var r = q;
+// Adds the ray's radiance to its pixel's running sum over the samples, in the CPU engine's
+// order (0 + l0 + l1 + …, divided by the sample count after the last), and keeps the first
+// sample's hit.
+fn store_sample(q: PacketRay, samples: u32) {
+    if !q.live {
+        return;
+    }
     var l = params.background;
     if q.result.found {
         l = shade_hit(q.result, q.dir);
     }
-    r.sum += l;
-    if first_sample {
-        r.first = q.result.prim;
+    let i = q.pixel.y * params.width + q.pixel.x;
+    var sum = vec3<f32>(0.0);
+    if params.sample > 0u {
+        sum = radiance[i].xyz;
     }
-    return r;
-}
-
-fn store_pixel(q: PacketRay, samples: u32) {
-    if q.live {
-        let i = q.pixel.y * params.width + q.pixel.x;
-        radiance[i] = vec4<f32>(q.sum / f32(samples), 1.0);
-        hit_ids[i] = q.first;
+    sum += l;
+    if params.sample + 1u == samples {
+        sum = sum / f32(samples);
+    }
+    radiance[i] = vec4<f32>(sum, 1.0);
+    if params.sample == 0u {
+        hit_ids[i] = q.result.prim;
     }
 }
 

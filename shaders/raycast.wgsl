@@ -49,25 +49,18 @@ fn main(
         pixel_ray(base, vec2<u32>(0u, 1u)),
         pixel_ray(base, vec2<u32>(1u, 1u)),
     );
-    // k² stratified samples at the strata centres (i + 0.5) / k; k = 1 is the pixel centre.
+    // One stratum per dispatch: sample params.sample of k², row-major, at the strata centres
+    // (i + 0.5) / k (k = 1: the pixel centre). The host loops over the samples because
+    // llvmpipe's loop budget is per invocation (see render in src/gpu/engine.rs).
     let k = max(params.spp_side, 1u);
-    for (var sy = 0u; sy < k; sy++) {
-        for (var sx = 0u; sx < k; sx++) {
-            let o = (vec2<f32>(f32(sx), f32(sy)) + 0.5) / f32(k);
-            let first_sample = sx == 0u && sy == 0u;
-            p.a = aim(p.a, o);
-            p.b = aim(p.b, o);
-            p.c = aim(p.c, o);
-            p.d = aim(p.d, o);
-            packet_visible_hits(&p);
-            p.a = accumulate(p.a, first_sample);
-            p.b = accumulate(p.b, first_sample);
-            p.c = accumulate(p.c, first_sample);
-            p.d = accumulate(p.d, first_sample);
-        }
-    }
-    store_pixel(p.a, k * k);
-    store_pixel(p.b, k * k);
-    store_pixel(p.c, k * k);
-    store_pixel(p.d, k * k);
+    let o = (vec2<f32>(f32(params.sample % k), f32(params.sample / k)) + 0.5) / f32(k);
+    p.a = aim(p.a, o);
+    p.b = aim(p.b, o);
+    p.c = aim(p.c, o);
+    p.d = aim(p.d, o);
+    packet_visible_hits(&p);
+    store_sample(p.a, k * k);
+    store_sample(p.b, k * k);
+    store_sample(p.c, k * k);
+    store_sample(p.d, k * k);
 }

@@ -452,6 +452,29 @@ fn gpu_matches_cpu_on_textured_scenes() {
     );
 }
 
+#[test]
+fn many_samples_per_pixel_on_the_textured_crytek_sponza_match_the_cpu() {
+    // llvmpipe exits every loop of an invocation once their iterations together reach 65 535;
+    // when one invocation traced all k² samples of its packet, 64 spp here ran past it
+    // (relative RMSE 2e-2). The engine now dispatches each sample on its own.
+    common::set_scene_path();
+    let scene = Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap();
+    let cam = scene.camera(None).unwrap();
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let mut g = common::gpu();
+    g.set_scene(&geom).unwrap();
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    let (w, h) = (64, 36);
+    let s = RenderSettings::new(w, h, 2, Accel::Bvh).with_spp(64);
+    let reference = cpu.render(&s, &cam, None).unwrap();
+    let gr = g.render(&s, &cam).unwrap();
+    assert_eq!(gr.submissions, 64, "one submission per sample");
+    let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(w, h), Accel::Bvh, s.spp_side());
+    let e = eyerays::metrics::compare(&gr.image, Some((&gr.hit_ids, &ids)), &reference);
+    assert!(e.hit_mismatch == 0.0 && e.rel_rmse <= 1e-5, "64 spp: {e:?}");
+}
+
 /// Distinct images that base colours sample, counted from the glTF JSON itself.
 fn distinct_base_colour_images(path: &std::path::Path) -> usize {
     let j: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();

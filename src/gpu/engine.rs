@@ -53,7 +53,9 @@ pub struct Params {
     /// The image kernel draws workgroup row `(r · row_step) mod rows` as dispatch row r
     /// ([`row_step`]).
     pub row_step: u32,
-    pub _pad2: u32,
+    /// The stratum this dispatch traces, 0..k² (row-major); the image kernel traces one
+    /// sample per dispatch and accumulates the samples in the radiance buffer.
+    pub sample: u32,
 }
 const _: () = assert!(std::mem::size_of::<Params>() == 112);
 
@@ -617,6 +619,20 @@ impl GpuEngine {
                 d.cmd_reset_query_pool(cmd, q, 0, 2);
                 d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, q, 0);
             }
+            // The samples of a pixel accumulate across submissions: make earlier shader writes
+            // visible to this dispatch.
+            let prior = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE)];
+            d.cmd_pipeline_barrier(
+                cmd,
+                vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::DependencyFlags::empty(),
+                &prior,
+                &[],
+                &[],
+            );
             d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
             d.cmd_bind_descriptor_sets(cmd, vk::PipelineBindPoint::COMPUTE, layout, 0, &[set], &[]);
             d.cmd_push_constants(
@@ -804,12 +820,15 @@ impl GpuEngine {
             light_count,
             spp_side: settings.spp_side(),
             row_step: 1,
-            _pad2: 0,
+            sample: 0,
         };
-        let spp = settings.spp as u64;
+        // One submission per tile and sample: each invocation traces one sample of a packet.
+        // llvmpipe counts the iterations of all loops of an invocation against one budget
+        // (65 535, then it exits the loops silently), so k² samples in one invocation ran it
+        // out (Crytek Sponza at 64 spp, textured) where one sample stays far below it.
         let tile_pixels = match settings.accel {
-            Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64 * spp).max(1)).max(64),
-            Accel::Bvh => (BVH_PIXELS_PER_SUBMISSION / spp).max(64),
+            Accel::Array => (ARRAY_TESTS_PER_SUBMISSION / (tri_count as u64).max(1)).max(64),
+            Accel::Bvh => BVH_PIXELS_PER_SUBMISSION,
         };
         // One workgroup covers block_w × block_h pixels: workgroup² invocations, each drawing a
         // packet of pixels (shaders/packet.wgsl).
@@ -836,12 +855,15 @@ impl GpuEngine {
                     ..base
                 };
                 let groups = (p.tile_w.div_ceil(block_w), p.tile_h.div_ceil(block_h));
-                let p = Params {
-                    row_step: row_step(groups.1),
-                    ..p
-                };
-                gpu_ns += self.dispatch(pipeline, pipeline_layout, set, &p, groups)?;
-                submissions += 1;
+                for sample in 0..settings.spp {
+                    let p = Params {
+                        row_step: row_step(groups.1),
+                        sample,
+                        ..p
+                    };
+                    gpu_ns += self.dispatch(pipeline, pipeline_layout, set, &p, groups)?;
+                    submissions += 1;
+                }
             }
         }
         let (rbuf, hbuf, _) = self.output.as_ref().expect("allocated");
