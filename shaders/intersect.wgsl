@@ -113,12 +113,7 @@ struct Hit {
 // texture code: llvmpipe executes both sides of a branch under a lane mask, and texture code in
 // this loop cost 5x. The array loop tests alpha inline instead, because llvmpipe's loop budget
 // (65 535 iterations per invocation, all loops together) does not allow restarting it.
-fn test_triangle(r: ShearedRay, slot: u32, best: ptr<function, Hit>, lo_t: f32, lo_prim: u32, check_alpha: bool) {
-    *best = tested(r, load_triangle(slot), slot, *best, lo_t, lo_prim, check_alpha);
-}
-
-// The closest hit after testing the fetched triangle `tri` at `slot` against `best` (a value,
-// not a pointer, so a packet can test one fetch against each of its rays).
+// `best` is a value, not a pointer, so that a packet tests one fetch against each of its rays.
 fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Hit, lo_t: f32, lo_prim: u32, check_alpha: bool) -> Hit {
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, best.t);
     let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
@@ -132,99 +127,4 @@ fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Hit, lo_t: f32, lo_p
 
 fn no_hit() -> Hit {
     return Hit(false, F32_MAX, INVALID_INDEX, 0u, vec3<f32>(0.0));
-}
-
-// llvmpipe stops loops after 65 535 iterations per invocation, all loops together (gallivm's
-// loop limiter, LP_MAX_TGSI_LOOP_ITERATIONS), so the exhaustive loop tests eight triangles per
-// iteration: exact up to 524 280 triangles there. The host refuses larger array renders there.
-fn closest_hit_array(r: ShearedRay, lo_t: f32, lo_prim: u32) -> Hit {
-    var best = no_hit();
-    let n = params.tri_count;
-    var slot = 0u;
-    for (; slot + 8u <= n; slot += 8u) {
-        test_triangle(r, slot, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 1u, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 2u, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 3u, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 4u, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 5u, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 6u, &best, lo_t, lo_prim, true);
-        test_triangle(r, slot + 7u, &best, lo_t, lo_prim, true);
-    }
-    for (; slot < n; slot++) {
-        test_triangle(r, slot, &best, lo_t, lo_prim, true);
-    }
-    return best;
-}
-
-fn closest_hit_bvh(r: ShearedRay, dir: vec3<f32>, lo_t: f32, lo_prim: u32) -> Hit {
-    var best = no_hit();
-    let inv = safe_inverse(dir);
-    var stack: array<u32, MAX_DEPTH>;
-    var sp = 0u;
-    var node = 0u;
-    loop {
-        let n = load_node(node);
-        let tl = slab(r.origin, inv, n.left_min, n.left_max, best.t);
-        let tr = slab(r.origin, inv, n.right_min, n.right_max, best.t);
-        var next0 = INVALID_INDEX;
-        var next1 = INVALID_INDEX;
-        var t0 = 0.0;
-        var t1 = 0.0;
-        var count = 0u;
-        // Leaf children are gathered and tested in one loop: llvmpipe runs a loop while any
-        // lane needs it, so one loop over both ranges costs the longer range, not both loops
-        // (on lavapipe ~12 % faster than a loop per child, in six alternating runs that all agreed).
-        var leaf0 = 0u;
-        var n0 = 0u;
-        var leaf1 = 0u;
-        var n1 = 0u;
-        if tl >= 0.0 && n.left_child != INVALID_INDEX {
-            if n.left_count > 0u {
-                leaf0 = n.left_child;
-                n0 = n.left_count;
-            } else {
-                next0 = n.left_child;
-                t0 = tl;
-                count = 1u;
-            }
-        }
-        if tr >= 0.0 && n.right_child != INVALID_INDEX {
-            if n.right_count > 0u {
-                leaf1 = n.right_child;
-                n1 = n.right_count;
-            } else if count == 0u {
-                next0 = n.right_child;
-                t0 = tr;
-                count = 1u;
-            } else {
-                next1 = n.right_child;
-                t1 = tr;
-                count = 2u;
-            }
-        }
-        for (var k = 0u; k < n0 + n1; k++) {
-            let s = select(leaf1 + (k - n0), leaf0 + k, k < n0);
-            test_triangle(r, s, &best, lo_t, lo_prim, false);
-        }
-        if count == 2u {
-            if t1 < t0 {
-                stack[sp] = next0;
-                node = next1;
-            } else {
-                stack[sp] = next1;
-                node = next0;
-            }
-            sp += 1u;
-        } else if count == 1u {
-            node = next0;
-        } else {
-            if sp == 0u {
-                break;
-            }
-            sp -= 1u;
-            node = stack[sp];
-        }
-    }
-    return best;
 }

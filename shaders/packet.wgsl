@@ -51,10 +51,15 @@ fn pixel_ray(base: vec2<u32>, offset: vec2<u32>) -> PacketRay {
 
 // The ray aimed through point `o` ([0, 1)²) of its pixel, ready to trace.
 fn aim(q: PacketRay, o: vec2<f32>) -> PacketRay {
+    return ready(q, params.eye, eye_dir(q.pixel, o));
+}
+
+// The ray from `origin` along `dir`, ready to trace (when live).
+fn ready(q: PacketRay, origin: vec3<f32>, dir: vec3<f32>) -> PacketRay {
     var r = q;
-    r.dir = eye_dir(q.pixel, o);
-    r.r = make_sheared(params.eye, r.dir);
-    r.inv = safe_inverse(r.dir);
+    r.dir = dir;
+    r.r = make_sheared(origin, dir);
+    r.inv = safe_inverse(dir);
     r.lo_t = 0.0;
     r.lo_prim = INVALID_INDEX;
     r.todo = q.live;
@@ -102,7 +107,10 @@ fn packet_test(p: ptr<function, Packet>, slot: u32, check_alpha: bool) {
     (*p).d.best = ray_test((*p).d, tri, slot, check_alpha);
 }
 
-// closest_hit_array for every ray of the packet (eight triangles an iteration, see there).
+// The exhaustive loop, every triangle against every ray of the packet. llvmpipe stops loops
+// after 65 535 iterations per invocation, all loops together (gallivm's loop limiter,
+// LP_MAX_TGSI_LOOP_ITERATIONS), so it tests eight triangles per iteration: exact up to 524 280
+// triangles there. The host refuses larger array renders there.
 fn packet_hits_array(p: ptr<function, Packet>) {
     let n = params.tri_count;
     var slot = 0u;
@@ -121,7 +129,10 @@ fn packet_hits_array(p: ptr<function, Packet>) {
     }
 }
 
-// closest_hit_bvh for every ray of the packet: the same walk, with packet_slab for slab.
+// The BVH walk, nearest child first, for the whole packet: a node is entered when any ray
+// enters its box (packet_slab). Both leaf children are tested in one loop: llvmpipe runs a loop
+// while any lane needs it, so one loop over both ranges costs the longer range, not both loops
+// (on lavapipe ~12 % faster than a loop per child, in six alternating runs that all agreed).
 fn packet_hits_bvh(p: ptr<function, Packet>) {
     var stack: array<u32, MAX_DEPTH>;
     var sp = 0u;
@@ -187,8 +198,9 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
     }
 }
 
-// closest_visible_hit for the packet: rays whose hit is cut out by an alpha mask trace again
-// past it while the others sit the retrace out as dead rays. On return each live ray's
+// The closest hits that are not cut out by an alpha mask: rays whose hit is cut out trace again
+// for the next hit after it in (t, triangle) order, while the others sit the retrace out as
+// dead rays. On return each live ray's
 // `result` is its visible hit.
 fn packet_visible_hits(p: ptr<function, Packet>) {
     loop {

@@ -1,28 +1,8 @@
-// One invocation per pixel of the current tile: the eye ray of the camera convention, the
-// closest hit (array loop or BVH walk, chosen by the USE_BVH override), direct shading.
+// The camera entry point: one invocation per PACKET_W × PACKET_H pixels of the current tile,
+// their eye rays traced as one packet (packet.wgsl; array loop or BVH walk, chosen by the
+// USE_BVH override), direct shading.
 
 override USE_BVH: bool = true;
-
-// The closest hit that is not cut out by an alpha mask: trace, and while the hit is cut out,
-// trace again for the next hit after it in (t, triangle) order.
-fn closest_visible_hit(r: ShearedRay, dir: vec3<f32>) -> Hit {
-    var hit: Hit;
-    var lo_t = 0.0;
-    var lo_prim = INVALID_INDEX;
-    loop {
-        if USE_BVH {
-            hit = closest_hit_bvh(r, dir, lo_t, lo_prim);
-        } else {
-            hit = closest_hit_array(r, lo_t, lo_prim);
-        }
-        if !hit.found || alpha_passes(load_triangle(hit.slot), hit.bary) {
-            break;
-        }
-        lo_t = hit.t;
-        lo_prim = hit.prim;
-    }
-    return hit;
-}
 
 // The workgroup's edge in invocations (the host sets it; 8 measured best on lavapipe). Each
 // invocation draws a PACKET_W × PACKET_H block of pixels (packet.wgsl).

@@ -12,14 +12,33 @@ struct GpuRay {
 // Per ray: (scene triangle index or INVALID_INDEX, bits of t).
 @group(0) @binding(12) var<storage, read_write> ray_hits: array<vec2<u32>>;
 
-// params.tile_x: first ray of this dispatch; params.tile_w: rays in it.
+// params.tile_x: first ray of this dispatch; params.tile_w: rays in it. Each invocation traces
+// four consecutive rays of the list as one packet (packet.wgsl), whether or not they are
+// coherent: the walk is correct for any rays, only slower for rays that part.
 @compute @workgroup_size(64, 1, 1)
 fn trace_rays(@builtin(global_invocation_id) gid: vec3<u32>) {
-    if gid.x >= params.tile_w {
+    let first = gid.x * 4u;
+    if first >= params.tile_w {
         return;
     }
-    let i = params.tile_x + gid.x;
-    let ray = rays[i];
-    let hit = closest_visible_hit(make_sheared(ray.origin, ray.dir), ray.dir);
-    ray_hits[i] = vec2<u32>(hit.prim, bitcast<u32>(hit.t));
+    var p = Packet(list_ray(first), list_ray(first + 1u), list_ray(first + 2u), list_ray(first + 3u));
+    packet_visible_hits(&p);
+    store_ray_hit(p.a, first);
+    store_ray_hit(p.b, first + 1u);
+    store_ray_hit(p.c, first + 2u);
+    store_ray_hit(p.d, first + 3u);
+}
+
+// Ray k of this dispatch; past the end, a dead ray (reading the last ray, never stored).
+fn list_ray(k: u32) -> PacketRay {
+    var q: PacketRay;
+    q.live = k < params.tile_w;
+    let ray = rays[params.tile_x + min(k, params.tile_w - 1u)];
+    return ready(q, ray.origin, ray.dir);
+}
+
+fn store_ray_hit(q: PacketRay, k: u32) {
+    if q.live {
+        ray_hits[params.tile_x + k] = vec2<u32>(q.result.prim, bitcast<u32>(q.result.t));
+    }
 }

@@ -245,9 +245,8 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
     }
 }
 
-#[test]
-fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
-    // Front quad: a 2×1 texture whose left texel is transparent; behind it, an untextured quad.
+/// Front quad: a 2×1 texture whose left texel is transparent; behind it, an untextured quad.
+fn cut_out_scene() -> Scene {
     let mut scene = common::scene_from(&[]);
     scene.triangles = quad(0.0, 0, true)
         .into_iter()
@@ -272,6 +271,12 @@ fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
         texels: vec![px(255, 0, 0, 0), px(255, 0, 0, 255)],
     }];
     scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
+    scene
+}
+
+#[test]
+fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
+    let scene = cut_out_scene();
     // The frame (±0.79 × ±0.39 at the front quad) lies inside both quads.
     let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
@@ -345,33 +350,10 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
 
 #[test]
 fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
-    // The alpha quad of the test above at odd sizes and with supersampling: the GPU traces 2×2
+    // The cut-out scene at odd sizes and with supersampling: the GPU traces 2×2
     // pixel packets, so some packets hold rays that retrace past the cut-out texel and rays
     // that do not, and the last packet row and column stick out of the image.
-    let mut scene = common::scene_from(&[]);
-    scene.triangles = quad(0.0, 0, true)
-        .into_iter()
-        .chain(quad(-1.0, 1, false))
-        .collect();
-    scene.materials = vec![
-        Material {
-            alpha_mode: AlphaMode::Mask,
-            alpha_cutoff: 0.5,
-            double_sided: true,
-            ..textured_material(NEAREST_REPEAT)
-        },
-        Material {
-            base_color: [0.2, 0.9, 0.2, 1.0],
-            ..Material::default()
-        },
-    ];
-    scene.images = vec![Image {
-        name: "hole".into(),
-        width: 2,
-        height: 1,
-        texels: vec![px(255, 0, 0, 0), px(255, 0, 0, 255)],
-    }];
-    scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
+    let scene = cut_out_scene();
     let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
     let mut g = common::gpu();
     g.set_scene(&geom).unwrap();

@@ -621,17 +621,11 @@ impl GpuEngine {
             }
             // The samples of a pixel accumulate across submissions: make earlier shader writes
             // visible to this dispatch.
-            let prior = [vk::MemoryBarrier::default()
-                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-                .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE)];
-            d.cmd_pipeline_barrier(
+            memory_barrier(
+                d,
                 cmd,
                 vk::PipelineStageFlags::COMPUTE_SHADER,
-                vk::PipelineStageFlags::COMPUTE_SHADER,
-                vk::DependencyFlags::empty(),
-                &prior,
-                &[],
-                &[],
+                vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE,
             );
             d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, pipeline);
             d.cmd_bind_descriptor_sets(cmd, vk::PipelineBindPoint::COMPUTE, layout, 0, &[set], &[]);
@@ -646,17 +640,11 @@ impl GpuEngine {
             if let Some(q) = qp {
                 d.cmd_write_timestamp(cmd, vk::PipelineStageFlags::BOTTOM_OF_PIPE, q, 1);
             }
-            let barrier = [vk::MemoryBarrier::default()
-                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-                .dst_access_mask(vk::AccessFlags::HOST_READ)];
-            d.cmd_pipeline_barrier(
+            memory_barrier(
+                d,
                 cmd,
-                vk::PipelineStageFlags::COMPUTE_SHADER,
                 vk::PipelineStageFlags::HOST,
-                vk::DependencyFlags::empty(),
-                &barrier,
-                &[],
-                &[],
+                vk::AccessFlags::HOST_READ,
             );
         })?;
         let Some(q) = self.query_pool else {
@@ -752,7 +740,8 @@ impl GpuEngine {
                     kernel.pipeline_layout,
                     kernel.set,
                     &p,
-                    (n.div_ceil(64) as u32, 1),
+                    // 64 invocations a workgroup, a packet of four rays each (rays.wgsl).
+                    (n.div_ceil(256) as u32, 1),
                 )?;
                 first += n;
             }
@@ -782,7 +771,7 @@ impl GpuEngine {
                 ))
             }
         };
-        // See closest_hit_array in shaders/intersect.wgsl: llvmpipe stops any loop after
+        // See packet_hits_array in shaders/packet.wgsl: llvmpipe stops any loop after
         // 65 535 iterations, and the array loop tests 8 triangles per iteration.
         if settings.accel == Accel::Array
             && self.ctx.info.name.contains("llvmpipe")
@@ -882,6 +871,30 @@ impl GpuEngine {
             submissions,
         })
     }
+}
+
+/// Makes compute-shader writes recorded before it in `cmd` visible to `dst_access` at `dst_stage`.
+///
+/// # Safety
+/// `cmd` must be a command buffer of `d` in the recording state.
+unsafe fn memory_barrier(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    dst_stage: vk::PipelineStageFlags,
+    dst_access: vk::AccessFlags,
+) {
+    let barrier = [vk::MemoryBarrier::default()
+        .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+        .dst_access_mask(dst_access)];
+    d.cmd_pipeline_barrier(
+        cmd,
+        vk::PipelineStageFlags::COMPUTE_SHADER,
+        dst_stage,
+        vk::DependencyFlags::empty(),
+        &barrier,
+        &[],
+        &[],
+    );
 }
 
 impl Drop for GpuEngine {

@@ -36,9 +36,9 @@ pub const TEXTURE_NONE: &str = include_str!("../../shaders/texture_none.wgsl");
 /// The kernel's entry points.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Entry {
-    /// `main`: one invocation per pixel of a camera image.
+    /// `main`: one invocation per 2×2 pixels of a camera image, traced as a packet.
     Image,
-    /// `trace_rays`: one invocation per ray of a ray list.
+    /// `trace_rays`: one invocation per four rays of a ray list, traced as a packet.
     Rays,
 }
 
