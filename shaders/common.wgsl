@@ -123,6 +123,9 @@ fn load_triangle(i: u32) -> GpuTriangle {
 }
 
 const INVALID_INDEX: u32 = 0xffffffffu;
+// The hit id an invocation reports when one of its loops ended early (below); the host turns it
+// into an error. Scene triangle indices stay below it (the host validates the count).
+const CUT_SHORT: u32 = 0xfffffffeu;
 const LIGHT_HARD_SPOT: u32 = 1u;
 const LIGHT_SMOOTH_SPOT: u32 = 2u;
 const MAX_DEPTH: u32 = 64u;
@@ -143,3 +146,9 @@ const F32_MAX: f32 = 3.40282347e38;
 // of the kernel includes.
 
 var<push_constant> params: Params;
+
+// Set when a loop of this invocation ended without reaching its own exit. llvmpipe stops every
+// loop of an invocation once their iterations together reach 65 535 (gallivm's loop limiter),
+// silently; each loop of the kernel checks that it ended by its exit, so such a result is
+// reported (CUT_SHORT) instead of being a wrong image.
+var<private> cut_short: bool = false;

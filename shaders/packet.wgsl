@@ -127,6 +127,7 @@ fn packet_hits_array(p: ptr<function, Packet>) {
     for (; slot < n; slot++) {
         packet_test(p, slot, true);
     }
+    cut_short = cut_short || slot != n;
 }
 
 // The BVH walk, nearest child first, for the whole packet: a node is entered when any ray
@@ -137,6 +138,7 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
     var stack: array<u32, MAX_DEPTH>;
     var sp = 0u;
     var node = 0u;
+    var finished = false;
     loop {
         let n = load_node(node);
         let tl = packet_slab(p, n.left_min, n.left_max);
@@ -174,9 +176,11 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
                 count = 2u;
             }
         }
-        for (var k = 0u; k < n0 + n1; k++) {
+        var k = 0u;
+        for (; k < n0 + n1; k++) {
             packet_test(p, select(leaf1 + (k - n0), leaf0 + k, k < n0), false);
         }
+        cut_short = cut_short || k != n0 + n1;
         if count == 2u {
             if t1 < t0 {
                 stack[sp] = next0;
@@ -190,12 +194,14 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
             node = next0;
         } else {
             if sp == 0u {
+                finished = true;
                 break;
             }
             sp -= 1u;
             node = stack[sp];
         }
     }
+    cut_short = cut_short || !finished;
 }
 
 // The closest hits that are not cut out by an alpha mask: rays whose hit is cut out trace again
@@ -203,6 +209,7 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
 // dead rays. On return each live ray's
 // `result` is its visible hit.
 fn packet_visible_hits(p: ptr<function, Packet>) {
+    var settled = false;
     loop {
         (*p).a.best = start_hit((*p).a);
         (*p).b.best = start_hit((*p).b);
@@ -223,9 +230,11 @@ fn packet_visible_hits(p: ptr<function, Packet>) {
         more = more || (*p).c.todo;
         more = more || (*p).d.todo;
         if !more {
+            settled = true;
             break;
         }
     }
+    cut_short = cut_short || !settled;
 }
 
 fn start_hit(q: PacketRay) -> Hit {
@@ -273,7 +282,9 @@ fn store_sample(q: PacketRay, samples: u32) {
         sum = sum / f32(samples);
     }
     radiance[i] = vec4<f32>(sum, 1.0);
-    if params.sample == 0u {
+    if cut_short {
+        hit_ids[i] = CUT_SHORT;
+    } else if params.sample == 0u {
         hit_ids[i] = q.result.prim;
     }
 }

@@ -39,6 +39,7 @@ fn list_ray(k: u32) -> PacketRay {
 
 fn store_ray_hit(q: PacketRay, k: u32) {
     if q.live {
-        ray_hits[params.tile_x + k] = vec2<u32>(q.result.prim, bitcast<u32>(q.result.t));
+        let prim = select(q.result.prim, CUT_SHORT, cut_short);
+        ray_hits[params.tile_x + k] = vec2<u32>(prim, bitcast<u32>(q.result.t));
     }
 }

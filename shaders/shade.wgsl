@@ -37,7 +37,8 @@ fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
     }
     let k = base_color(tri, b).xyz;
     var sum = vec3<f32>(0.0);
-    for (var i = 0u; i < params.light_count; i++) {
+    var i = 0u;
+    for (; i < params.light_count; i++) {
         let l = lights[i];
         let lv = l.position - p;
         let d2 = dot(lv, lv);
@@ -53,5 +54,6 @@ fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
         let scale = c * spot_factor(l, -wi) / (4.0 * PI * d2);
         sum += l.power * scale * (k * FRAC_1_PI);
     }
+    cut_short = cut_short || i != params.light_count;
     return sum;
 }

@@ -434,6 +434,65 @@ fn gpu_matches_cpu_on_textured_scenes() {
     );
 }
 
+/// `layers` fully transparent quads stacked in front of an opaque one, seen head-on.
+fn stacked_cut_outs(layers: u32) -> Scene {
+    let mut scene = cut_out_scene();
+    scene.images[0].texels = vec![px(255, 0, 0, 0); 2];
+    let back = scene.triangles[2..].to_vec();
+    scene.triangles = (0..layers)
+        .flat_map(|i| quad(-(i as f32) * 1e-3, 0, true))
+        .chain(back.into_iter().map(|mut t| {
+            t.positions.iter_mut().for_each(|p| p.z = -2.0);
+            t
+        }))
+        .collect();
+    scene
+}
+
+#[test]
+fn a_walk_cut_short_by_the_device_is_an_error_not_a_wrong_image() {
+    // Every cut-out hit restarts the GPU walk past it, so a ray through n transparent layers
+    // walks the BVH n + 1 times: within llvmpipe's 65 535 loop iterations per invocation for a
+    // few layers, far beyond it for thousands.
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
+    let s = RenderSettings::new(4, 2, 1, Accel::Bvh);
+    for layers in [20u32, 10000] {
+        let scene = stacked_cut_outs(layers);
+        let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+        let mut g = common::gpu();
+        g.set_scene(&geom).unwrap();
+        let mut cpu = RayTracer::new();
+        cpu.set_geometry(geom.clone());
+        let reference = cpu.render(&s, &cam, None).unwrap();
+        let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(4, 2), Accel::Bvh, 1);
+        assert!(
+            ids.iter().all(|&p| p >= 2 * layers),
+            "the CPU sees the back quad"
+        );
+        let llvmpipe = g.device_info().name.contains("llvmpipe");
+        let rays: Vec<_> = (0..8).map(|i| cam.frame(4, 2).ray(i % 4, i / 4)).collect();
+        match (g.render(&s, &cam), g.trace_rays(&rays, Accel::Bvh)) {
+            (Ok(r), Ok(hits)) => {
+                assert!(
+                    !(llvmpipe && layers == 10000),
+                    "llvmpipe walked {layers} layers within its loop budget?"
+                );
+                assert_eq!(r.hit_ids, ids, "{layers} layers");
+                assert!(r.image == reference, "{layers} layers: images differ");
+                let prims: Vec<u32> = hits.iter().map(|h| h.unwrap().0).collect();
+                assert_eq!(prims, ids, "{layers} layers: ray list");
+            }
+            (r, h) => {
+                assert!(llvmpipe && layers == 10000, "{layers} layers: {r:?} {h:?}");
+                for e in [r.err().unwrap().to_string(), h.err().unwrap().to_string()] {
+                    eprintln!("{e}");
+                    assert!(e.contains("65 535") && e.contains("ended early"), "{e}");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn many_samples_per_pixel_on_the_textured_crytek_sponza_match_the_cpu() {
     // llvmpipe exits every loop of an invocation once their iterations together reach 65 535;

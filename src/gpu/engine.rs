@@ -753,10 +753,21 @@ impl GpuEngine {
         }
         let raw = result?;
         let hits: &[[u32; 2]] = bytemuck::cast_slice(&raw);
+        if let Some(i) = hits.iter().position(|h| h[0] == shader::cut_short()) {
+            return Err(self.cut_short_error(&format!("ray {i}")));
+        }
         Ok(hits
             .iter()
             .map(|&[prim, t]| (prim != u32::MAX).then(|| (prim, f32::from_bits(t))))
             .collect())
+    }
+
+    /// The error for a result the kernel reported as `CUT_SHORT` (shaders/common.wgsl).
+    fn cut_short_error(&self, what: &str) -> Error {
+        Error::Gpu(format!(
+            "{}: a loop of the kernel ended early at {what} (llvmpipe stops all loops of an invocation after 65 535 iterations together), so the result would be wrong; fewer cut-out surfaces along a ray, or the CPU engine, avoid it",
+            self.ctx.info.name
+        ))
     }
 
     /// Renders the uploaded scene.
@@ -858,6 +869,11 @@ impl GpuEngine {
         let (rbuf, hbuf, _) = self.output.as_ref().expect("allocated");
         let rad = rbuf.read(&self.ctx, (pixels * 16) as usize)?;
         let ids = hbuf.read(&self.ctx, (pixels * 4) as usize)?;
+        let ids: &[u32] = bytemuck::cast_slice(&ids);
+        if let Some(i) = ids.iter().position(|&id| id == shader::cut_short()) {
+            let (x, y) = (i as u32 % w, i as u32 / w);
+            return Err(self.cut_short_error(&format!("pixel ({x}, {y})")));
+        }
         let rad: &[[f32; 4]] = bytemuck::cast_slice(&rad);
         let image = RadianceImage {
             width: w,
@@ -866,7 +882,7 @@ impl GpuEngine {
         };
         Ok(GpuRender {
             image,
-            hit_ids: bytemuck::cast_slice(&ids).to_vec(),
+            hit_ids: ids.to_vec(),
             gpu_seconds: self.query_pool.map(|_| gpu_ns * 1e-9),
             submissions,
         })

@@ -142,6 +142,12 @@ pub fn packet_shape() -> (u32, u32) {
     *SHAPE.get_or_init(|| (u32_constant("PACKET_W"), u32_constant("PACKET_H")))
 }
 
+/// `CUT_SHORT` of the WGSL: the hit id of a result whose loops the device ended early.
+pub fn cut_short() -> u32 {
+    static VALUE: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *VALUE.get_or_init(|| u32_constant("CUT_SHORT"))
+}
+
 /// A `const NAME: u32 = literal;` of the kernel. The kernel's own source is compiled into the
 /// binary, so failing to read one is a bug (a panic), not a user error.
 fn u32_constant(name: &str) -> u32 {
