@@ -8,8 +8,9 @@
 // Why inside an invocation and not across a subgroup: llvmpipe runs an invocation's code on 8
 // lanes of SIMD registers, and Mesa 22.3's subgroup reductions are loops over lanes (the dropped
 // subgroup walk in docs/experiments/ measured slower). Within an invocation, "any ray of the
-// packet" is plain arithmetic. The four rays are written out by hand (r0..r3): Mesa 22.3 does not
-// unroll a loop over them, and then every array access is a per-lane memory access.
+// packet" is plain arithmetic. The four rays are written out by hand (a, b, c, d): Mesa 22.3 does
+// not unroll a loop over an array of rays, and then every array access is a per-lane memory
+// access.
 
 const PACKET_W: u32 = 2u;
 const PACKET_H: u32 = 2u;
@@ -206,8 +207,7 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
 
 // The closest hits that are not cut out by an alpha mask: rays whose hit is cut out trace again
 // for the next hit after it in (t, triangle) order, while the others sit the retrace out as
-// dead rays. On return each live ray's
-// `result` is its visible hit.
+// dead rays. On return each live ray's `result` is its visible hit.
 fn packet_visible_hits(p: ptr<function, Packet>) {
     var settled = false;
     loop {

@@ -424,6 +424,14 @@ impl GpuEngine {
     pub fn set_scene(&mut self, geom: &SceneGeometry) -> Result<UploadStats> {
         geom.validate()
             .map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
+        // Hit ids at and above CUT_SHORT are reserved (shaders/common.wgsl).
+        if geom.triangles.len() as u64 >= shader::cut_short() as u64 {
+            return Err(Error::Gpu(format!(
+                "{} triangles: the Vulkan engine takes at most {}",
+                geom.triangles.len(),
+                shader::cut_short() - 1
+            )));
+        }
         let start = Instant::now();
         let textured = geom.textured();
         self.kernel(textured, shader::Entry::Image)?;
@@ -725,7 +733,7 @@ impl GpuEngine {
                 Accel::Bvh => 64,
             };
             let max_groups = self.ctx.info.max_compute_work_group_count[0] as u64;
-            let chunk = (ARRAY_TESTS_PER_SUBMISSION / per_ray.max(1)).clamp(64, max_groups * 64);
+            let chunk = (ARRAY_TESTS_PER_SUBMISSION / per_ray.max(1)).clamp(256, max_groups * 256);
             let mut first = 0u64;
             while first < rays.len() as u64 {
                 let n = chunk.min(rays.len() as u64 - first);
