@@ -290,6 +290,7 @@ fn bench_gpu(
             RenderSettings::new(w, h, crate::default_threads(), accel).with_spp(args.spp);
         let reference = rt.render(&settings.with_accel(Accel::Bvh), camera, None)?;
         let ref_ids = cpu::hit_ids(geom, &frame, Accel::Bvh, settings.spp_side());
+        let compile = gpu.prepare(accel)?;
         for _ in 0..args.warmup {
             gpu.render(&settings, camera)?;
         }
@@ -318,7 +319,7 @@ fn bench_gpu(
                 serde_json::json!({
                     "scene": scene.source.display().to_string(), "triangles": triangles, "width": w, "height": h,
                     "engine": "vulkan", "device": device, "accel": accel.name(), "build_seconds": build_seconds,
-                    "upload_seconds": up.upload_seconds, "render_seconds_median": med, "render_seconds_min": tmin,
+                    "upload_seconds": up.upload_seconds, "compile_seconds": compile, "render_seconds_median": med, "render_seconds_min": tmin,
                     "render_seconds_max": tmax, "gpu_seconds_median": gmed,
                     "rays_per_second": if ok { rays / med } else { f64::NAN },
                     "same_triangle_fraction": same, "relative_rmse": rel_rmse, "non_finite": nonfinite, "ok": ok,
@@ -330,8 +331,8 @@ fn bench_gpu(
             } else {
                 "–".into()
             };
-            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {:.4} s |",
-                accel.name(), med, tmin, tmax, rays / med / 1e6, same * 100.0, rel_rmse, gmed);
+            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {:.4} s; compile {:.2} s |",
+                accel.name(), med, tmin, tmax, rays / med / 1e6, same * 100.0, rel_rmse, gmed, compile);
         } else {
             println!("| vulkan | {} | {device} | FAILED: same triangle {:.4} %, rel. RMSE {:.1e}, {nonfinite} non-finite | | | | | |",
                 accel.name(), same * 100.0, rel_rmse);

@@ -334,6 +334,8 @@ fn render(args: RenderArgs) -> Result<()> {
     let image;
     if let Some(g) = gpu.as_mut() {
         let up = g.set_scene(&geom)?;
+        let compile_seconds = g.prepare(settings.accel)?;
+        extra.insert("compile_seconds".into(), compile_seconds.into());
         t1 = Instant::now();
         let r = g.render(&settings, &camera)?;
         image = r.image;

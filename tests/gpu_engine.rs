@@ -112,6 +112,35 @@ fn gpu_matches_cpu_on_dabrovic_sponza() {
 }
 
 #[test]
+fn pipelines_compile_once_and_only_when_needed() {
+    let scene = Scene::cornell_box();
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let cam = scene.camera(None).unwrap();
+    let mut g = common::gpu();
+    assert!(g.prepare(Accel::Bvh).is_err(), "no scene uploaded yet");
+    g.set_scene(&geom).unwrap();
+    assert!(
+        g.prepare(Accel::Bvh).unwrap() > 0.0,
+        "the upload compiled nothing"
+    );
+    assert_eq!(g.prepare(Accel::Bvh).unwrap(), 0.0, "compiled once");
+    assert!(
+        g.prepare(Accel::Array).unwrap() > 0.0,
+        "the BVH one did not bring the array one"
+    );
+    // A render compiles what it needs by itself.
+    let mut g = common::gpu();
+    g.set_scene(&geom).unwrap();
+    g.render(&RenderSettings::new(8, 8, 1, Accel::Array), &cam)
+        .unwrap();
+    assert_eq!(
+        g.prepare(Accel::Array).unwrap(),
+        0.0,
+        "the render compiled it"
+    );
+}
+
+#[test]
 fn gpu_analytic_triangle() {
     let s = 10.0;
     let mut scene = common::scene_from(&[

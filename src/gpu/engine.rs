@@ -104,11 +104,16 @@ struct SceneBuffers {
 }
 
 /// One variant of the kernel (untextured or textured): its bindings as reflected from its
-/// WGSL, descriptor set and the array/BVH pipelines.
+/// WGSL, descriptor set and the array/BVH pipelines. A pipeline is compiled when first used
+/// (llvmpipe takes up to half a second for one), so a BVH render never waits for the array one.
 struct Kernel {
+    variant: shader::Variant,
+    entry: shader::Entry,
+    workgroup: u32,
     bindings: BTreeMap<String, shader::BindingInfo>,
     set_layout: vk::DescriptorSetLayout,
     pipeline_layout: vk::PipelineLayout,
+    /// Array and BVH pipelines; null until [`Kernel::pipeline`] creates them.
     pipelines: [vk::Pipeline; 2],
     descriptor_pool: vk::DescriptorPool,
     set: vk::DescriptorSet,
@@ -121,16 +126,12 @@ impl Kernel {
         entry: shader::Entry,
         workgroup: u32,
     ) -> Result<Kernel> {
-        let compiled = [
-            shader::compile(false, variant, entry, workgroup)?,
-            shader::compile(true, variant, entry, workgroup)?,
-        ];
-        assert_eq!(
-            compiled[0].1, compiled[1].1,
-            "array and BVH kernels bind alike"
-        );
+        let (_, bindings) = shader::compile(true, variant, entry, workgroup)?;
         let mut k = Kernel {
-            bindings: compiled[0].1.clone(),
+            variant,
+            entry,
+            workgroup,
+            bindings,
             set_layout: vk::DescriptorSetLayout::null(),
             pipeline_layout: vk::PipelineLayout::null(),
             pipelines: [vk::Pipeline::null(); 2],
@@ -138,7 +139,7 @@ impl Kernel {
             set: vk::DescriptorSet::null(),
         };
         // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
-        match unsafe { k.create(ctx, entry, [&compiled[0].0, &compiled[1].0]) } {
+        match unsafe { k.create(ctx) } {
             Ok(()) => Ok(k),
             Err(e) => {
                 unsafe { k.destroy(&ctx.device) };
@@ -147,12 +148,7 @@ impl Kernel {
         }
     }
 
-    unsafe fn create(
-        &mut self,
-        ctx: &Context,
-        entry: shader::Entry,
-        spirv: [&[u32]; 2],
-    ) -> Result<()> {
+    unsafe fn create(&mut self, ctx: &Context) -> Result<()> {
         let d = &ctx.device;
         let layout_bindings: Vec<vk::DescriptorSetLayoutBinding> = self
             .bindings
@@ -184,22 +180,6 @@ impl Kernel {
                     None,
                 )
                 .map_err(vk_err("vkCreatePipelineLayout"))?;
-            let name = std::ffi::CString::new(entry.name()).expect("no NUL in entry names");
-            for (i, code) in spirv.into_iter().enumerate() {
-                let sm = d
-                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None)
-                    .map_err(vk_err("vkCreateShaderModule"))?;
-                let stage = vk::PipelineShaderStageCreateInfo::default()
-                    .stage(vk::ShaderStageFlags::COMPUTE)
-                    .module(sm)
-                    .name(&name);
-                let info = [vk::ComputePipelineCreateInfo::default()
-                    .stage(stage)
-                    .layout(self.pipeline_layout)];
-                let p = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
-                d.destroy_shader_module(sm, None);
-                self.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
-            }
             let sizes: Vec<vk::DescriptorPoolSize> = [
                 vk::DescriptorType::STORAGE_BUFFER,
                 vk::DescriptorType::SAMPLED_IMAGE,
@@ -230,6 +210,44 @@ impl Kernel {
                 .map_err(vk_err("vkAllocateDescriptorSets"))?[0];
         }
         Ok(())
+    }
+
+    fn has_pipeline(&self, accel: Accel) -> bool {
+        self.pipelines[(accel == Accel::Bvh) as usize] != vk::Pipeline::null()
+    }
+
+    /// The array or BVH pipeline, compiled now if this is its first use.
+    fn pipeline(&mut self, ctx: &Context, accel: Accel) -> Result<vk::Pipeline> {
+        let i = (accel == Accel::Bvh) as usize;
+        if self.has_pipeline(accel) {
+            return Ok(self.pipelines[i]);
+        }
+        let (spirv, bindings) = shader::compile(
+            accel == Accel::Bvh,
+            self.variant,
+            self.entry,
+            self.workgroup,
+        )?;
+        assert_eq!(bindings, self.bindings, "array and BVH kernels bind alike");
+        let d = &ctx.device;
+        let name = std::ffi::CString::new(self.entry.name()).expect("no NUL in entry names");
+        // SAFETY: valid device and layout; the module is destroyed once the pipeline exists.
+        unsafe {
+            let sm = d
+                .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(&spirv), None)
+                .map_err(vk_err("vkCreateShaderModule"))?;
+            let stage = vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::COMPUTE)
+                .module(sm)
+                .name(&name);
+            let info = [vk::ComputePipelineCreateInfo::default()
+                .stage(stage)
+                .layout(self.pipeline_layout)];
+            let p = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
+            d.destroy_shader_module(sm, None);
+            self.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
+        }
+        Ok(self.pipelines[i])
     }
 
     /// # Safety
@@ -349,7 +367,6 @@ impl GpuEngine {
             workgroup,
             ctx,
         };
-        engine.kernel(false, shader::Entry::Image)?;
         if engine.ctx.timestamps {
             // SAFETY: valid device; destroyed in Drop.
             engine.query_pool = Some(
@@ -378,6 +395,44 @@ impl GpuEngine {
             self.kernels.push((key, k));
         }
         Ok(self.find_kernel(textured, entry))
+    }
+
+    /// The pipeline of a kernel made by [`GpuEngine::kernel`], compiled on first use.
+    fn pipeline(
+        &mut self,
+        textured: bool,
+        entry: shader::Entry,
+        accel: Accel,
+    ) -> Result<vk::Pipeline> {
+        let (_, k) = self
+            .kernels
+            .iter_mut()
+            .find(|(k, _)| *k == (textured, entry))
+            .expect("kernel created before use");
+        k.pipeline(&self.ctx, accel)
+    }
+
+    /// Compiles the image pipeline for the uploaded scene and `accel` now, so that the first
+    /// render does not include it; returns the seconds it took (0 if it was compiled already).
+    pub fn prepare(&mut self, accel: Accel) -> Result<f64> {
+        let textured = match &self.scene {
+            Some(s) => s.textured,
+            None => {
+                return Err(Error::Invalid(
+                    "no scene uploaded to the Vulkan engine".into(),
+                ))
+            }
+        };
+        self.kernel(textured, shader::Entry::Image)?;
+        let compiled = self.kernels.iter().any(|(k, kernel)| {
+            *k == (textured, shader::Entry::Image) && kernel.has_pipeline(accel)
+        });
+        if compiled {
+            return Ok(0.0);
+        }
+        let start = Instant::now();
+        self.pipeline(textured, shader::Entry::Image, accel)?;
+        Ok(start.elapsed().as_secs_f64())
     }
 
     fn find_kernel(&self, textured: bool, entry: shader::Entry) -> &Kernel {
@@ -724,9 +779,9 @@ impl GpuEngine {
         };
         let result = (|| {
             input.upload(&self.ctx, bytes)?;
+            let pipeline = self.pipeline(textured, shader::Entry::Rays, accel)?;
             let kernel = self.find_kernel(textured, shader::Entry::Rays);
             self.write_descriptors(kernel, &[("rays", &input), ("ray_hits", &output)]);
-            let pipeline = kernel.pipelines[(accel == Accel::Bvh) as usize];
             // Rays per submission: bounded by the work budget and the workgroup-count limit.
             let per_ray = match accel {
                 Accel::Array => tri_count as u64,
@@ -845,12 +900,9 @@ impl GpuEngine {
         let side = (tile_pixels as f64).sqrt() as u32;
         let side_w = (side / block_w * block_w).clamp(block_w, 4096 / block_w * block_w);
         let side_h = (side / block_h * block_h).clamp(block_h, 4096 / block_h * block_h);
+        let pipeline = self.pipeline(textured, shader::Entry::Image, settings.accel)?;
         let kernel = self.find_kernel(textured, shader::Entry::Image);
-        let (pipeline, pipeline_layout, set) = (
-            kernel.pipelines[(settings.accel == Accel::Bvh) as usize],
-            kernel.pipeline_layout,
-            kernel.set,
-        );
+        let (pipeline_layout, set) = (kernel.pipeline_layout, kernel.set);
         let mut gpu_ns = 0f64;
         let mut submissions = 0;
         for ty in (0..h).step_by(side_h as usize) {
