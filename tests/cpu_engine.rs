@@ -251,6 +251,42 @@ fn array_and_bvh_identical_on_the_cornell_box() {
     array_equals_bvh(&Scene::cornell_box(), 160, 100);
 }
 
+#[test]
+fn array_and_bvh_identical_on_a_long_row_of_equal_triangles() {
+    // Every PLOC pair cost ties in such a row; before the builder broke ties (accel::bvh), each
+    // pass merged one pair and 65 536 triangles took 21 s to build with the `fast` preset.
+    let tris: Vec<[Vec3; 3]> = (0..65_536)
+        .map(|i| {
+            let x = i as f32 * 0.01;
+            [
+                Vec3::new(x, -0.2, 0.0),
+                Vec3::new(x + 0.005, -0.2, 0.0),
+                Vec3::new(x, 0.2, 0.0),
+            ]
+        })
+        .collect();
+    let mut scene = Scene::from_triangles(&tris);
+    scene.lights = vec![Light::point(Vec3::new(1.0, 1.0, 2.0), Vec3::splat(50.0))];
+    scene.cameras = vec![Camera::new(
+        Vec3::new(0.5, 0.0, 1.0),
+        Vec3::new(0.5, 0.0, 0.0),
+        Vec3::Y,
+        40.0,
+    )];
+    array_equals_bvh(&scene, 48, 16);
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    let img = rt
+        .render(
+            &RenderSettings::new(48, 16, 2, Accel::Bvh),
+            &scene.cameras[0],
+            None,
+        )
+        .unwrap();
+    let lit = img.pixels.iter().filter(|p| **p != Vec3::ZERO).count();
+    assert!(lit > 48, "the row is in view: {lit} lit pixels");
+}
+
 /// The BVH path shades whole packets at once (`cpu::packet_shade`), the array path one ray at a
 /// time (`shading`): every light kind, and triangles whose normals cancel (the scalar fallback
 /// inside the packet), must give the same bits.

@@ -182,6 +182,47 @@ fn gpu_analytic_triangle() {
 }
 
 #[test]
+fn array_loop_past_llvmpipes_loop_limit_is_refused_and_the_bvh_renders() {
+    // 8 × 65 535 + 1 tiny triangles in a row along x, one per unit: one more than the array
+    // loop (eight triangles an iteration) can cover within llvmpipe's loop budget.
+    let n = 8 * 65_535 + 1;
+    let tris: Vec<[Vec3; 3]> = (0..n)
+        .map(|i| {
+            let x = i as f32;
+            [
+                Vec3::new(x, 0.0, 0.0),
+                Vec3::new(x + 0.5, 0.0, 0.0),
+                Vec3::new(x, 0.5, 0.0),
+            ]
+        })
+        .collect();
+    let scene = common::scene_from(&tris);
+    let geom = SceneGeometry::new(&scene, BvhPreset::Fastest);
+    let mut gpu = common::gpu();
+    gpu.set_scene(&geom).unwrap();
+    let cam = Camera::new(
+        Vec3::new(0.2, 0.2, 3.0),
+        Vec3::new(0.2, 0.2, 0.0),
+        Vec3::Y,
+        10.0,
+    );
+    let s = RenderSettings::new(4, 4, 1, Accel::Array);
+    let llvmpipe = gpu.device_info().name.contains("llvmpipe");
+    match gpu.render(&s, &cam) {
+        Err(e) => {
+            let e = e.to_string();
+            assert!(llvmpipe, "{e}");
+            assert!(e.contains("524280") && e.contains("--accel bvh"), "{e}");
+        }
+        Ok(_) => assert!(!llvmpipe, "llvmpipe ran the array loop over {n} triangles"),
+    }
+    let r = gpu.render(&s.with_accel(Accel::Bvh), &cam).unwrap();
+    let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(4, 4), Accel::Bvh, 1);
+    assert_eq!(r.hit_ids, ids);
+    assert!(ids.contains(&0), "the view sees triangle 0");
+}
+
+#[test]
 fn scene_over_the_image_dimension_limit_is_refused_with_the_limit_named() {
     let geom = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
     // The node and triangle images are 4096 texels wide: a 2048 limit cannot hold them.

@@ -3,7 +3,8 @@
 use std::time::Instant;
 
 use glam::Vec3A;
-use obvhs::{aabb::Aabb, bvh2::builder::build_bvh2_from_tris, BvhBuildParams};
+use obvhs::bvh2::{leaf_collapser::collapse, reinsertion::ReinsertionOptimizer, Bvh2};
+use obvhs::{aabb::Aabb, ploc::PlocBuilder, splits::split_aabbs_preset, BvhBuildParams};
 
 use super::layout::{BvhNode, INVALID_INDEX};
 
@@ -76,6 +77,66 @@ pub struct FlatBvh {
 const EMPTY_MIN: [f32; 3] = [f32::INFINITY; 3];
 const EMPTY_MAX: [f32; 3] = [f32::NEG_INFINITY; 3];
 
+/// obvhs's `build_bvh2_from_tris`, step for step, except that each box is first grown by a tiny
+/// amount of its own ([`break_ties`]).
+fn build_bvh2(tris: &[obvhs::triangle::Triangle], config: BvhBuildParams) -> Bvh2 {
+    let mut aabbs: Vec<Aabb> = tris.iter().map(|t| t.aabb()).collect();
+    let mut indices: Vec<u32> = (0..tris.len() as u32).collect();
+    if config.pre_split {
+        let areas = aabbs.iter().map(|b| b.half_area());
+        let largest = areas.clone().fold(0.0f32, f32::max);
+        let average = areas.sum::<f32>() / tris.len() as f32;
+        split_aabbs_preset(&mut aabbs, &mut indices, tris, average, largest);
+    }
+    break_ties(&mut aabbs);
+    let mut bvh2 = PlocBuilder::with_capacity(aabbs.len()).build(
+        config.ploc_search_distance,
+        &aabbs,
+        indices,
+        config.sort_precision,
+        config.search_depth_threshold,
+    );
+    bvh2.uses_spatial_splits = config.pre_split;
+    let mut reinsertion = ReinsertionOptimizer::default();
+    reinsertion.run(&mut bvh2, config.reinsertion_batch_ratio, None);
+    collapse(
+        &mut bvh2,
+        config.max_prims_per_leaf.clamp(1, 255),
+        config.collapse_traversal_cost,
+    );
+    reinsertion.run(
+        &mut bvh2,
+        config.reinsertion_batch_ratio * config.post_collapse_reinsertion_batch_ratio_multiplier,
+        None,
+    );
+    bvh2
+}
+
+/// Grows every box by a tiny amount that differs from box to box (a few millionths of its
+/// coordinates' magnitude, from a hash of its position in the list).
+///
+/// PLOC (Meister and Bittner 2018) merges two neighbours in the Morton order only when each is
+/// the other's cheapest partner, and with a search distance of 1 a node picks its right
+/// neighbour on a tie. In a row of equal, equally spaced triangles every pair costs the same, so
+/// each pass merged one pair and the build was quadratic: 65 536 triangles in a row took 21 s
+/// with the `fast` preset, the 524 289 of `tests/gpu_engine.rs` five minutes. Distinct growths make the
+/// costs distinct. Growing keeps each box around its triangle, so traversal stays exact, and the
+/// looser fit is far below anything a ray can tell apart.
+fn break_ties(aabbs: &mut [Aabb]) {
+    for (i, b) in aabbs.iter_mut().enumerate() {
+        let magnitude = b.min.abs().max(b.max.abs()).max_element() + (b.max - b.min).max_element();
+        // splitmix64's finaliser: a well-spread fraction in [0, 1) for each index.
+        let mut h = (i as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        h ^= h >> 31;
+        let fraction = (h >> 40) as f32 / (1u64 << 24) as f32;
+        let grow = (magnitude * (1.0 + fraction) * (1.0 / (1 << 18) as f32)).max(f32::MIN_POSITIVE);
+        b.min -= Vec3A::splat(grow);
+        b.max += Vec3A::splat(grow);
+    }
+}
+
 /// Builds a BVH over triangles given by their vertices.
 pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
     let start = Instant::now();
@@ -104,8 +165,7 @@ pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
             v2: t[2].into(),
         })
         .collect();
-    let mut core = std::time::Duration::ZERO;
-    let bvh2 = build_bvh2_from_tris(&ob_tris, preset.params(), &mut core);
+    let bvh2 = build_bvh2(&ob_tris, preset.params());
 
     let mut nodes: Vec<BvhNode> = Vec::with_capacity(bvh2.nodes.len() / 2 + 1);
     let mut leaf_order: Vec<u32> = Vec::with_capacity(tris.len());
