@@ -254,7 +254,7 @@ fn array_and_bvh_identical_on_the_cornell_box() {
 #[test]
 fn array_and_bvh_identical_on_a_long_row_of_equal_triangles() {
     // Every PLOC pair cost ties in such a row; before the builder broke ties (accel::bvh), each
-    // pass merged one pair and 65 536 triangles took 21 s to build with the `fast` preset.
+    // pass merged one pair, so the build was quadratic in the row's length.
     let tris: Vec<[Vec3; 3]> = (0..65_536)
         .map(|i| {
             let x = i as f32 * 0.01;

@@ -118,8 +118,8 @@ fn build_bvh2(tris: &[obvhs::triangle::Triangle], config: BvhBuildParams) -> Bvh
 /// PLOC (Meister and Bittner 2018) merges two neighbours in the Morton order only when each is
 /// the other's cheapest partner, and with a search distance of 1 a node picks its right
 /// neighbour on a tie. In a row of equal, equally spaced triangles every pair costs the same, so
-/// each pass merged one pair and the build was quadratic: 65 536 triangles in a row took 21 s
-/// with the `fast` preset, the 524 289 of `tests/gpu_engine.rs` five minutes. Distinct growths make the
+/// each pass merged one pair and the build was quadratic: the 524 289 triangles in a row of
+/// `tests/gpu_engine.rs` took five minutes. Distinct growths make the
 /// costs distinct. Growing keeps each box around its triangle, so traversal stays exact, and the
 /// looser fit is far below anything a ray can tell apart.
 fn break_ties(aabbs: &mut [Aabb]) {
