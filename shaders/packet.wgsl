@@ -44,8 +44,8 @@ struct Packet {
 // The ray of pixel `base + offset`; rays outside the tile are not `live` and never trace.
 fn pixel_ray(base: vec2<u32>, offset: vec2<u32>) -> PacketRay {
     var q: PacketRay;
-    q.pixel = vec2<u32>(params.tile_x, params.tile_y) + base + offset;
     let g = base + offset;
+    q.pixel = vec2<u32>(params.tile_x, params.tile_y) + g;
     q.live = g.x < params.tile_w && g.y < params.tile_h;
     return q;
 }

@@ -415,24 +415,22 @@ impl GpuEngine {
     /// Compiles the image pipeline for the uploaded scene and `accel` now, so that the first
     /// render does not include it; returns the seconds it took (0 if it was compiled already).
     pub fn prepare(&mut self, accel: Accel) -> Result<f64> {
-        let textured = match &self.scene {
-            Some(s) => s.textured,
-            None => {
-                return Err(Error::Invalid(
-                    "no scene uploaded to the Vulkan engine".into(),
-                ))
-            }
-        };
-        self.kernel(textured, shader::Entry::Image)?;
-        let compiled = self.kernels.iter().any(|(k, kernel)| {
-            *k == (textured, shader::Entry::Image) && kernel.has_pipeline(accel)
-        });
-        if compiled {
+        let textured = self.uploaded()?.textured;
+        if self
+            .kernel(textured, shader::Entry::Image)?
+            .has_pipeline(accel)
+        {
             return Ok(0.0);
         }
         let start = Instant::now();
         self.pipeline(textured, shader::Entry::Image, accel)?;
         Ok(start.elapsed().as_secs_f64())
+    }
+
+    fn uploaded(&self) -> Result<&SceneBuffers> {
+        self.scene
+            .as_ref()
+            .ok_or_else(|| Error::Invalid("no scene uploaded to the Vulkan engine".into()))
     }
 
     fn find_kernel(&self, textured: bool, entry: shader::Entry) -> &Kernel {
@@ -736,13 +734,9 @@ impl GpuEngine {
         rays: &[crate::camera::Ray],
         accel: Accel,
     ) -> Result<Vec<Option<(u32, f32)>>> {
-        let (tri_count, textured) = match &self.scene {
-            Some(s) => (s.tri_count, s.textured),
-            None => {
-                return Err(Error::Invalid(
-                    "no scene uploaded to the Vulkan engine".into(),
-                ))
-            }
+        let (tri_count, textured) = {
+            let s = self.uploaded()?;
+            (s.tri_count, s.textured)
         };
         if rays.is_empty() {
             return Ok(vec![]);
@@ -828,7 +822,7 @@ impl GpuEngine {
     /// The error for a result the kernel reported as `CUT_SHORT` (shaders/common.wgsl).
     fn cut_short_error(&self, what: &str) -> Error {
         Error::Gpu(format!(
-            "{}: a loop of the kernel ended early at {what} (llvmpipe stops all loops of an invocation after 65 535 iterations together), so the result would be wrong; fewer cut-out surfaces along a ray, or the CPU engine, avoid it",
+            "{}: a loop of the kernel ended early at {what} (llvmpipe stops all loops of an invocation after 65 535 iterations together), so the result would be wrong; fewer cut-out surfaces along a ray (or fewer lights), or the CPU engine, avoid it",
             self.ctx.info.name
         ))
     }
@@ -837,13 +831,9 @@ impl GpuEngine {
     pub fn render(&mut self, settings: &RenderSettings, camera: &Camera) -> Result<GpuRender> {
         settings.validate()?;
         camera.validate().map_err(Error::Invalid)?;
-        let (tri_count, light_count, background, textured) = match &self.scene {
-            Some(s) => (s.tri_count, s.light_count, s.background, s.textured),
-            None => {
-                return Err(Error::Invalid(
-                    "no scene uploaded to the Vulkan engine".into(),
-                ))
-            }
+        let (tri_count, light_count, background, textured) = {
+            let s = self.uploaded()?;
+            (s.tri_count, s.light_count, s.background, s.textured)
         };
         // See packet_hits_array in shaders/packet.wgsl: llvmpipe stops any loop after
         // 65 535 iterations, and the array loop tests 8 triangles per iteration.
