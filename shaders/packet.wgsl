@@ -132,74 +132,117 @@ fn packet_hits_array(p: ptr<function, Packet>) {
 }
 
 // The BVH walk, nearest child first, for the whole packet: a node is entered when any ray
-// enters its box (packet_slab). Both leaf children are tested in one loop: llvmpipe runs a loop
-// while any lane needs it, so one loop over both ranges costs the longer range, not both loops
-// (on lavapipe ~12 % faster than a loop per child, in six alternating runs that all agreed).
+// enters its box (packet_slab). The walk alternates two loops (the "while-while" form of Aila
+// and Laine 2009): inner nodes until the packet holds leaves or is done, then those leaves'
+// triangles. llvmpipe runs every loop body at least once and while any lane needs it, so a leaf
+// loop nested in the node loop cost a triangle test for every node visit (93 % of the Crytek
+// Sponza's node visits reach no leaf) and the longest of the lanes' leaves at every step.
+// Both leaf children are tested in one loop: it costs the longer range, not both.
 fn packet_hits_bvh(p: ptr<function, Packet>) {
     var stack: array<u32, MAX_DEPTH>;
     var sp = 0u;
     var node = 0u;
     var finished = false;
     loop {
-        let n = load_node(node);
-        let tl = packet_slab(p, n.left_min, n.left_max);
-        let tr = packet_slab(p, n.right_min, n.right_max);
-        var next0 = INVALID_INDEX;
-        var next1 = INVALID_INDEX;
-        var t0 = 0.0;
-        var t1 = 0.0;
-        var count = 0u;
         var leaf0 = 0u;
         var n0 = 0u;
         var leaf1 = 0u;
         var n1 = 0u;
-        if tl >= 0.0 && n.left_child != INVALID_INDEX {
-            if n.left_count > 0u {
-                leaf0 = n.left_child;
-                n0 = n.left_count;
-            } else {
-                next0 = n.left_child;
-                t0 = tl;
-                count = 1u;
-            }
-        }
-        if tr >= 0.0 && n.right_child != INVALID_INDEX {
-            if n.right_count > 0u {
-                leaf1 = n.right_child;
-                n1 = n.right_count;
-            } else if count == 0u {
-                next0 = n.right_child;
-                t0 = tr;
-                count = 1u;
-            } else {
-                next1 = n.right_child;
-                t1 = tr;
-                count = 2u;
-            }
-        }
-        var k = 0u;
-        for (; k < n0 + n1; k++) {
-            packet_test(p, select(leaf1 + (k - n0), leaf0 + k, k < n0), false);
-        }
-        cut_short = cut_short || k != n0 + n1;
-        if count == 2u {
-            if t1 < t0 {
-                stack[sp] = next0;
-                node = next1;
-            } else {
-                stack[sp] = next1;
-                node = next0;
-            }
-            sp += 1u;
-        } else if count == 1u {
-            node = next0;
-        } else {
-            if sp == 0u {
-                finished = true;
+        var leaf2 = 0u;
+        var n2 = 0u;
+        var leaf3 = 0u;
+        var n3 = 0u;
+        var walked = false;
+        loop {
+            if node == INVALID_INDEX || n2 + n3 > 0u {
+                walked = true;
                 break;
             }
-            sp -= 1u;
-            node = stack[sp];
+            let n = load_node(node);
+            let tl = packet_slab(p, n.left_min, n.left_max);
+            let tr = packet_slab(p, n.right_min, n.right_max);
+            var next0 = INVALID_INDEX;
+            var next1 = INVALID_INDEX;
+            var t0 = 0.0;
+            var t1 = 0.0;
+            var count = 0u;
+            var la = 0u;
+            var na = 0u;
+            var lb = 0u;
+            var nb = 0u;
+            if tl >= 0.0 && n.left_child != INVALID_INDEX {
+                if n.left_count > 0u {
+                    la = n.left_child;
+                    na = n.left_count;
+                } else {
+                    next0 = n.left_child;
+                    t0 = tl;
+                    count = 1u;
+                }
+            }
+            if tr >= 0.0 && n.right_child != INVALID_INDEX {
+                if n.right_count > 0u {
+                    lb = n.right_child;
+                    nb = n.right_count;
+                } else if count == 0u {
+                    next0 = n.right_child;
+                    t0 = tr;
+                    count = 1u;
+                } else {
+                    next1 = n.right_child;
+                    t1 = tr;
+                    count = 2u;
+                }
+            }
+            if n0 + n1 == 0u {
+                leaf0 = la;
+                n0 = na;
+                leaf1 = lb;
+                n1 = nb;
+            } else {
+                leaf2 = la;
+                n2 = na;
+                leaf3 = lb;
+                n3 = nb;
+            }
+            if count == 2u {
+                if t1 < t0 {
+                    stack[sp] = next0;
+                    node = next1;
+                } else {
+                    stack[sp] = next1;
+                    node = next0;
+                }
+                sp += 1u;
+            } else if count == 1u {
+                node = next0;
+            } else if sp == 0u {
+                node = INVALID_INDEX;
+            } else {
+                sp -= 1u;
+                node = stack[sp];
+            }
+        }
+        cut_short = cut_short || !walked;
+        var k = 0u;
+        let m1 = n0 + n1;
+        let m2 = m1 + n2;
+        let total = m2 + n3;
+        for (; k < total; k++) {
+            var s = leaf3 + (k - m2);
+            if k < n0 {
+                s = leaf0 + k;
+            } else if k < m1 {
+                s = leaf1 + (k - n0);
+            } else if k < m2 {
+                s = leaf2 + (k - m1);
+            }
+            packet_test(p, s, false);
+        }
+        cut_short = cut_short || k != total;
+        if node == INVALID_INDEX {
+            finished = true;
+            break;
         }
     }
     cut_short = cut_short || !finished;
