@@ -92,10 +92,10 @@ struct Params {
 // Width in texels of the row images: the smallest maxImageDimension2D Vulkan allows.
 const ROW_IMAGE_WIDTH: u32 = 4096u;
 
-fn row_texel(img: texture_2d<u32>, record: u32, rows: u32, row: u32) -> vec4<u32> {
+fn row_texel(img: texture_storage_2d<rgba32uint, read>, record: u32, rows: u32, row: u32) -> vec4<u32> {
     let per_line = ROW_IMAGE_WIDTH / rows;
     let x = (record % per_line) * rows + row;
-    return textureLoad(img, vec2<u32>(x, record / per_line), 0);
+    return textureLoad(img, vec2<u32>(x, record / per_line));
 }
 
 fn load_node(i: u32) -> BvhNode {
@@ -135,8 +135,8 @@ const F32_MAX: f32 = 3.40282347e38;
 
 // The BVH nodes and triangles, one 16-byte row per texel (src/gpu/rows.rs says why they are
 // images): a record of k rows is texels x..x+k-1 of one image row.
-@group(0) @binding(0) var node_rows: texture_2d<u32>;
-@group(0) @binding(1) var triangle_rows: texture_2d<u32>;
+@group(0) @binding(0) var node_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(1) var triangle_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(2) var<storage, read> shading: array<GpuShading>;
 @group(0) @binding(3) var<storage, read> materials: array<GpuMaterial>;
 @group(0) @binding(4) var<storage, read> lights: array<GpuLight>;

@@ -23,6 +23,9 @@ pub struct DeviceInfo {
     pub max_compute_work_group_invocations: u32,
     pub subgroup_size: u32,
     pub shader_float64: bool,
+    /// `R32G32B32A32_UINT` works as a storage image (the row images, `rows.rs`). Vulkan
+    /// requires it, the engine still checks.
+    pub row_image_storage: bool,
     pub timestamp_period_ns: f32,
     pub has_compute_queue: bool,
 }
@@ -139,6 +142,8 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
         instance.get_physical_device_properties2(pd, &mut props2);
         let p = props2.properties;
         let features = instance.get_physical_device_features(pd);
+        let row_format =
+            instance.get_physical_device_format_properties(pd, vk::Format::R32G32B32A32_UINT);
         let queues = instance.get_physical_device_queue_family_properties(pd);
         let v = p.api_version;
         let driver_name = driver
@@ -170,6 +175,9 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
             max_compute_work_group_invocations: p.limits.max_compute_work_group_invocations,
             subgroup_size: subgroup.subgroup_size,
             shader_float64: features.shader_float64 == vk::TRUE,
+            row_image_storage: row_format
+                .optimal_tiling_features
+                .contains(vk::FormatFeatureFlags::STORAGE_IMAGE),
             timestamp_period_ns: p.limits.timestamp_period,
             has_compute_queue: queues
                 .iter()

@@ -182,7 +182,7 @@ impl Kernel {
                 .map_err(vk_err("vkCreatePipelineLayout"))?;
             let sizes: Vec<vk::DescriptorPoolSize> = [
                 vk::DescriptorType::STORAGE_BUFFER,
-                vk::DescriptorType::SAMPLED_IMAGE,
+                vk::DescriptorType::STORAGE_IMAGE,
             ]
             .into_iter()
             .map(|ty| {
@@ -285,7 +285,7 @@ pub fn row_step(rows: u32) -> u32 {
 
 fn descriptor_type(b: &shader::BindingInfo) -> vk::DescriptorType {
     if b.image {
-        vk::DescriptorType::SAMPLED_IMAGE
+        vk::DescriptorType::STORAGE_IMAGE
     } else {
         vk::DescriptorType::STORAGE_BUFFER
     }
@@ -336,6 +336,12 @@ impl GpuEngine {
                 ctx.info.name,
                 ctx.info.max_push_constants_size,
                 std::mem::size_of::<Params>()
+            )));
+        }
+        if !ctx.info.row_image_storage {
+            return Err(Error::Gpu(format!(
+                "{}: R32G32B32A32_UINT has no STORAGE_IMAGE support with optimal tiling (Vulkan requires it; the BVH nodes and triangles are read from such images)",
+                ctx.info.name
             )));
         }
         let workgroup = match options.workgroup {
@@ -633,7 +639,7 @@ impl GpuEngine {
             .map(|(n, img)| {
                 let info = vk::DescriptorImageInfo::default()
                     .image_view(img.view)
-                    .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL);
+                    .image_layout(vk::ImageLayout::GENERAL);
                 (*n, [info])
             })
             .collect();
@@ -651,7 +657,7 @@ impl GpuEngine {
                 vk::WriteDescriptorSet::default()
                     .dst_set(kernel.set)
                     .dst_binding(kernel.bindings[*name].binding)
-                    .descriptor_type(vk::DescriptorType::SAMPLED_IMAGE)
+                    .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
                     .image_info(info)
             }))
             .collect();

@@ -1,13 +1,16 @@
-//! Read-only scene arrays stored as 2D `R32G32B32A32_UINT` sampled images ("row images") and
-//! read with `textureLoad`.
+//! Read-only scene arrays stored as 2D `R32G32B32A32_UINT` storage images ("row images") and
+//! read with `textureLoad` of a `texture_storage_2d<rgba32uint, read>`.
 //!
 //! Why: llvmpipe (lavapipe) loads from a storage buffer at a per-lane address one lane and one
-//! 32-bit component at a time, with a branch for each, while a texel fetch of a 128-bit format
-//! is one vector load per lane and a transpose, branch-free. The BVH nodes and triangles are
-//! read on every step of the walk, so they are also uploaded this way and the kernel reads
-//! those copies. Each 16-byte row of a record is one texel; an image row holds only whole
-//! records (`width / rows` of them, the rest zero), so a record never straddles two image rows
-//! (the shader's `row_texel` addresses them the same way).
+//! 32-bit component at a time, with a branch for each, while an image load of a 128-bit format
+//! is one vector load per lane and a transpose, branch-free. And a storage image rather than a
+//! sampled one: llvmpipe compiles a storage-image load inline, while a sampled image's
+//! `textureLoad` calls a separate texel-fetch function each time (a third of the kernel's time
+//! on the Crytek Sponza went to those calls). The BVH nodes and triangles are read on every
+//! step of the walk, so they are uploaded this way and the kernel reads those copies. Each
+//! 16-byte row of a record is one texel; an image row holds only whole records (`width / rows`
+//! of them, the rest zero), so a record never straddles two image rows (the shader's
+//! `row_texel` addresses them the same way).
 
 use ash::vk;
 
@@ -91,7 +94,7 @@ impl RowImage {
                         .array_layers(1)
                         .samples(vk::SampleCountFlags::TYPE_1)
                         .tiling(vk::ImageTiling::OPTIMAL)
-                        .usage(vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST)
+                        .usage(vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_DST)
                         .sharing_mode(vk::SharingMode::EXCLUSIVE)
                         .initial_layout(vk::ImageLayout::UNDEFINED),
                     None,
@@ -165,7 +168,7 @@ impl RowImage {
                     range,
                     (
                         vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                        vk::ImageLayout::GENERAL,
                     ),
                     (
                         vk::AccessFlags::TRANSFER_WRITE,

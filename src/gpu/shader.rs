@@ -100,7 +100,8 @@ fn validator() -> Validator {
 pub struct BindingInfo {
     pub binding: u32,
     pub read_only: bool,
-    /// A sampled image (`texture_2d`) rather than a storage buffer.
+    /// A read-only storage image (`texture_storage_2d<rgba32uint, read>`, a row image) rather
+    /// than a storage buffer.
     pub image: bool,
 }
 
