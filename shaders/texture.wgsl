@@ -5,8 +5,20 @@
 
 @group(0) @binding(7) var<storage, read> uvs: array<GpuUv>;
 @group(0) @binding(8) var<storage, read> images: array<GpuImage>;
-@group(0) @binding(9) var<storage, read> texels: array<u32>;
-@group(0) @binding(10) var<storage, read> srgb_lut: array<f32, 256>;
+// Texels and the sRGB table, four 32-bit words per image texel (rows.rs says why images).
+@group(0) @binding(9) var texel_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(10) var srgb_rows: texture_storage_2d<rgba32uint, read>;
+
+// Word i of an array packed four to a texel.
+fn packed_word(img: texture_storage_2d<rgba32uint, read>, i: u32) -> u32 {
+    let t = row_texel(img, i / 4u, 1u, 0u);
+    let k = i % 4u;
+    return select(select(t.w, t.z, k == 2u), select(t.y, t.x, k == 0u), k < 2u);
+}
+
+fn srgb(i: u32) -> f32 {
+    return bitcast<f32>(packed_word(srgb_rows, i));
+}
 
 const WRAP_CLAMP: u32 = 1u;
 const WRAP_MIRROR: u32 = 2u;
@@ -34,11 +46,11 @@ fn to_index(x: f32) -> i32 {
 }
 
 fn fetch_texel(img: GpuImage, x: i32, y: i32) -> vec4<f32> {
-    let t = texels[img.offset + u32(y) * img.width + u32(x)];
+    let t = packed_word(texel_rows, img.offset + u32(y) * img.width + u32(x));
     return vec4<f32>(
-        srgb_lut[t & 0xffu],
-        srgb_lut[(t >> 8u) & 0xffu],
-        srgb_lut[(t >> 16u) & 0xffu],
+        srgb(t & 0xffu),
+        srgb((t >> 8u) & 0xffu),
+        srgb((t >> 16u) & 0xffu),
         f32((t >> 24u) & 0xffu) / 255.0,
     );
 }

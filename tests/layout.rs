@@ -60,15 +60,15 @@ fn wgsl_structs_match_rust_structs() {
 }
 
 #[test]
-fn bindings_are_storage_buffers_and_two_row_images_in_group_0() {
+fn bindings_are_storage_buffers_and_row_images_in_group_0() {
     let (module, _) = eyerays::gpu::shader::parse().unwrap();
     let b = eyerays::gpu::shader::bindings(&module);
     let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
     #[rustfmt::skip]
-    let expected = ["hit_ids", "images", "lights", "materials", "node_rows", "radiance", "ray_hits", "rays", "shading", "srgb_lut", "texels", "triangle_rows", "uvs"];
+    let expected = ["hit_ids", "images", "lights", "materials", "node_rows", "radiance", "ray_hits", "rays", "shading", "srgb_rows", "texel_rows", "triangle_rows", "uvs"];
     assert_eq!(names, expected);
     for (name, info) in &b {
-        let image = matches!(name.as_str(), "node_rows" | "triangle_rows");
+        let image = name.ends_with("_rows");
         assert_eq!(info.image, image, "{name}");
     }
     let mut nums: Vec<u32> = b.values().map(|i| i.binding).collect();

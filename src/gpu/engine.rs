@@ -283,6 +283,22 @@ pub fn row_step(rows: u32) -> u32 {
     (start..rows).find(|&s| gcd(s, rows) == 1).unwrap_or(1)
 }
 
+/// Words as 16-byte texels, four to a texel: the words themselves when they fill whole texels,
+/// else a copy with the last texel padded with zeros.
+fn pack_rows(words: &[u32]) -> std::borrow::Cow<'_, [[u32; 4]]> {
+    match bytemuck::try_cast_slice(words) {
+        Ok(texels) => std::borrow::Cow::Borrowed(texels),
+        Err(_) => words
+            .chunks(4)
+            .map(|c| {
+                let mut t = [0u32; 4];
+                t[..c.len()].copy_from_slice(c);
+                t
+            })
+            .collect(),
+    }
+}
+
 fn descriptor_type(b: &shader::BindingInfo) -> vk::DescriptorType {
     if b.image {
         vk::DescriptorType::STORAGE_IMAGE
@@ -494,10 +510,16 @@ impl GpuEngine {
         let start = Instant::now();
         let textured = geom.textured();
         self.kernel(textured, shader::Entry::Image)?;
-        let rows: [(&'static str, &[[u32; 4]], u32); 2] = [
+        let texel_rows = pack_rows(bytemuck::cast_slice(&geom.texels));
+        let lut_rows = pack_rows(bytemuck::cast_slice(&geom.srgb_lut));
+        let mut rows: Vec<(&'static str, &[[u32; 4]], u32)> = vec![
             ("node_rows", bytemuck::cast_slice(&geom.nodes), 4),
             ("triangle_rows", bytemuck::cast_slice(&geom.triangles), 3),
         ];
+        if textured {
+            rows.push(("texel_rows", &texel_rows[..], 1));
+            rows.push(("srgb_rows", &lut_rows[..], 1));
+        }
         let mut arrays: Vec<(&'static str, &[u8])> = vec![
             ("shading", bytemuck::cast_slice(&geom.shading)),
             ("materials", bytemuck::cast_slice(&geom.materials)),
@@ -507,8 +529,6 @@ impl GpuEngine {
             arrays.extend([
                 ("uvs", bytemuck::cast_slice(&geom.uvs)),
                 ("images", bytemuck::cast_slice(&geom.images)),
-                ("texels", bytemuck::cast_slice(&geom.texels)),
-                ("srgb_lut", bytemuck::cast_slice(&geom.srgb_lut)),
             ]);
         }
         for (name, bytes) in &arrays {

@@ -3,7 +3,8 @@
 //!
 //! - [`context`]: instance, device choice, compute queue, `submit_and_wait`; `Drop` waits idle.
 //! - [`buffer`]: storage buffers (mapped on unified memory, staged on discrete GPUs).
-//! - [`rows`]: the BVH nodes and triangles as 2D images of 16-byte texels, read by texel fetch.
+//! - [`rows`]: the BVH nodes, triangles, texels and sRGB table as 2D storage images of 16-byte
+//!   texels ("row images").
 //! - [`shader`]: WGSL → SPIR-V with naga; the binding table reflected from the WGSL.
 //! - [`engine`]: uploads a scene, dispatches the kernel in tiles, reads the image back.
 //!

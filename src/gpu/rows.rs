@@ -7,7 +7,8 @@
 //! sampled one: llvmpipe compiles a storage-image load inline, while a sampled image's
 //! `textureLoad` calls a separate texel-fetch function each time (a third of the kernel's time
 //! on the Crytek Sponza went to those calls). The BVH nodes and triangles are read on every
-//! step of the walk, so they are uploaded this way and the kernel reads those copies. Each
+//! step of the walk, and texels and the sRGB table at every alpha test, so they are uploaded
+//! this way (texels and the table four 32-bit words to a texel). Each
 //! 16-byte row of a record is one texel; an image row holds only whole records (`width / rows`
 //! of them, the rest zero), so a record never straddles two image rows (the shader's
 //! `row_texel` addresses them the same way).
