@@ -122,6 +122,41 @@ fn load_triangle(i: u32) -> GpuTriangle {
     );
 }
 
+fn load_shading(i: u32) -> GpuShading {
+    let r0 = row_texel(shading_rows, i, 3u, 0u);
+    let r1 = row_texel(shading_rows, i, 3u, 1u);
+    let r2 = row_texel(shading_rows, i, 3u, 2u);
+    return GpuShading(
+        bitcast<vec3<f32>>(r0.xyz), r0.w,
+        bitcast<vec3<f32>>(r1.xyz), r1.w,
+        bitcast<vec3<f32>>(r2.xyz), r2.w,
+    );
+}
+
+fn load_material(i: u32) -> GpuMaterial {
+    let r0 = row_texel(material_rows, i, 4u, 0u);
+    let r1 = row_texel(material_rows, i, 4u, 1u);
+    let r2 = row_texel(material_rows, i, 4u, 2u);
+    let r3 = row_texel(material_rows, i, 4u, 3u);
+    return GpuMaterial(
+        bitcast<vec4<f32>>(r0),
+        bitcast<f32>(r1.x), r1.y, r1.z, r1.w,
+        bitcast<vec4<f32>>(r2),
+        bitcast<vec4<f32>>(r3),
+    );
+}
+
+fn load_light(i: u32) -> GpuLight {
+    let r0 = row_texel(light_rows, i, 3u, 0u);
+    let r1 = row_texel(light_rows, i, 3u, 1u);
+    let r2 = row_texel(light_rows, i, 3u, 2u);
+    return GpuLight(
+        bitcast<vec3<f32>>(r0.xyz), r0.w,
+        bitcast<vec3<f32>>(r1.xyz), bitcast<f32>(r1.w),
+        bitcast<vec3<f32>>(r2.xyz), bitcast<f32>(r2.w),
+    );
+}
+
 const INVALID_INDEX: u32 = 0xffffffffu;
 // The hit id an invocation reports when one of its loops ended early (below); the host turns it
 // into an error. Scene triangle indices stay below it (the host validates the count).
@@ -133,13 +168,13 @@ const ALPHA_MASK: u32 = 1u;
 
 const F32_MAX: f32 = 3.40282347e38;
 
-// The BVH nodes and triangles, one 16-byte row per texel (src/gpu/rows.rs says why they are
+// Every read-only scene array, one 16-byte row per texel (src/gpu/rows.rs says why they are
 // images): a record of k rows is texels x..x+k-1 of one image row.
 @group(0) @binding(0) var node_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(1) var triangle_rows: texture_storage_2d<rgba32uint, read>;
-@group(0) @binding(2) var<storage, read> shading: array<GpuShading>;
-@group(0) @binding(3) var<storage, read> materials: array<GpuMaterial>;
-@group(0) @binding(4) var<storage, read> lights: array<GpuLight>;
+@group(0) @binding(2) var shading_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(3) var material_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(4) var light_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(5) var<storage, read_write> radiance: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> hit_ids: array<u32>;
 // The texture bindings (7-10) are declared in texture.wgsl, which only the textured variant

@@ -20,7 +20,7 @@ fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
 
 fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
     let tri = load_triangle(hit.slot);
-    let sh = shading[hit.slot];
+    let sh = load_shading(hit.slot);
     let b = hit.bary;
     let p = b.x * tri.v0 + b.y * tri.v1 + b.z * tri.v2;
     var n = b.x * sh.n0 + b.y * sh.n1 + b.z * sh.n2;
@@ -39,7 +39,7 @@ fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
     var sum = vec3<f32>(0.0);
     var i = 0u;
     for (; i < params.light_count; i++) {
-        let l = lights[i];
+        let l = load_light(i);
         let lv = l.position - p;
         let d2 = dot(lv, lv);
         if !(d2 > 0.0 && d2 <= F32_MAX) {

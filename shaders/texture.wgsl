@@ -3,9 +3,9 @@
 // alpha-mask test. Only the textured variant of the kernel includes this file (an untextured
 // scene gets texture_none.wgsl and uploads no texel, UV or table buffer).
 
-@group(0) @binding(7) var<storage, read> uvs: array<GpuUv>;
-@group(0) @binding(8) var<storage, read> images: array<GpuImage>;
-// Texels and the sRGB table, four 32-bit words per image texel (rows.rs says why images).
+// Row images like those of common.wgsl; texels and the sRGB table four 32-bit words per texel.
+@group(0) @binding(7) var uv_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(8) var image_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(9) var texel_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(10) var srgb_rows: texture_storage_2d<rgba32uint, read>;
 
@@ -14,6 +14,17 @@ fn packed_word(img: texture_storage_2d<rgba32uint, read>, i: u32) -> u32 {
     let t = row_texel(img, i / 4u, 1u, 0u);
     let k = i % 4u;
     return select(select(t.w, t.z, k == 2u), select(t.y, t.x, k == 0u), k < 2u);
+}
+
+fn load_uv(i: u32) -> GpuUv {
+    let r0 = bitcast<vec4<f32>>(row_texel(uv_rows, i, 2u, 0u));
+    let r1 = bitcast<vec4<f32>>(row_texel(uv_rows, i, 2u, 1u));
+    return GpuUv(r0.xy, r0.zw, r1.xy, r1.zw);
+}
+
+fn load_image(i: u32) -> GpuImage {
+    let r = row_texel(image_rows, i, 1u, 0u);
+    return GpuImage(r.x, r.y, r.z, r.w);
 }
 
 fn srgb(i: u32) -> f32 {
@@ -56,7 +67,7 @@ fn fetch_texel(img: GpuImage, x: i32, y: i32) -> vec4<f32> {
 }
 
 fn sample_texture(image: u32, smp: u32, uv: vec2<f32>) -> vec4<f32> {
-    let img = images[image];
+    let img = load_image(image);
     let w = i32(img.width);
     let h = i32(img.height);
     let ws = smp & 3u;
@@ -84,11 +95,11 @@ fn sample_texture(image: u32, smp: u32, uv: vec2<f32>) -> vec4<f32> {
 }
 
 fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
-    let m = materials[tri.material];
+    let m = load_material(tri.material);
     if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return m.base_color;
     }
-    let t = uvs[tri.uv_index];
+    let t = load_uv(tri.uv_index);
     let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
     let uv = vec2<f32>(
         m.uv_row0.x * p.x + m.uv_row0.y * p.y + m.uv_row0.z,
@@ -99,6 +110,6 @@ fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
 
 // False when an alpha-masked material is cut out at this point: the ray passes through.
 fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
-    let m = materials[tri.material];
+    let m = load_material(tri.material);
     return m.alpha_mode != ALPHA_MASK || base_color(tri, b).w >= m.alpha_cutoff;
 }

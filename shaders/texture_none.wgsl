@@ -2,10 +2,10 @@
 // scene use the factor's alpha (a whole material is either cut out or not).
 
 fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
-    return materials[tri.material].base_color;
+    return load_material(tri.material).base_color;
 }
 
 fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
-    let m = materials[tri.material];
+    let m = load_material(tri.material);
     return m.alpha_mode != ALPHA_MASK || m.base_color.w >= m.alpha_cutoff;
 }

@@ -239,37 +239,33 @@ fn scene_over_the_image_dimension_limit_is_refused_with_the_limit_named() {
 }
 
 #[test]
-fn scene_over_the_storage_buffer_limit_is_refused_with_the_limit_named() {
-    let scene = Scene::cornell_box();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
-    // 30 triangles' shading normals × 48 bytes = 1440 bytes: a 1 KiB limit cannot hold them.
+fn output_over_the_storage_buffer_limit_is_refused_with_the_limit_named() {
+    // The scene's arrays are row images, so a 1 KiB storage-buffer limit still takes the
+    // Cornell box; the outputs (16 bytes of radiance a pixel) are storage buffers.
+    let geom = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
     let mut gpu = GpuEngine::new(&GpuOptions {
         storage_buffer_limit: Some(1024),
         ..common::gpu_options()
     })
     .unwrap();
-    let err = gpu.set_scene(&geom).unwrap_err().to_string();
+    gpu.set_scene(&geom).unwrap();
+    let cam = Camera::new(
+        Vec3::new(0.0, 1.0, 3.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::Y,
+        40.0,
+    );
+    let err = gpu
+        .render(&RenderSettings::new(16, 16, 1, Accel::Bvh), &cam)
+        .unwrap_err()
+        .to_string();
     assert!(
-        err.contains("maxStorageBufferRange") && err.contains("1024"),
-        "{err}"
+        err.contains("radiance") && err.contains("maxStorageBufferRange") && err.contains("1024"),
+        "a 16x16 image needs 4 KiB of output: {err}"
     );
-    // The engine is still usable after the refusal with a scene that fits.
-    let small = common::scene_from(&[[Vec3::ZERO, Vec3::X, Vec3::Y]]);
-    gpu.set_scene(&SceneGeometry::new(&small, BvhPreset::Fast))
-        .unwrap();
-    let err = gpu.render(
-        &RenderSettings::new(16, 16, 1, Accel::Bvh),
-        &Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, 40.0),
-    );
-    assert!(
-        err.unwrap_err().to_string().contains("radiance"),
-        "a 16x16 image needs 4 KiB of output"
-    );
+    // The engine is still usable after the refusal, with an image that fits.
     assert!(gpu
-        .render(
-            &RenderSettings::new(8, 8, 1, Accel::Bvh),
-            &Camera::new(Vec3::Z, Vec3::ZERO, Vec3::Y, 40.0)
-        )
+        .render(&RenderSettings::new(8, 8, 1, Accel::Bvh), &cam)
         .is_ok());
 }
 

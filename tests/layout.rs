@@ -65,7 +65,7 @@ fn bindings_are_storage_buffers_and_row_images_in_group_0() {
     let b = eyerays::gpu::shader::bindings(&module);
     let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
     #[rustfmt::skip]
-    let expected = ["hit_ids", "images", "lights", "materials", "node_rows", "radiance", "ray_hits", "rays", "shading", "srgb_rows", "texel_rows", "triangle_rows", "uvs"];
+    let expected = ["hit_ids", "image_rows", "light_rows", "material_rows", "node_rows", "radiance", "ray_hits", "rays", "shading_rows", "srgb_rows", "texel_rows", "triangle_rows", "uv_rows"];
     assert_eq!(names, expected);
     for (name, info) in &b {
         let image = name.ends_with("_rows");

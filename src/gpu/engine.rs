@@ -94,8 +94,8 @@ pub struct GpuRender {
     pub submissions: u32,
 }
 
-struct SceneBuffers {
-    buffers: Vec<(&'static str, Buffer)>,
+/// The uploaded scene: every read-only array is a row image (rows.rs).
+struct SceneImages {
     images: Vec<(&'static str, RowImage)>,
     tri_count: u32,
     light_count: u32,
@@ -283,6 +283,20 @@ pub fn row_step(rows: u32) -> u32 {
     (start..rows).find(|&s| gcd(s, rows) == 1).unwrap_or(1)
 }
 
+/// The records as 16-byte rows (their layouts are whole rows: src/accel/layout.rs).
+fn as_rows<T: bytemuck::Pod>(records: &[T]) -> &[[u32; 4]] {
+    bytemuck::cast_slice(records)
+}
+
+/// Rows per record of the array's type.
+fn rows_per<T>(_: &[T]) -> u32 {
+    assert!(
+        std::mem::size_of::<T>() % 16 == 0,
+        "records are whole 16-byte rows"
+    );
+    (std::mem::size_of::<T>() / 16) as u32
+}
+
 /// Words as 16-byte texels, four to a texel: the words themselves when they fill whole texels,
 /// else a copy with the last texel padded with zeros.
 fn pack_rows(words: &[u32]) -> std::borrow::Cow<'_, [[u32; 4]]> {
@@ -309,11 +323,8 @@ fn descriptor_type(b: &shader::BindingInfo) -> vk::DescriptorType {
 
 /// # Safety
 /// None of them may be in use by the device.
-unsafe fn destroy_all(d: &ash::Device, buffers: &[(&str, Buffer)], images: &[(&str, RowImage)]) {
+unsafe fn destroy_images(d: &ash::Device, images: &[(&str, RowImage)]) {
     unsafe {
-        for (_, b) in buffers.iter().rev() {
-            b.destroy(d);
-        }
         for (_, img) in images.iter().rev() {
             img.destroy(d);
         }
@@ -325,7 +336,7 @@ pub struct GpuEngine {
     /// Kernels by (textured, entry point), created when first needed.
     kernels: Vec<((bool, shader::Entry), Kernel)>,
     query_pool: Option<vk::QueryPool>,
-    scene: Option<SceneBuffers>,
+    scene: Option<SceneImages>,
     output: Option<(Buffer, Buffer, u64)>,
     storage_limit: u64,
     image_limit: u32,
@@ -449,7 +460,7 @@ impl GpuEngine {
         Ok(start.elapsed().as_secs_f64())
     }
 
-    fn uploaded(&self) -> Result<&SceneBuffers> {
+    fn uploaded(&self) -> Result<&SceneImages> {
         self.scene
             .as_ref()
             .ok_or_else(|| Error::Invalid("no scene uploaded to the Vulkan engine".into()))
@@ -513,26 +524,31 @@ impl GpuEngine {
         let texel_rows = pack_rows(bytemuck::cast_slice(&geom.texels));
         let lut_rows = pack_rows(bytemuck::cast_slice(&geom.srgb_lut));
         let mut rows: Vec<(&'static str, &[[u32; 4]], u32)> = vec![
-            ("node_rows", bytemuck::cast_slice(&geom.nodes), 4),
-            ("triangle_rows", bytemuck::cast_slice(&geom.triangles), 3),
+            ("node_rows", as_rows(&geom.nodes), rows_per(&geom.nodes)),
+            (
+                "triangle_rows",
+                as_rows(&geom.triangles),
+                rows_per(&geom.triangles),
+            ),
+            (
+                "shading_rows",
+                as_rows(&geom.shading),
+                rows_per(&geom.shading),
+            ),
+            (
+                "material_rows",
+                as_rows(&geom.materials),
+                rows_per(&geom.materials),
+            ),
+            ("light_rows", as_rows(&geom.lights), rows_per(&geom.lights)),
         ];
         if textured {
-            rows.push(("texel_rows", &texel_rows[..], 1));
-            rows.push(("srgb_rows", &lut_rows[..], 1));
-        }
-        let mut arrays: Vec<(&'static str, &[u8])> = vec![
-            ("shading", bytemuck::cast_slice(&geom.shading)),
-            ("materials", bytemuck::cast_slice(&geom.materials)),
-            ("lights", bytemuck::cast_slice(&geom.lights)),
-        ];
-        if textured {
-            arrays.extend([
-                ("uvs", bytemuck::cast_slice(&geom.uvs)),
-                ("images", bytemuck::cast_slice(&geom.images)),
+            rows.extend([
+                ("uv_rows", as_rows(&geom.uvs), rows_per(&geom.uvs)),
+                ("image_rows", as_rows(&geom.images), rows_per(&geom.images)),
+                ("texel_rows", &texel_rows[..], 1),
+                ("srgb_rows", &lut_rows[..], 1),
             ]);
-        }
-        for (name, bytes) in &arrays {
-            self.check_size(name, bytes.len() as u64)?;
         }
         let width = shader::row_image_width();
         for (name, texels, k) in &rows {
@@ -547,37 +563,13 @@ impl GpuEngine {
             match RowImage::new(&self.ctx, texels, k, width) {
                 Ok(img) => images.push((name, img)),
                 Err(e) => {
-                    unsafe { destroy_all(&self.ctx.device, &[], &images) };
+                    unsafe { destroy_images(&self.ctx.device, &images) };
                     return Err(e);
                 }
             }
             total += std::mem::size_of_val(texels) as u64;
         }
-        let mut buffers = Vec::new();
-        for (name, bytes) in arrays {
-            let created = Buffer::new(
-                &self.ctx,
-                bytes.len() as u64,
-                vk::BufferUsageFlags::STORAGE_BUFFER,
-                false,
-            );
-            let b = match created {
-                Ok(b) => b,
-                Err(e) => {
-                    unsafe { destroy_all(&self.ctx.device, &buffers, &images) };
-                    return Err(e);
-                }
-            };
-            let up = b.upload(&self.ctx, bytes);
-            buffers.push((name, b));
-            if let Err(e) = up {
-                unsafe { destroy_all(&self.ctx.device, &buffers, &images) };
-                return Err(e);
-            }
-            total += bytes.len() as u64;
-        }
-        self.scene = Some(SceneBuffers {
-            buffers,
+        self.scene = Some(SceneImages {
             images,
             tri_count: geom.triangles.len() as u32,
             light_count: geom.lights.len() as u32,
@@ -594,7 +586,7 @@ impl GpuEngine {
         if let Some(s) = self.scene.take() {
             unsafe {
                 let _ = self.ctx.device.device_wait_idle();
-                destroy_all(&self.ctx.device, &s.buffers, &s.images);
+                destroy_images(&self.ctx.device, &s.images);
             }
         }
     }
@@ -636,11 +628,9 @@ impl GpuEngine {
     /// Points every binding of `kernel` at the scene buffer or one of `extra` of that name.
     fn write_descriptors(&self, kernel: &Kernel, extra: &[(&str, &Buffer)]) {
         let scene = self.scene.as_ref().expect("scene set");
-        let all: Vec<(&str, &Buffer)> = scene
-            .buffers
+        let all: Vec<(&str, &Buffer)> = extra
             .iter()
-            .map(|(n, b)| (*n, b))
-            .chain(extra.iter().copied())
+            .copied()
             .filter(|(n, _)| kernel.bindings.contains_key(*n))
             .collect();
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = all
@@ -1000,9 +990,7 @@ impl Drop for GpuEngine {
                 r.destroy(d);
             }
             if let Some(s) = self.scene.take() {
-                for (_, b) in s.buffers.iter().rev() {
-                    b.destroy(d);
-                }
+                destroy_images(d, &s.images);
             }
             if let Some(q) = self.query_pool.take() {
                 d.destroy_query_pool(q, None);
