@@ -283,18 +283,15 @@ pub fn row_step(rows: u32) -> u32 {
     (start..rows).find(|&s| gcd(s, rows) == 1).unwrap_or(1)
 }
 
-/// The records as 16-byte rows (their layouts are whole rows: src/accel/layout.rs).
-fn as_rows<T: bytemuck::Pod>(records: &[T]) -> &[[u32; 4]] {
-    bytemuck::cast_slice(records)
-}
-
-/// Rows per record of the array's type.
-fn rows_per<T>(_: &[T]) -> u32 {
-    assert!(
-        std::mem::size_of::<T>() % 16 == 0,
-        "records are whole 16-byte rows"
-    );
-    (std::mem::size_of::<T>() / 16) as u32
+/// A row image's name, its records as 16-byte rows and the rows per record (the layouts are
+/// whole rows: src/accel/layout.rs).
+fn row_array<'a, T: bytemuck::Pod>(
+    name: &'static str,
+    records: &'a [T],
+) -> (&'static str, &'a [[u32; 4]], u32) {
+    let size = std::mem::size_of::<T>();
+    assert!(size % 16 == 0, "records are whole 16-byte rows");
+    (name, bytemuck::cast_slice(records), (size / 16) as u32)
 }
 
 /// Words as 16-byte texels, four to a texel: the words themselves when they fill whole texels,
@@ -367,7 +364,7 @@ impl GpuEngine {
         }
         if !ctx.info.row_image_storage {
             return Err(Error::Gpu(format!(
-                "{}: R32G32B32A32_UINT has no STORAGE_IMAGE support with optimal tiling (Vulkan requires it; the BVH nodes and triangles are read from such images)",
+                "{}: R32G32B32A32_UINT has no STORAGE_IMAGE support with optimal tiling (Vulkan requires it; the scene's arrays are read from such images)",
                 ctx.info.name
             )));
         }
@@ -523,29 +520,17 @@ impl GpuEngine {
         self.kernel(textured, shader::Entry::Image)?;
         let texel_rows = pack_rows(bytemuck::cast_slice(&geom.texels));
         let lut_rows = pack_rows(bytemuck::cast_slice(&geom.srgb_lut));
-        let mut rows: Vec<(&'static str, &[[u32; 4]], u32)> = vec![
-            ("node_rows", as_rows(&geom.nodes), rows_per(&geom.nodes)),
-            (
-                "triangle_rows",
-                as_rows(&geom.triangles),
-                rows_per(&geom.triangles),
-            ),
-            (
-                "shading_rows",
-                as_rows(&geom.shading),
-                rows_per(&geom.shading),
-            ),
-            (
-                "material_rows",
-                as_rows(&geom.materials),
-                rows_per(&geom.materials),
-            ),
-            ("light_rows", as_rows(&geom.lights), rows_per(&geom.lights)),
+        let mut rows = vec![
+            row_array("node_rows", &geom.nodes),
+            row_array("triangle_rows", &geom.triangles),
+            row_array("shading_rows", &geom.shading),
+            row_array("material_rows", &geom.materials),
+            row_array("light_rows", &geom.lights),
         ];
         if textured {
             rows.extend([
-                ("uv_rows", as_rows(&geom.uvs), rows_per(&geom.uvs)),
-                ("image_rows", as_rows(&geom.images), rows_per(&geom.images)),
+                row_array("uv_rows", &geom.uvs),
+                row_array("image_rows", &geom.images),
                 ("texel_rows", &texel_rows[..], 1),
                 ("srgb_rows", &lut_rows[..], 1),
             ]);
