@@ -111,6 +111,54 @@ fn gpu_matches_cpu_on_dabrovic_sponza() {
     );
 }
 
+/// The GPU BVH walk against the GPU's exhaustive loop for every build preset, on a random
+/// triangle soup (small overlapping triangles, so leaves of two node visits are often tested
+/// together) and on the Dabrovic Sponza: the same triangle at every pixel and the same image.
+#[test]
+fn gpu_bvh_matches_the_array_loop_for_every_preset() {
+    let mut state = 2024u64;
+    let mut rnd = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let tris: Vec<[Vec3; 3]> = (0..3000)
+        .map(|_| {
+            let c = Vec3::new(rnd() * 4.0 - 2.0, rnd() * 4.0 - 2.0, rnd() * 4.0 - 2.0);
+            let mut v = || c + Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.6;
+            [v(), v(), v()]
+        })
+        .collect();
+    let mut soup = common::scene_from(&tris);
+    soup.lights = vec![Light::point(Vec3::new(3.0, 4.0, 6.0), Vec3::splat(400.0))];
+    let soup_cam = Camera::new(Vec3::new(0.5, 1.0, 7.0), Vec3::ZERO, Vec3::Y, 45.0);
+    common::set_scene_path();
+    let sponza = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let sponza_cam = sponza.camera(None).unwrap();
+    let mut gpu = common::gpu();
+    for (name, scene, cam, (w, h)) in [
+        ("soup", &soup, &soup_cam, (61, 47)),
+        ("sponza", &sponza, &sponza_cam, (48, 27)),
+    ] {
+        let s = RenderSettings::new(w, h, 2, Accel::Array);
+        gpu.set_scene(&SceneGeometry::new(scene, BvhPreset::Fast))
+            .unwrap();
+        let brute = gpu.render(&s, cam).unwrap();
+        let hits = brute.hit_ids.iter().filter(|&&i| i != u32::MAX).count();
+        assert!(
+            hits > (w * h) as usize / 4,
+            "{name}: the view sees the scene"
+        );
+        for preset in BvhPreset::ALL {
+            gpu.set_scene(&SceneGeometry::new(scene, preset)).unwrap();
+            let r = gpu.render(&s.with_accel(Accel::Bvh), cam).unwrap();
+            assert_eq!(r.hit_ids, brute.hit_ids, "{name} {preset:?}: hit triangles");
+            assert!(r.image == brute.image, "{name} {preset:?}: images differ");
+        }
+    }
+}
+
 #[test]
 fn pipelines_compile_once_and_only_when_needed() {
     let scene = Scene::cornell_box();
