@@ -17,7 +17,9 @@ declare -A runs
 for _ in $(seq "$rounds"); do
   for b in "$@"; do
     # The bench table's last row is the Vulkan run; column 6 is its fastest render.
-    m=$("$b" bench scenes/crytek-sponza.toml "${flags[@]}" 2>&1 | tail -1 | cut -d'|' -f6 | tr -d ' ')
+    m=$("$b" bench scenes/crytek-sponza.toml "${flags[@]}" 2>&1 | tail -1 | cut -d'|' -f6 | tr -d ' ' || true)
+    # A bench that refused its image (or failed) has no time to report.
+    [[ $m =~ ^[0-9.]+$ ]] || { echo "$b: bench failed or refused its image" >&2; exit 1; }
     runs[$b]="${runs[$b]:-} $m"
   done
 done

@@ -283,31 +283,15 @@ pub fn row_step(rows: u32) -> u32 {
     (start..rows).find(|&s| gcd(s, rows) == 1).unwrap_or(1)
 }
 
-/// A row image's name, its records as 16-byte rows and the rows per record (the layouts are
-/// whole rows: src/accel/layout.rs).
+/// A row image's name, its records as words and the rows per record (the layouts are whole
+/// 16-byte rows: src/accel/layout.rs).
 fn row_array<'a, T: bytemuck::Pod>(
     name: &'static str,
     records: &'a [T],
-) -> (&'static str, &'a [[u32; 4]], u32) {
+) -> (&'static str, &'a [u32], u32) {
     let size = std::mem::size_of::<T>();
     assert!(size % 16 == 0, "records are whole 16-byte rows");
     (name, bytemuck::cast_slice(records), (size / 16) as u32)
-}
-
-/// Words as 16-byte texels, four to a texel: the words themselves when they fill whole texels,
-/// else a copy with the last texel padded with zeros.
-fn pack_rows(words: &[u32]) -> std::borrow::Cow<'_, [[u32; 4]]> {
-    match bytemuck::try_cast_slice(words) {
-        Ok(texels) => std::borrow::Cow::Borrowed(texels),
-        Err(_) => words
-            .chunks(4)
-            .map(|c| {
-                let mut t = [0u32; 4];
-                t[..c.len()].copy_from_slice(c);
-                t
-            })
-            .collect(),
-    }
 }
 
 fn descriptor_type(b: &shader::BindingInfo) -> vk::DescriptorType {
@@ -518,8 +502,6 @@ impl GpuEngine {
         let start = Instant::now();
         let textured = geom.textured();
         self.kernel(textured, shader::Entry::Image)?;
-        let texel_rows = pack_rows(bytemuck::cast_slice(&geom.texels));
-        let lut_rows = pack_rows(bytemuck::cast_slice(&geom.srgb_lut));
         let mut rows = vec![
             row_array("node_rows", &geom.nodes),
             row_array("triangle_rows", &geom.triangles),
@@ -531,28 +513,28 @@ impl GpuEngine {
             rows.extend([
                 row_array("uv_rows", &geom.uvs),
                 row_array("image_rows", &geom.images),
-                ("texel_rows", &texel_rows[..], 1),
-                ("srgb_rows", &lut_rows[..], 1),
+                // Four packed texels or table entries to a 16-byte row.
+                ("texel_rows", bytemuck::cast_slice(&geom.texels), 1),
+                ("srgb_rows", bytemuck::cast_slice(&geom.srgb_lut), 1),
             ]);
         }
         let width = shader::row_image_width();
-        for (name, texels, k) in &rows {
-            let records = (texels.len() / *k as usize) as u64;
-            let height = rows::image_height(records, *k, width);
+        for (name, words, k) in &rows {
+            let height = rows::image_height(rows::records(words.len(), *k), *k, width);
             rows::check_dimensions(&self.ctx.info.name, name, width, height, self.image_limit)?;
         }
         self.drop_scene();
         let mut images: Vec<(&'static str, RowImage)> = Vec::new();
         let mut total = 0;
-        for (name, texels, k) in rows {
-            match RowImage::new(&self.ctx, texels, k, width) {
+        for (name, words, k) in rows {
+            match RowImage::new(&self.ctx, words, k, width) {
                 Ok(img) => images.push((name, img)),
                 Err(e) => {
                     unsafe { destroy_images(&self.ctx.device, &images) };
                     return Err(e);
                 }
             }
-            total += std::mem::size_of_val(texels) as u64;
+            total += std::mem::size_of_val(words) as u64;
         }
         self.scene = Some(SceneImages {
             images,

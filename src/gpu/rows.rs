@@ -34,6 +34,11 @@ pub fn image_height(records: u64, rows: u32, width: u32) -> u64 {
     records.max(1).div_ceil((width / rows) as u64)
 }
 
+/// Records of `rows` texels that `words` 32-bit words fill (the last one perhaps in part).
+pub fn records(words: usize, rows: u32) -> u64 {
+    words.div_ceil(rows as usize * 4) as u64
+}
+
 /// Refuses an image over `max` texels on a side, naming the array, the size and the limit.
 pub fn check_dimensions(device: &str, what: &str, width: u32, height: u64, max: u32) -> Result<()> {
     if width > max || height > max as u64 {
@@ -45,14 +50,13 @@ pub fn check_dimensions(device: &str, what: &str, width: u32, height: u64, max: 
 }
 
 impl RowImage {
-    /// An image `width` texels wide holding records of `rows` texels (16 bytes each): as many
-    /// whole records per image row as fit (`width / rows`), the rest of each row zero. The
-    /// caller has checked the size with [`check_dimensions`].
-    pub fn new(ctx: &Context, texels: &[[u32; 4]], rows: u32, width: u32) -> Result<RowImage> {
-        assert!(texels.len() % rows as usize == 0);
-        let records = (texels.len() / rows as usize) as u64;
-        let height = image_height(records, rows, width) as u32;
-        let per_line = (width / rows) as u64;
+    /// An image `width` texels wide holding `words` as records of `rows` texels (16 bytes, four
+    /// words, each): as many whole records per image row as fit (`width / rows`), the rest of
+    /// each row zero, and so is the rest of a last record that `words` does not fill. The caller
+    /// has checked the size with [`check_dimensions`] for [`records`] records.
+    pub fn new(ctx: &Context, words: &[u32], rows: u32, width: u32) -> Result<RowImage> {
+        let height = image_height(records(words.len(), rows), rows, width) as u32;
+        let per_line = (width / rows) as usize;
         let d = &ctx.device;
         let mut out = RowImage {
             image: vk::Image::null(),
@@ -62,9 +66,9 @@ impl RowImage {
             height,
         };
         let mut padded = vec![[0u32; 4]; (width * height) as usize];
-        let line = (per_line * rows as u64) as usize;
-        for (dst, src) in padded.chunks_mut(width as usize).zip(texels.chunks(line)) {
-            dst[..src.len()].copy_from_slice(src);
+        let line = per_line * rows as usize * 4;
+        for (dst, src) in padded.chunks_mut(width as usize).zip(words.chunks(line)) {
+            bytemuck::cast_slice_mut::<_, u32>(dst)[..src.len()].copy_from_slice(src);
         }
         // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
         match unsafe { out.create(ctx, &padded) } {
