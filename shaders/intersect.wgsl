@@ -74,11 +74,33 @@ fn intersect_triangle(r: ShearedRay, v0: vec3<f32>, v1: vec3<f32>, v2: vec3<f32>
     return TriHit(true, t, vec3<f32>(u, v, w) * inv_det);
 }
 
-// 1/d with +-F32_MAX for +-0 so (b - o) * inv is never 0 * inf.
+// 1/d, with +-F32_MAX where that is infinite (d = +-0, or |d| below 1/F32_MAX), so that
+// (b - o) * inv is never 0 * inf: slab tests then never meet a NaN.
 fn safe_inverse(d: vec3<f32>) -> vec3<f32> {
-    let negative = (bitcast<vec3<u32>>(d) & vec3<u32>(0x80000000u)) != vec3<u32>(0u);
+    let r = vec3<f32>(1.0) / d;
+    let negative = (bitcast<vec3<u32>>(r) & vec3<u32>(0x80000000u)) != vec3<u32>(0u);
     let big = select(vec3<f32>(F32_MAX), vec3<f32>(-F32_MAX), negative);
-    return select(vec3<f32>(1.0) / d, big, d == vec3<f32>(0.0));
+    return select(r, big, abs(r) > vec3<f32>(F32_MAX));
+}
+
+// min and max for operands that are never NaN (slab distances, see safe_inverse). WGSL's
+// min/max must return the other operand for a NaN, which llvmpipe builds from three
+// instructions (min, an unordered compare and a blend); a compare and a select are one
+// vminps/vmaxps on x86.
+fn min3v(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
+    return select(b, a, a < b);
+}
+
+fn max3v(a: vec3<f32>, b: vec3<f32>) -> vec3<f32> {
+    return select(b, a, a > b);
+}
+
+fn min1(a: f32, b: f32) -> f32 {
+    return select(b, a, a < b);
+}
+
+fn max1(a: f32, b: f32) -> f32 {
+    return select(b, a, a > b);
 }
 
 // Ize's 1 + 2*gamma(3) plus a few ulps of margin for the GPU's division (Vulkan allows 2.5 ulp),
@@ -89,10 +111,10 @@ const GPU_SLAB_FAR_SCALE: f32 = 1.000001;
 fn slab(o: vec3<f32>, inv: vec3<f32>, bmin: vec3<f32>, bmax: vec3<f32>, t_max: f32) -> f32 {
     let t0 = (bmin - o) * inv;
     let t1 = (bmax - o) * inv;
-    let lo = min(t0, t1);
-    let hi = max(t0, t1);
-    let near = max(max(max(lo.x, lo.y), lo.z), 0.0);
-    let far = min(min(hi.x, hi.y), hi.z) * GPU_SLAB_FAR_SCALE;
+    let lo = min3v(t0, t1);
+    let hi = max3v(t0, t1);
+    let near = max1(max1(max1(lo.x, lo.y), lo.z), 0.0);
+    let far = min1(min1(hi.x, hi.y), hi.z) * GPU_SLAB_FAR_SCALE;
     if near <= far && near <= t_max {
         return near;
     }

@@ -78,7 +78,7 @@ fn nearer(acc: f32, t: f32) -> f32 {
     if t < 0.0 {
         return acc;
     }
-    return select(min(acc, t), t, acc < 0.0);
+    return select(min1(acc, t), t, acc < 0.0);
 }
 
 fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {

@@ -273,6 +273,64 @@ fn axis_parallel_negative_zero_on_face_grazing_and_degenerate_rays() {
         .all(|h| h.is_none_or(|(p, t)| p == 0 && t.is_finite())));
 }
 
+/// A direction component so small that its reciprocal overflows, from an origin on the planes of
+/// the triangle's box: with 1/d = ∞ a slab test computes 0·∞ = NaN on that axis, and the GPU's
+/// slab test (plain compares for min and max) would then cull the box of the triangle the ray
+/// hits. `safe_inverse` keeps every inverse finite; the array loop, the scalar walk, the
+/// packets and the GPU's two paths agree.
+#[test]
+fn subnormal_direction_from_a_box_plane_still_enters_the_box() {
+    use eyerays::accel::safe_inverse;
+    let tiny = f32::from_bits(1 << 20); // 1.5e-39, subnormal: 1/tiny overflows
+    assert!((1.0 / tiny).is_infinite());
+    assert_eq!(
+        safe_inverse(Vec3::new(tiny, -tiny, -0.0)),
+        Vec3::new(f32::MAX, -f32::MAX, -f32::MAX)
+    );
+    // The left edge lies in the eye's plane x = 0, the ray passes just right of it; a second
+    // triangle far off makes the first one's box a child box that the walk tests.
+    let tri = [
+        Vec3::new(0.0, -1.0, 5.0),
+        Vec3::new(0.0, 1.0, 5.0),
+        Vec3::new(1.0, 0.0, 5.0),
+    ];
+    let far = tri.map(|v| v + Vec3::new(20.0, 0.0, 0.0));
+    let rays = [
+        Ray {
+            origin: Vec3::ZERO,
+            dir: Vec3::new(tiny, 0.0, 1.0),
+        },
+        Ray {
+            origin: Vec3::new(0.0, 0.0, 10.0),
+            dir: Vec3::new(tiny, tiny, -1.0),
+        },
+    ];
+    let mut gpu = common::gpu();
+    for preset in BvhPreset::ALL {
+        let g = SceneGeometry::new(&common::scene_from(&[tri, far]), preset);
+        let mut packet = [None; 2];
+        eyerays::cpu::packet::closest_hits(&g, &rays, &mut packet);
+        for (r, p) in rays.iter().zip(packet) {
+            let array = g.closest_hit(r, Accel::Array);
+            assert_eq!(array.map(|h| (h.prim, h.t)), Some((0, 5.0)), "{r:?}");
+            assert_eq!(g.closest_hit(r, Accel::Bvh), array, "{preset:?} {r:?}");
+            assert_eq!(p, array, "packet, {preset:?} {r:?}");
+        }
+        gpu.set_scene(&g).unwrap();
+        let gpu_array = gpu.trace_rays(&rays, Accel::Array).unwrap();
+        // A device may flush the subnormal to zero; the ray then runs along the edge, a hit too.
+        assert!(
+            gpu_array.iter().all(|h| h.is_some_and(|(p, _)| p == 0)),
+            "{gpu_array:?}"
+        );
+        assert_eq!(
+            gpu.trace_rays(&rays, Accel::Bvh).unwrap(),
+            gpu_array,
+            "{preset:?}"
+        );
+    }
+}
+
 /// The Cornell box moved far from the origin and shrunk to micrometres renders like the
 /// original: the precision eyerays reaches is that of the f32 vertex positions.
 #[test]

@@ -56,14 +56,17 @@ pub struct Hit {
 pub const SLAB_FAR_SCALE: f32 =
     1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
-/// 1/d per component with ±f32::MAX for (±)0, so (b − o)·inv is never 0·∞ = NaN.
+/// 1/d per component, with ±f32::MAX where that is infinite (d = ±0, or |d| below 1/f32::MAX),
+/// so (b − o)·inv is never 0·∞ = NaN: slab tests never meet a NaN. The GPU's slab test relies
+/// on that (its min and max are plain compares, shaders/intersect.wgsl).
 #[inline]
 pub fn safe_inverse(d: Vec3) -> Vec3 {
     let inv = |c: f32| {
-        if c == 0.0 {
-            f32::MAX.copysign(c)
+        let r = 1.0 / c;
+        if r.is_infinite() {
+            f32::MAX.copysign(r)
         } else {
-            1.0 / c
+            r
         }
     };
     Vec3::new(inv(d.x), inv(d.y), inv(d.z))
