@@ -128,20 +128,34 @@ impl Buffer {
         Ok(b)
     }
 
-    /// Reads `len` bytes from the start of a readback buffer.
-    pub fn read(&self, ctx: &Context, len: usize) -> Result<Vec<u8>> {
+    /// Calls `f` with the first `count` records of a readback buffer, read in place from the
+    /// mapped memory (no staging copy: a frame's radiance is read once, straight into its image).
+    pub fn with_mapped<T: bytemuck::Pod, R>(
+        &self,
+        ctx: &Context,
+        count: usize,
+        f: impl FnOnce(&[T]) -> R,
+    ) -> Result<R> {
+        let len = count * std::mem::size_of::<T>();
         assert!(self.host_visible && len as u64 <= self.size);
-        let mut out = vec![0u8; len];
-        // SAFETY: host-visible coherent memory; the GPU finished writing (fence + barrier).
+        if len == 0 {
+            return Ok(f(&[]));
+        }
+        // SAFETY: host-visible coherent memory that the GPU finished writing (fence + barrier);
+        // the slice lives only while the memory is mapped, and vkMapMemory's pointer is aligned
+        // to minMemoryMapAlignment (at least 64 bytes), enough for any T here.
         unsafe {
             let p = ctx
                 .device
                 .map_memory(self.memory, 0, len as u64, vk::MemoryMapFlags::empty())
                 .map_err(vk_err("vkMapMemory"))?;
-            std::ptr::copy_nonoverlapping(p as *const u8, out.as_mut_ptr(), len);
+            let out = f(bytemuck::cast_slice(std::slice::from_raw_parts(
+                p as *const u8,
+                len,
+            )));
             ctx.device.unmap_memory(self.memory);
+            Ok(out)
         }
-        Ok(out)
     }
 
     /// # Safety

@@ -785,14 +785,13 @@ impl GpuEngine {
                 )?;
                 first += n;
             }
-            output.read(&self.ctx, rays.len() * 8)
+            output.with_mapped(&self.ctx, rays.len(), |hits: &[[u32; 2]]| hits.to_vec())
         })();
         unsafe {
             input.destroy(&self.ctx.device);
             output.destroy(&self.ctx.device);
         }
-        let raw = result?;
-        let hits: &[[u32; 2]] = bytemuck::cast_slice(&raw);
+        let hits = result?;
         if let Some(i) = hits.iter().position(|h| h[0] == shader::cut_short()) {
             return Err(self.cut_short_error(&format!("ray {i}")));
         }
@@ -900,22 +899,22 @@ impl GpuEngine {
             }
         }
         let (rbuf, hbuf, _) = self.output.as_ref().expect("allocated");
-        let rad = rbuf.read(&self.ctx, (pixels * 16) as usize)?;
-        let ids = hbuf.read(&self.ctx, (pixels * 4) as usize)?;
-        let ids: &[u32] = bytemuck::cast_slice(&ids);
+        let ids: Vec<u32> = hbuf.with_mapped(&self.ctx, pixels as usize, |ids| ids.to_vec())?;
         if let Some(i) = ids.iter().position(|&id| id == shader::cut_short()) {
             let (x, y) = (i as u32 % w, i as u32 / w);
             return Err(self.cut_short_error(&format!("pixel ({x}, {y})")));
         }
-        let rad: &[[f32; 4]] = bytemuck::cast_slice(&rad);
+        let pixels = rbuf.with_mapped(&self.ctx, pixels as usize, |rad: &[[f32; 4]]| {
+            rad.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect()
+        })?;
         let image = RadianceImage {
             width: w,
             height: h,
-            pixels: rad.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect(),
+            pixels,
         };
         Ok(GpuRender {
             image,
-            hit_ids: ids.to_vec(),
+            hit_ids: ids,
             gpu_seconds: self.query_pool.map(|_| gpu_ns * 1e-9),
             submissions,
         })
