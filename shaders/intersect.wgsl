@@ -140,7 +140,7 @@ fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Hit, lo_t: f32, lo_p
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, best.t);
     let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
     if h.hit && after && (!best.found || h.t < best.t || (h.t == best.t && tri.prim < best.prim)) {
-        if !check_alpha || alpha_passes(tri, h.bary) {
+        if !check_alpha || !ALPHA_CUTOUTS || alpha_passes(tri, h.bary) {
             return Hit(true, h.t, tri.prim, slot, h.bary);
         }
     }

@@ -12,6 +12,11 @@
 // not unroll a loop over an array of rays, and then every array access is a per-lane memory
 // access.
 
+// Whether some surface of the scene may be cut out by its alpha mask (the host sets it from
+// SceneGeometry::may_cut_out). Without cut-outs the kernel has no alpha test at all: no
+// material or texel fetch per hit, and no retrace.
+override ALPHA_CUTOUTS: bool = true;
+
 const PACKET_W: u32 = 2u;
 const PACKET_H: u32 = 2u;
 
@@ -293,7 +298,7 @@ fn settle(q: PacketRay) -> PacketRay {
     var r = q;
     if q.todo {
         let h = q.best;
-        if !h.found || alpha_passes(load_triangle(h.slot), h.bary) {
+        if !h.found || !ALPHA_CUTOUTS || alpha_passes(load_triangle(h.slot), h.bary) {
             r.result = h;
             r.todo = false;
         } else {
@@ -304,17 +309,41 @@ fn settle(q: PacketRay) -> PacketRay {
     return r;
 }
 
-// Adds the ray's radiance to its pixel's running sum over the samples, in the CPU engine's
-// order (0 + l0 + l1 + …, divided by the sample count after the last), and keeps the first
-// sample's hit.
-fn store_sample(q: PacketRay, samples: u32) {
+// Shades the packet's visible hits and adds each ray's sample to its pixel. The light loop runs
+// once for the packet, so each light is fetched once for its four rays; each ray still sums its
+// lights in the CPU engine's order (0 + L_0 + L_1 + ...).
+fn store_packet(p: ptr<function, Packet>, samples: u32) {
+    let sa = surface_point((*p).a.result, (*p).a.dir);
+    let sb = surface_point((*p).b.result, (*p).b.dir);
+    let sc = surface_point((*p).c.result, (*p).c.dir);
+    let sd = surface_point((*p).d.result, (*p).d.dir);
+    var la = vec3<f32>(0.0);
+    var lb = vec3<f32>(0.0);
+    var lc = vec3<f32>(0.0);
+    var ld = vec3<f32>(0.0);
+    var i = 0u;
+    for (; i < params.light_count; i++) {
+        let l = load_light(i);
+        la += light_term(l, sa);
+        lb += light_term(l, sb);
+        lc += light_term(l, sc);
+        ld += light_term(l, sd);
+    }
+    cut_short = cut_short || i != params.light_count;
+    store_sample((*p).a, la, samples);
+    store_sample((*p).b, lb, samples);
+    store_sample((*p).c, lc, samples);
+    store_sample((*p).d, ld, samples);
+}
+
+// Adds the ray's radiance (`lit`, its shading if it hit) to its pixel's running sum over the
+// samples, in the CPU engine's order (0 + l0 + l1 + ..., divided by the sample count after the
+// last), and keeps the first sample's hit.
+fn store_sample(q: PacketRay, lit: vec3<f32>, samples: u32) {
     if !q.live {
         return;
     }
-    var l = params.background;
-    if q.result.found {
-        l = shade_hit(q.result, q.dir);
-    }
+    let l = select(params.background, lit, q.result.found);
     let i = q.pixel.y * params.width + q.pixel.x;
     var sum = vec3<f32>(0.0);
     if params.sample > 0u {

@@ -56,8 +56,5 @@ fn main(
     p.c = aim(p.c, o);
     p.d = aim(p.d, o);
     packet_visible_hits(&p);
-    store_sample(p.a, k * k);
-    store_sample(p.b, k * k);
-    store_sample(p.c, k * k);
-    store_sample(p.d, k * k);
+    store_packet(&p, k * k);
 }

@@ -18,7 +18,16 @@ fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
     return 1.0;
 }
 
-fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
+// The surface point and frame that shading uses (SurfacePoint in src/shading.rs).
+struct SurfacePoint {
+    position: vec3<f32>,
+    // Unit normal facing the ray origin.
+    normal: vec3<f32>,
+    // Linear reflectance k.
+    albedo: vec3<f32>,
+}
+
+fn surface_point(hit: Hit, dir: vec3<f32>) -> SurfacePoint {
     let tri = load_triangle(hit.slot);
     let sh = load_shading(hit.slot);
     let b = hit.bary;
@@ -35,25 +44,23 @@ fn shade_hit(hit: Hit, dir: vec3<f32>) -> vec3<f32> {
     if dot(n, dir) > 0.0 {
         n = -n;
     }
-    let k = base_color(tri, b).xyz;
-    var sum = vec3<f32>(0.0);
-    var i = 0u;
-    for (; i < params.light_count; i++) {
-        let l = load_light(i);
-        let lv = l.position - p;
-        let d2 = dot(lv, lv);
-        if !(d2 > 0.0 && d2 <= F32_MAX) {
-            continue;
-        }
-        let d = sqrt(d2);
-        let wi = lv / d;
-        let c = max(dot(wi, n), 0.0);
-        if c <= 0.0 {
-            continue;
-        }
-        let scale = c * spot_factor(l, -wi) / (4.0 * PI * d2);
-        sum += l.power * scale * (k * FRAC_1_PI);
+    return SurfacePoint(p, n, base_color(tri, b).xyz);
+}
+
+// The radiance light `l` sends back along the ray from surface point `s`.
+fn light_term(l: GpuLight, s: SurfacePoint) -> vec3<f32> {
+    let lv = l.position - s.position;
+    let d2 = dot(lv, lv);
+    // A light at the shaded point (d = 0) or at infinity contributes nothing rather than NaN.
+    if !(d2 > 0.0 && d2 <= F32_MAX) {
+        return vec3<f32>(0.0);
     }
-    cut_short = cut_short || i != params.light_count;
-    return sum;
+    let d = sqrt(d2);
+    let wi = lv / d;
+    let c = max(dot(wi, s.normal), 0.0);
+    if c <= 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let scale = c * spot_factor(l, -wi) / (4.0 * PI * d2);
+    return l.power * scale * (s.albedo * FRAC_1_PI);
 }

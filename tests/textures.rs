@@ -313,6 +313,57 @@ fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
     }
 }
 
+/// Untextured alpha masks: a material whose factor fails its cutoff is cut out everywhere, one
+/// that passes is solid. The Vulkan engine compiles its alpha test out when no surface may be
+/// cut out (`SceneGeometry::may_cut_out`), so both cases and the textured one are checked.
+#[test]
+fn untextured_alpha_masks_cut_out_whole_materials_on_both_engines() {
+    assert!(SceneGeometry::new(&cut_out_scene(), BvhPreset::Fast).may_cut_out());
+    let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
+    let (w, h) = (8u32, 4u32);
+    let mut g = common::gpu();
+    let mut cpu = RayTracer::new();
+    for (alpha, cut_out) in [(0.3f32, true), (1.0, false)] {
+        let mut scene = common::scene_from(&[]);
+        scene.triangles = quad(0.0, 0, false)
+            .into_iter()
+            .chain(quad(-1.0, 1, false))
+            .collect();
+        scene.materials = vec![
+            Material {
+                base_color: [0.9, 0.2, 0.2, alpha],
+                alpha_mode: AlphaMode::Mask,
+                alpha_cutoff: 0.5,
+                ..Material::default()
+            },
+            Material {
+                base_color: [0.2, 0.9, 0.2, 1.0],
+                ..Material::default()
+            },
+        ];
+        scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
+        let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+        assert!(!geom.textured());
+        assert_eq!(geom.may_cut_out(), cut_out, "alpha {alpha}");
+        g.set_scene(&geom).unwrap();
+        cpu.set_geometry(geom.clone());
+        for accel in [Accel::Array, Accel::Bvh] {
+            let s = RenderSettings::new(w, h, 1, accel);
+            let gr = g.render(&s, &cam).unwrap();
+            // Triangles 0, 1: front quad; 2, 3: back quad.
+            assert!(
+                gr.hit_ids.iter().all(|&p| (p >= 2) == cut_out),
+                "alpha {alpha} {accel:?}: {:?}",
+                gr.hit_ids
+            );
+            assert!(
+                gr.image == cpu.render(&s, &cam, None).unwrap(),
+                "alpha {alpha} {accel:?}: GPU and CPU images differ"
+            );
+        }
+    }
+}
+
 fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
     let cam = scene.camera(None).unwrap();
     if scene.lights.is_empty() {

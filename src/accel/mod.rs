@@ -281,9 +281,16 @@ impl SceneGeometry {
         !self.images.is_empty()
     }
 
-    /// Whether any material is alpha-masked.
-    pub fn has_alpha_mask(&self) -> bool {
-        self.materials.iter().any(|m| m.alpha_mode == ALPHA_MASK)
+    /// Whether some surface may be cut out by its alpha mask: an alpha-masked material whose
+    /// factor fails its cutoff (the test of [`crate::texture::alpha_passes`]), or that samples a
+    /// texture (whose texels' alpha may). Without, no ray passes through any surface.
+    pub fn may_cut_out(&self) -> bool {
+        self.materials.iter().any(|m| {
+            m.alpha_mode == ALPHA_MASK
+                // Not `<`: a NaN cutoff fails the test too.
+                && (m.base_color[3].partial_cmp(&m.alpha_cutoff).is_none_or(|o| o.is_lt())
+                    || m.texture != INVALID_INDEX)
+        })
     }
 
     /// Bytes of each uploaded array, for reports.

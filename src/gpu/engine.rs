@@ -101,11 +101,14 @@ struct SceneImages {
     light_count: u32,
     background: Vec3,
     textured: bool,
+    /// [`SceneGeometry::may_cut_out`]: which pipelines its renders use.
+    cutouts: bool,
 }
 
 /// One variant of the kernel (untextured or textured): its bindings as reflected from its
-/// WGSL, descriptor set and the array/BVH pipelines. A pipeline is compiled when first used
-/// (llvmpipe takes up to half a second for one), so a BVH render never waits for the array one.
+/// WGSL, descriptor set and its pipelines (array or BVH, with or without the alpha test). A
+/// pipeline is compiled when first used (llvmpipe takes up to a second for one), so a BVH render
+/// never waits for the array one.
 struct Kernel {
     variant: shader::Variant,
     entry: shader::Entry,
@@ -113,8 +116,8 @@ struct Kernel {
     bindings: BTreeMap<String, shader::BindingInfo>,
     set_layout: vk::DescriptorSetLayout,
     pipeline_layout: vk::PipelineLayout,
-    /// Array and BVH pipelines; null until [`Kernel::pipeline`] creates them.
-    pipelines: [vk::Pipeline; 2],
+    /// The pipelines [`Kernel::pipeline`] has created so far.
+    pipelines: Vec<(shader::Specialization, vk::Pipeline)>,
     descriptor_pool: vk::DescriptorPool,
     set: vk::DescriptorSet,
 }
@@ -126,7 +129,11 @@ impl Kernel {
         entry: shader::Entry,
         workgroup: u32,
     ) -> Result<Kernel> {
-        let (_, bindings) = shader::compile(true, variant, entry, workgroup)?;
+        let spec = shader::Specialization {
+            use_bvh: true,
+            cutouts: true,
+        };
+        let (_, bindings) = shader::compile(spec, variant, entry, workgroup)?;
         let mut k = Kernel {
             variant,
             entry,
@@ -134,7 +141,7 @@ impl Kernel {
             bindings,
             set_layout: vk::DescriptorSetLayout::null(),
             pipeline_layout: vk::PipelineLayout::null(),
-            pipelines: [vk::Pipeline::null(); 2],
+            pipelines: Vec::new(),
             descriptor_pool: vk::DescriptorPool::null(),
             set: vk::DescriptorSet::null(),
         };
@@ -212,23 +219,24 @@ impl Kernel {
         Ok(())
     }
 
-    fn has_pipeline(&self, accel: Accel) -> bool {
-        self.pipelines[(accel == Accel::Bvh) as usize] != vk::Pipeline::null()
+    fn find_pipeline(&self, spec: shader::Specialization) -> Option<vk::Pipeline> {
+        self.pipelines
+            .iter()
+            .find(|(s, _)| *s == spec)
+            .map(|(_, p)| *p)
     }
 
-    /// The array or BVH pipeline, compiled now if this is its first use.
-    fn pipeline(&mut self, ctx: &Context, accel: Accel) -> Result<vk::Pipeline> {
-        let i = (accel == Accel::Bvh) as usize;
-        if self.has_pipeline(accel) {
-            return Ok(self.pipelines[i]);
+    /// The pipeline of `spec`, compiled now if this is its first use.
+    fn pipeline(&mut self, ctx: &Context, spec: shader::Specialization) -> Result<vk::Pipeline> {
+        if let Some(p) = self.find_pipeline(spec) {
+            return Ok(p);
         }
-        let (spirv, bindings) = shader::compile(
-            accel == Accel::Bvh,
-            self.variant,
-            self.entry,
-            self.workgroup,
-        )?;
-        assert_eq!(bindings, self.bindings, "array and BVH kernels bind alike");
+        let (spirv, bindings) = shader::compile(spec, self.variant, self.entry, self.workgroup)?;
+        // Bindings a specialization leaves unused would be missing from its layout.
+        assert_eq!(
+            bindings, self.bindings,
+            "every pipeline of a kernel binds alike"
+        );
         let d = &ctx.device;
         let name = std::ffi::CString::new(self.entry.name()).expect("no NUL in entry names");
         // SAFETY: valid device and layout; the module is destroyed once the pipeline exists.
@@ -245,9 +253,10 @@ impl Kernel {
                 .layout(self.pipeline_layout)];
             let p = d.create_compute_pipelines(vk::PipelineCache::null(), &info, None);
             d.destroy_shader_module(sm, None);
-            self.pipelines[i] = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
+            let p = p.map_err(|(_, e)| vk_err("vkCreateComputePipelines")(e))?[0];
+            self.pipelines.push((spec, p));
+            Ok(p)
         }
-        Ok(self.pipelines[i])
     }
 
     /// # Safety
@@ -255,7 +264,7 @@ impl Kernel {
     unsafe fn destroy(&self, d: &ash::Device) {
         unsafe {
             d.destroy_descriptor_pool(self.descriptor_pool, None);
-            for p in self.pipelines.iter().rev() {
+            for (_, p) in self.pipelines.iter().rev() {
                 d.destroy_pipeline(*p, None);
             }
             d.destroy_pipeline_layout(self.pipeline_layout, None);
@@ -411,33 +420,41 @@ impl GpuEngine {
         Ok(self.find_kernel(textured, entry))
     }
 
-    /// The pipeline of a kernel made by [`GpuEngine::kernel`], compiled on first use.
-    fn pipeline(
-        &mut self,
-        textured: bool,
-        entry: shader::Entry,
-        accel: Accel,
-    ) -> Result<vk::Pipeline> {
+    /// The uploaded scene's kernel variant and the specialization `accel` needs for it.
+    fn scene_spec(&self, accel: Accel) -> Result<(bool, shader::Specialization)> {
+        let s = self.uploaded()?;
+        let spec = shader::Specialization {
+            use_bvh: accel == Accel::Bvh,
+            cutouts: s.cutouts,
+        };
+        Ok((s.textured, spec))
+    }
+
+    /// The pipeline of `entry` for the uploaded scene and `accel`, compiled on first use.
+    fn pipeline(&mut self, entry: shader::Entry, accel: Accel) -> Result<vk::Pipeline> {
+        let (textured, spec) = self.scene_spec(accel)?;
+        self.kernel(textured, entry)?;
         let (_, k) = self
             .kernels
             .iter_mut()
             .find(|(k, _)| *k == (textured, entry))
-            .expect("kernel created before use");
-        k.pipeline(&self.ctx, accel)
+            .expect("kernel created above");
+        k.pipeline(&self.ctx, spec)
     }
 
     /// Compiles the image pipeline for the uploaded scene and `accel` now, so that the first
     /// render does not include it; returns the seconds it took (0 if it was compiled already).
     pub fn prepare(&mut self, accel: Accel) -> Result<f64> {
-        let textured = self.uploaded()?.textured;
+        let (textured, spec) = self.scene_spec(accel)?;
         if self
             .kernel(textured, shader::Entry::Image)?
-            .has_pipeline(accel)
+            .find_pipeline(spec)
+            .is_some()
         {
             return Ok(0.0);
         }
         let start = Instant::now();
-        self.pipeline(textured, shader::Entry::Image, accel)?;
+        self.pipeline(shader::Entry::Image, accel)?;
         Ok(start.elapsed().as_secs_f64())
     }
 
@@ -542,6 +559,7 @@ impl GpuEngine {
             light_count: geom.lights.len() as u32,
             background: geom.background,
             textured,
+            cutouts: geom.may_cut_out(),
         });
         Ok(UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),
@@ -756,7 +774,7 @@ impl GpuEngine {
         };
         let result = (|| {
             input.upload(&self.ctx, bytes)?;
-            let pipeline = self.pipeline(textured, shader::Entry::Rays, accel)?;
+            let pipeline = self.pipeline(shader::Entry::Rays, accel)?;
             let kernel = self.find_kernel(textured, shader::Entry::Rays);
             self.write_descriptors(kernel, &[("rays", &input), ("ray_hits", &output)]);
             // Rays per submission: bounded by the work budget and the workgroup-count limit.
@@ -872,7 +890,7 @@ impl GpuEngine {
         let side = (tile_pixels as f64).sqrt() as u32;
         let side_w = (side / block_w * block_w).clamp(block_w, 4096 / block_w * block_w);
         let side_h = (side / block_h * block_h).clamp(block_h, 4096 / block_h * block_h);
-        let pipeline = self.pipeline(textured, shader::Entry::Image, settings.accel)?;
+        let pipeline = self.pipeline(shader::Entry::Image, settings.accel)?;
         let kernel = self.find_kernel(textured, shader::Entry::Image);
         let (pipeline_layout, set) = (kernel.pipeline_layout, kernel.set);
         let mut gpu_ns = 0f64;

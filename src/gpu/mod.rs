@@ -48,20 +48,25 @@ mod tests {
 
     #[test]
     fn kernel_compiles() {
-        use super::shader::{compile, Entry, Variant};
+        use super::shader::{compile, Entry, Specialization, Variant};
         for textured in [false, true] {
             for float64 in [false, true] {
                 let v = Variant { textured, float64 };
-                for bvh in [false, true] {
-                    let (spirv, b) = compile(bvh, v, Entry::Image, 8).unwrap();
-                    assert!(spirv.len() > 100);
-                    // Scene arrays + radiance and hit ids (+ the 4 texture arrays).
-                    assert_eq!(b.len(), if textured { 11 } else { 7 }, "{v:?}");
-                    assert!(!b.contains_key("rays"));
-                    // Ray lists need no shading data: nodes, triangles, materials, rays, hits.
-                    let (_, b) = compile(bvh, v, Entry::Rays, 8).unwrap();
-                    assert_eq!(b.len(), if textured { 9 } else { 5 }, "{v:?}");
-                    assert!(b.contains_key("rays") && !b.contains_key("radiance"));
+                for use_bvh in [false, true] {
+                    for cutouts in [false, true] {
+                        let spec = Specialization { use_bvh, cutouts };
+                        let (spirv, b) = compile(spec, v, Entry::Image, 8).unwrap();
+                        assert!(spirv.len() > 100);
+                        // Scene arrays + radiance and hit ids (+ the 4 texture arrays), for
+                        // every specialization (a kernel has one descriptor set layout).
+                        assert_eq!(b.len(), if textured { 11 } else { 7 }, "{v:?} {spec:?}");
+                        assert!(!b.contains_key("rays"));
+                        // Ray lists need no shading data: nodes, triangles, materials, rays,
+                        // hits.
+                        let (_, b) = compile(spec, v, Entry::Rays, 8).unwrap();
+                        assert_eq!(b.len(), if textured { 9 } else { 5 }, "{v:?} {spec:?}");
+                        assert!(b.contains_key("rays") && !b.contains_key("radiance"));
+                    }
                 }
             }
         }

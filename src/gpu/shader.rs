@@ -164,19 +164,30 @@ fn u32_constant(name: &str) -> u32 {
     }
 }
 
-/// SPIR-V for one entry point of a variant with `USE_BVH` set and image workgroups of
-/// `workgroup`² invocations, and the bindings that entry
+/// The override constants of one pipeline of a kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Specialization {
+    /// `USE_BVH`: walk the BVH, else loop over every triangle.
+    pub use_bvh: bool,
+    /// `ALPHA_CUTOUTS`: some surface may be cut out by its alpha mask
+    /// ([`crate::accel::SceneGeometry::may_cut_out`]); false compiles the alpha test out.
+    pub cutouts: bool,
+}
+
+/// SPIR-V for one entry point of a variant with the overrides of `spec` and image workgroups
+/// of `workgroup`² invocations, and the bindings that entry
 /// point uses (naga keeps only what the entry point reaches, so e.g. an untextured or ray-list
 /// kernel declares no buffer it does not read).
 pub fn compile(
-    use_bvh: bool,
+    spec: Specialization,
     v: Variant,
     entry: Entry,
     workgroup: u32,
 ) -> Result<(Vec<u32>, BTreeMap<String, BindingInfo>)> {
     let (module, info) = parse_variant(v)?;
     let mut constants = naga::back::PipelineConstants::default();
-    constants.insert("USE_BVH".into(), if use_bvh { 1.0 } else { 0.0 });
+    constants.insert("USE_BVH".into(), if spec.use_bvh { 1.0 } else { 0.0 });
+    constants.insert("ALPHA_CUTOUTS".into(), if spec.cutouts { 1.0 } else { 0.0 });
     constants.insert("WORKGROUP_SIDE".into(), workgroup as f64);
     let (module, info) = naga::back::pipeline_constants::process_overrides(
         &module,
