@@ -210,22 +210,22 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
                 leaf3 = lb;
                 n3 = nb;
             }
+            // Push, pop and move on without branches: llvmpipe stores to a per-lane stack one
+            // lane at a time, each under a test of its lane mask, so the old push in both
+            // arms of an `if` cost two such stores. The farther child is written to slot sp
+            // on every visit (above the top, so harmless unless pushed: sp < MAX_DEPTH there,
+            // as the BVH's depth is at most MAX_DEPTH) and the top read before.
+            let swap = t1 < t0;
+            let top = stack[max(sp, 1u) - 1u];
+            stack[sp] = select(next1, next0, swap);
             if count == 2u {
-                if t1 < t0 {
-                    stack[sp] = next0;
-                    node = next1;
-                } else {
-                    stack[sp] = next1;
-                    node = next0;
-                }
+                node = select(next0, next1, swap);
                 sp += 1u;
             } else if count == 1u {
                 node = next0;
-            } else if sp == 0u {
-                node = INVALID_INDEX;
             } else {
-                sp -= 1u;
-                node = stack[sp];
+                node = select(top, INVALID_INDEX, sp == 0u);
+                sp = max(sp, 1u) - 1u;
             }
         }
         cut_short = cut_short || !walked;
