@@ -129,6 +129,15 @@ struct Hit {
     bary: vec3<f32>,
 }
 
+// The closest hit so far during a search: distance, scene triangle (INVALID_INDEX for none) and
+// slot in leaf order. Its barycentrics are recomputed once the search is done (hit_record):
+// a small per-ray state is what keeps llvmpipe's register spills down in the walk.
+struct Closest {
+    t: f32,
+    prim: u32,
+    slot: u32,
+}
+
 // Closest hit so far: ties go to the smaller scene triangle index. Only hits after the lower
 // bound (lo_t, lo_prim) in (t, triangle) order count. The BVH walk leaves alpha masks out
 // (`check_alpha` false) and the kernel restarts past a cut-out hit, so the walk carries no
@@ -136,17 +145,34 @@ struct Hit {
 // this loop cost 5x. The array loop tests alpha inline instead, because llvmpipe's loop budget
 // (65 535 iterations per invocation, all loops together) does not allow restarting it.
 // `best` is a value, not a pointer, so that a packet tests one fetch against each of its rays.
-fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Hit, lo_t: f32, lo_prim: u32, check_alpha: bool) -> Hit {
+// With no hit yet, best is (F32_MAX, INVALID_INDEX): any hit is at most F32_MAX away and every
+// scene index is below INVALID_INDEX, so the comparison needs no separate "found" flag.
+fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Closest, lo_t: f32, lo_prim: u32, check_alpha: bool) -> Closest {
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, best.t);
     let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
-    if h.hit && after && (!best.found || h.t < best.t || (h.t == best.t && tri.prim < best.prim)) {
+    if h.hit && after && (h.t < best.t || (h.t == best.t && tri.prim < best.prim)) {
         if !check_alpha || !ALPHA_CUTOUTS || alpha_passes(tri, h.bary) {
-            return Hit(true, h.t, tri.prim, slot, h.bary);
+            return Closest(h.t, tri.prim, slot);
         }
     }
     return best;
 }
 
+fn none_yet() -> Closest {
+    return Closest(F32_MAX, INVALID_INDEX, 0u);
+}
+
 fn no_hit() -> Hit {
     return Hit(false, F32_MAX, INVALID_INDEX, 0u, vec3<f32>(0.0));
+}
+
+// The full record of a search's closest hit: its barycentrics from the same triangle test on
+// the same ray, so the same bits as during the search.
+fn hit_record(r: ShearedRay, c: Closest) -> Hit {
+    if c.prim == INVALID_INDEX {
+        return no_hit();
+    }
+    let tri = load_triangle(c.slot);
+    let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, F32_MAX);
+    return Hit(true, c.t, c.prim, c.slot, h.bary);
 }

@@ -31,7 +31,7 @@ struct PacketRay {
     inv: vec3<f32>,
     lo_t: f32,
     lo_prim: u32,
-    best: Hit,
+    best: Closest,
     todo: bool,
     result: Hit,
 }
@@ -73,9 +73,9 @@ fn ready(q: PacketRay, origin: vec3<f32>, dir: vec3<f32>) -> PacketRay {
     return r;
 }
 
-// A hit record that no triangle can improve: for rays outside the tile and rays already done.
-fn dead_hit() -> Hit {
-    return Hit(false, -1.0, INVALID_INDEX, 0u, vec3<f32>(0.0));
+// A closest hit that no triangle can improve: for rays outside the tile and rays already done.
+fn dead_hit() -> Closest {
+    return Closest(-1.0, INVALID_INDEX, 0u);
 }
 
 // The nearer of two slab entry distances, where -1 means missed.
@@ -101,7 +101,7 @@ fn packet_slab(p: ptr<function, Packet>, bmin: vec3<f32>, bmax: vec3<f32>) -> f3
     return t;
 }
 
-fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Hit {
+fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Closest {
     return tested(q.r, tri, slot, q.best, q.lo_t, q.lo_prim, check_alpha);
 }
 
@@ -285,9 +285,9 @@ fn packet_visible_hits(p: ptr<function, Packet>) {
     cut_short = cut_short || !settled;
 }
 
-fn start_hit(q: PacketRay) -> Hit {
+fn start_hit(q: PacketRay) -> Closest {
     if q.todo {
-        return no_hit();
+        return none_yet();
     }
     return dead_hit();
 }
@@ -297,7 +297,7 @@ fn start_hit(q: PacketRay) -> Hit {
 fn settle(q: PacketRay) -> PacketRay {
     var r = q;
     if q.todo {
-        let h = q.best;
+        let h = hit_record(q.r, q.best);
         if !h.found || !ALPHA_CUTOUTS || alpha_passes(load_triangle(h.slot), h.bary) {
             r.result = h;
             r.todo = false;
