@@ -6,6 +6,7 @@
 //! - [`rows`]: the BVH nodes, triangles, texels and sRGB table as 2D storage images of 16-byte
 //!   texels ("row images").
 //! - [`shader`]: WGSL → SPIR-V with naga; the binding table reflected from the WGSL.
+//! - [`spirv`]: the one edit to naga's SPIR-V (the walk's stack is not zero-initialised).
 //! - [`engine`]: uploads a scene, dispatches the kernel in tiles, reads the image back.
 //!
 //! The Vulkan library is loaded at run time, so the binary starts (and the CPU engine works)
@@ -16,6 +17,7 @@ pub mod context;
 pub mod engine;
 mod rows;
 pub mod shader;
+mod spirv;
 
 pub use context::{list_devices, DeviceInfo, DeviceSelector};
 pub use engine::{GpuEngine, GpuOptions, GpuRender, Params, UploadStats};

@@ -143,6 +143,12 @@ pub fn packet_shape() -> (u32, u32) {
     *SHAPE.get_or_init(|| (u32_constant("PACKET_W"), u32_constant("PACKET_H")))
 }
 
+/// `MAX_DEPTH` of the WGSL: the walk's stack entries.
+pub fn max_depth() -> u32 {
+    static VALUE: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+    *VALUE.get_or_init(|| u32_constant("MAX_DEPTH"))
+}
+
 /// `CUT_SHORT` of the WGSL: the hit id of a result whose loops the device ended early.
 pub fn cut_short() -> u32 {
     static VALUE: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
@@ -212,7 +218,14 @@ pub fn compile(
         shader_stage: naga::ShaderStage::Compute,
         entry_point: entry.name().into(),
     };
-    let spirv = spv::write_vec(&module, &info, &options, Some(&pipeline))
+    let mut spirv = spv::write_vec(&module, &info, &options, Some(&pipeline))
         .map_err(|e| Error::Gpu(format!("SPIR-V generation failed: {e}")))?;
+    // Every entry point reaches the walk (the USE_BVH branch stays in the module), so each
+    // module has its stack: exactly one initializer to drop.
+    let dropped = super::spirv::drop_stack_initializer(&mut spirv, max_depth());
+    assert_eq!(
+        dropped, 1,
+        "the walk's stack is the kernel's only array of MAX_DEPTH u32"
+    );
     Ok((spirv, bindings(&module)))
 }
