@@ -127,34 +127,51 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
     }
     let want_cpu = args.engine.iter().any(|e| *e != crate::Engine::Vulkan);
     let want_gpu = args.engine.contains(&crate::Engine::Vulkan);
-    if want_gpu {
-        bench_gpu(&args, &rt, &camera, triangles, build_seconds, &scene)?;
-    }
-    if !want_cpu {
-        return Ok(());
-    }
+    let mut gpu = if want_gpu {
+        Some(GpuBench::new(&args, geom)?)
+    } else {
+        None
+    };
     for &accel in &args.accel {
-        let all_settings: Vec<RenderSettings> = threads
-            .iter()
-            .map(|&t| RenderSettings::new(w, h, t, accel).with_spp(args.spp))
-            .collect();
+        let all_settings: Vec<RenderSettings> = if want_cpu {
+            threads
+                .iter()
+                .map(|&t| RenderSettings::new(w, h, t, accel).with_spp(args.spp))
+                .collect()
+        } else {
+            vec![]
+        };
+        let mut gpu_run = match gpu.as_mut() {
+            Some(g) => Some(g.prepare(&args, &rt, &camera, accel)?),
+            None => None,
+        };
         for settings in &all_settings {
             settings.validate()?;
             for _ in 0..args.warmup {
                 rt.render(settings, &camera, None)?;
             }
         }
-        // Thread counts take turns within each repeat, so a change in the machine's load hits
-        // all of them alike and the paired ratios below compare like with like.
+        // The engines and thread counts take turns within each repeat, so a change in the
+        // machine's load hits all of them alike and the paired ratios below compare like with
+        // like.
         let mut all_times = vec![Vec::new(); threads.len()];
         let mut images = vec![None; threads.len()];
         for _ in 0..args.repeats {
+            if let (Some(g), Some(run)) = (gpu.as_mut(), gpu_run.as_mut()) {
+                g.time_render(run, &camera)?;
+            }
             for (k, settings) in all_settings.iter().enumerate() {
                 let s = Instant::now();
                 let img = rt.render(settings, &camera, None)?;
                 all_times[k].push(s.elapsed().as_secs_f64());
                 images[k] = Some(img);
             }
+        }
+        if let (Some(g), Some(run)) = (gpu.as_ref(), gpu_run.as_mut()) {
+            g.report(&args, run, &scene, triangles, build_seconds)?;
+        }
+        if !want_cpu {
+            continue;
         }
         for (k, (settings, image)) in all_settings.iter().zip(images).enumerate() {
             let t = threads[k];
@@ -228,6 +245,9 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
             }
         }
         print_speedups(args.json, accel, &threads, &all_times);
+        if let Some(run) = &gpu_run {
+            print_engine_ratios(args.json, accel, &threads, &all_times, &run.times);
+        }
     }
     Ok(())
 }
@@ -263,63 +283,150 @@ fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>
     }
 }
 
-/// Times the Vulkan engine; each configuration is first checked against the CPU image
-/// (same triangle in ≥ 99.99 % of pixels, relative RMSE ≤ 1e-5).
-fn bench_gpu(
-    args: &BenchArgs,
-    rt: &RayTracer,
-    camera: &eyerays::camera::Camera,
-    triangles: usize,
-    build_seconds: f64,
-    scene: &eyerays::scene::Scene,
-) -> Result<()> {
-    let geom = rt.geometry().expect("set");
-    let (w, h) = args.size;
-    let mut gpu = eyerays::gpu::GpuEngine::new(&args.gpu.options())?;
-    let up = gpu.set_scene(geom)?;
-    let device = gpu.device_info().name.clone();
-    if !args.json {
-        println!(
-            "vulkan device: {device}; upload {:.4} s ({} bytes)",
-            up.upload_seconds, up.bytes
-        );
+/// Throughput of the Vulkan engine over the CPU engine at each thread count: the median of
+/// the per-repeat ratios of back-to-back renders (min and max beside it).
+fn print_engine_ratios(
+    json: bool,
+    accel: Accel,
+    threads: &[usize],
+    cpu_times: &[Vec<f64>],
+    gpu_times: &[f64],
+) {
+    for (k, &t) in threads.iter().enumerate() {
+        // Equal work per render: throughput ratio = CPU time / GPU time.
+        let mut ratios: Vec<f64> = cpu_times[k]
+            .iter()
+            .zip(gpu_times)
+            .map(|(c, g)| c / g)
+            .collect();
+        let lo = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = ratios.iter().cloned().fold(0.0, f64::max);
+        let med = median(&mut ratios);
+        if json {
+            println!(
+                "{}",
+                serde_json::json!({"accel": accel.name(), "threads": t,
+                    "vulkan_over_cpu_throughput_median": med, "ratio_min": lo, "ratio_max": hi,
+                    "pairs": ratios.len()})
+            );
+        } else {
+            println!(
+                "vulkan / cpu on {t} thread{} ({}): {med:.2}× the throughput (median of {} interleaved pairs; {lo:.2}–{hi:.2}×)",
+                if t == 1 { "" } else { "s" },
+                accel.name(),
+                ratios.len()
+            );
+        }
     }
-    let frame = camera.frame(w, h);
-    for &accel in &args.accel {
+}
+
+/// The Vulkan engine of a bench, with the scene uploaded.
+struct GpuBench {
+    gpu: eyerays::gpu::GpuEngine,
+    device: String,
+    upload: eyerays::gpu::UploadStats,
+}
+
+/// One acceleration's timed Vulkan renders, and what they are checked against.
+struct GpuRun {
+    settings: RenderSettings,
+    reference: eyerays::image::RadianceImage,
+    ref_ids: Vec<u32>,
+    compile: f64,
+    times: Vec<f64>,
+    gpu_times: Vec<f64>,
+    last: Option<eyerays::gpu::GpuRender>,
+}
+
+impl GpuBench {
+    fn new(args: &BenchArgs, geom: &SceneGeometry) -> Result<GpuBench> {
+        let mut gpu = eyerays::gpu::GpuEngine::new(&args.gpu.options())?;
+        let upload = gpu.set_scene(geom)?;
+        let device = gpu.device_info().name.clone();
+        if !args.json {
+            println!(
+                "vulkan device: {device}; upload {:.4} s ({} bytes)",
+                upload.upload_seconds, upload.bytes
+            );
+        }
+        Ok(GpuBench {
+            gpu,
+            device,
+            upload,
+        })
+    }
+
+    /// The CPU reference image and hit ids, the pipeline compiled, the warm-up renders done.
+    fn prepare(
+        &mut self,
+        args: &BenchArgs,
+        rt: &RayTracer,
+        camera: &eyerays::camera::Camera,
+        accel: Accel,
+    ) -> Result<GpuRun> {
+        let geom = rt.geometry().expect("set");
+        let (w, h) = args.size;
         let settings =
             RenderSettings::new(w, h, crate::default_threads(), accel).with_spp(args.spp);
         let reference = rt.render(&settings.with_accel(Accel::Bvh), camera, None)?;
-        let ref_ids = cpu::hit_ids(geom, &frame, Accel::Bvh, settings.spp_side());
-        let compile = gpu.prepare(accel)?;
+        let ref_ids = cpu::hit_ids(geom, &camera.frame(w, h), Accel::Bvh, settings.spp_side());
+        let compile = self.gpu.prepare(accel)?;
         for _ in 0..args.warmup {
-            gpu.render(&settings, camera)?;
+            self.gpu.render(&settings, camera)?;
         }
-        let mut times = Vec::new();
-        let mut gpu_times = Vec::new();
-        let mut last = None;
-        for _ in 0..args.repeats {
-            let s = Instant::now();
-            let r = gpu.render(&settings, camera)?;
-            times.push(s.elapsed().as_secs_f64());
-            gpu_times.push(r.gpu_seconds.unwrap_or(f64::NAN));
-            last = Some(r);
-        }
-        let r = last.expect("repeats >= 1");
-        let e = eyerays::metrics::compare(&r.image, Some((&r.hit_ids, &ref_ids)), &reference);
+        Ok(GpuRun {
+            settings,
+            reference,
+            ref_ids,
+            compile,
+            times: Vec::new(),
+            gpu_times: Vec::new(),
+            last: None,
+        })
+    }
+
+    fn time_render(&mut self, run: &mut GpuRun, camera: &eyerays::camera::Camera) -> Result<()> {
+        let s = Instant::now();
+        let r = self.gpu.render(&run.settings, camera)?;
+        run.times.push(s.elapsed().as_secs_f64());
+        run.gpu_times.push(r.gpu_seconds.unwrap_or(f64::NAN));
+        run.last = Some(r);
+        Ok(())
+    }
+
+    /// Checks the last render against the CPU image (same triangle in ≥ 99.99 % of pixels,
+    /// relative RMSE ≤ 1e-5) and prints the times only if it passes.
+    fn report(
+        &self,
+        args: &BenchArgs,
+        run: &mut GpuRun,
+        scene: &eyerays::scene::Scene,
+        triangles: usize,
+        build_seconds: f64,
+    ) -> Result<()> {
+        let (w, h) = args.size;
+        let (device, accel, compile) = (&self.device, run.settings.accel, run.compile);
+        let r = run.last.as_ref().expect("repeats >= 1");
+        let e = eyerays::metrics::compare(
+            &r.image,
+            Some((&r.hit_ids, &run.ref_ids)),
+            &run.reference,
+        );
         let (same, rel_rmse, nonfinite) = (1.0 - e.hit_mismatch, e.rel_rmse, e.non_finite);
         let ok = same >= 0.9999 && rel_rmse <= 1e-5 && nonfinite == 0;
+        let mut times = run.times.clone();
         let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
         let tmax = times.iter().cloned().fold(0.0, f64::max);
         let med = median(&mut times);
-        let gmed = median(&mut gpu_times);
-        let rays = settings.pixel_count() as f64 * settings.spp as f64;
+        let gmed = median(&mut run.gpu_times.clone());
+        let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
         if args.json {
             println!(
                 "{}",
                 serde_json::json!({
                     "scene": scene.source.display().to_string(), "triangles": triangles, "width": w, "height": h,
                     "engine": "vulkan", "device": device, "accel": accel.name(), "build_seconds": build_seconds,
-                    "upload_seconds": up.upload_seconds, "compile_seconds": compile, "render_seconds_median": med, "render_seconds_min": tmin,
+                    "upload_seconds": self.upload.upload_seconds, "compile_seconds": compile, "render_seconds_median": med, "render_seconds_min": tmin,
                     "render_seconds_max": tmax, "gpu_seconds_median": gmed,
                     "rays_per_second": if ok { rays / med } else { f64::NAN },
                     "same_triangle_fraction": same, "relative_rmse": rel_rmse, "non_finite": nonfinite, "ok": ok,
@@ -340,6 +447,6 @@ fn bench_gpu(
         if !ok {
             bail!("Vulkan result disagrees with the CPU reference");
         }
+        Ok(())
     }
-    Ok(())
 }
