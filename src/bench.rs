@@ -407,11 +407,8 @@ impl GpuBench {
         let (w, h) = args.size;
         let (device, accel, compile) = (&self.device, run.settings.accel, run.compile);
         let r = run.last.as_ref().expect("repeats >= 1");
-        let e = eyerays::metrics::compare(
-            &r.image,
-            Some((&r.hit_ids, &run.ref_ids)),
-            &run.reference,
-        );
+        let e =
+            eyerays::metrics::compare(&r.image, Some((&r.hit_ids, &run.ref_ids)), &run.reference);
         let (same, rel_rmse, nonfinite) = (1.0 - e.hit_mismatch, e.rel_rmse, e.non_finite);
         let ok = same >= 0.9999 && rel_rmse <= 1e-5 && nonfinite == 0;
         let mut times = run.times.clone();

@@ -716,6 +716,7 @@ fn devices(json: bool) -> Result<()> {
                     "max_compute_work_group_invocations": d.max_compute_work_group_invocations,
                     "subgroup_size": d.subgroup_size, "shader_float64": d.shader_float64,
                     "row_image_storage": d.row_image_storage,
+                    "robust_image_access": d.robust_image_access,
                     "timestamp_period_ns": d.timestamp_period_ns, "compute_queue": d.has_compute_queue,
                 })
             })
@@ -732,7 +733,7 @@ fn devices(json: bool) -> Result<()> {
             d.index, d.name, d.device_type, d.api_version, d.driver
         );
         println!(
-            "   maxStorageBufferRange {} bytes ({:.0} MiB), maxPushConstantsSize {}, maxComputeWorkGroupCount {:?}, invocations {}, subgroup {}, shaderFloat64 {}, R32G32B32A32_UINT storage images {}, timestamps {} ns/tick, compute queue {}",
+            "   maxStorageBufferRange {} bytes ({:.0} MiB), maxPushConstantsSize {}, maxComputeWorkGroupCount {:?}, invocations {}, subgroup {}, shaderFloat64 {}, R32G32B32A32_UINT storage images {}, robustImageAccess {}, timestamps {} ns/tick, compute queue {}",
             d.max_storage_buffer_range,
             d.max_storage_buffer_range as f64 / (1u64 << 20) as f64,
             d.max_push_constants_size,
@@ -741,6 +742,7 @@ fn devices(json: bool) -> Result<()> {
             d.subgroup_size,
             d.shader_float64,
             d.row_image_storage,
+            d.robust_image_access,
             d.timestamp_period_ns,
             d.has_compute_queue
         );

@@ -26,9 +26,17 @@ pub struct DeviceInfo {
     /// `R32G32B32A32_UINT` works as a storage image (the row images, `rows.rs`). Vulkan
     /// requires it, the engine still checks.
     pub row_image_storage: bool,
+    /// `robustImageAccess` of VK_EXT_image_robustness: out-of-bounds image loads return a value
+    /// instead of being undefined. The engine enables it when present and then leaves its own
+    /// clamp of image coordinates out of the kernel (`shader.rs`).
+    pub robust_image_access: bool,
     pub timestamp_period_ns: f32,
     pub has_compute_queue: bool,
 }
+
+/// The extension of `robustImageAccess` (the instance asks for Vulkan 1.1, so not the 1.3 core
+/// feature).
+const IMAGE_ROBUSTNESS: &CStr = c"VK_EXT_image_robustness";
 
 /// How to pick a device: by index in the enumeration, or by a case-insensitive substring of
 /// its name.
@@ -145,6 +153,16 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
         let row_format =
             instance.get_physical_device_format_properties(pd, vk::Format::R32G32B32A32_UINT);
         let queues = instance.get_physical_device_queue_family_properties(pd);
+        let has_image_robustness = instance
+            .enumerate_device_extension_properties(pd)
+            .unwrap_or_default()
+            .iter()
+            .any(|e| e.extension_name_as_c_str() == Ok(IMAGE_ROBUSTNESS));
+        let mut robustness = vk::PhysicalDeviceImageRobustnessFeatures::default();
+        if has_image_robustness {
+            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut robustness);
+            instance.get_physical_device_features2(pd, &mut f2);
+        }
         let v = p.api_version;
         let driver_name = driver
             .driver_name_as_c_str()
@@ -178,6 +196,7 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
             row_image_storage: row_format
                 .optimal_tiling_features
                 .contains(vk::FormatFeatureFlags::STORAGE_IMAGE),
+            robust_image_access: robustness.robust_image_access == vk::TRUE,
             timestamp_period_ns: p.limits.timestamp_period,
             has_compute_queue: queues
                 .iter()
@@ -329,9 +348,17 @@ impl Context {
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
         let features = vk::PhysicalDeviceFeatures::default().shader_float64(chosen.shader_float64);
-        let dinfo = vk::DeviceCreateInfo::default()
+        let mut robustness = vk::PhysicalDeviceImageRobustnessFeatures::default()
+            .robust_image_access(chosen.robust_image_access);
+        let extensions = [IMAGE_ROBUSTNESS.as_ptr()];
+        let mut dinfo = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_features(&features);
+        if chosen.robust_image_access {
+            dinfo = dinfo
+                .enabled_extension_names(&extensions)
+                .push_next(&mut robustness);
+        }
         // SAFETY: valid physical device and create info.
         let device = unsafe { instance.create_device(physical, &dinfo, None) }
             .map_err(vk_err(&format!("{}: vkCreateDevice", chosen.name)))?;

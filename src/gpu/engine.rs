@@ -413,6 +413,7 @@ impl GpuEngine {
             let v = shader::Variant {
                 textured,
                 float64: self.ctx.info.shader_float64,
+                robust_images: self.ctx.info.robust_image_access,
             };
             let k = Kernel::new(&self.ctx, v, entry, self.workgroup)?;
             self.kernels.push((key, k));

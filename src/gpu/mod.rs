@@ -52,8 +52,12 @@ mod tests {
     fn kernel_compiles() {
         use super::shader::{compile, Entry, Specialization, Variant};
         for textured in [false, true] {
-            for float64 in [false, true] {
-                let v = Variant { textured, float64 };
+            for (float64, robust_images) in [(false, false), (true, false), (true, true)] {
+                let v = Variant {
+                    textured,
+                    float64,
+                    robust_images,
+                };
                 for use_bvh in [false, true] {
                     for cutouts in [false, true] {
                         let spec = Specialization { use_bvh, cutouts };

@@ -3,8 +3,10 @@
 //! Bounds-check policy: `Restrict` for every access. The kernel only indexes arrays with
 //! indices the host has validated (BVH children, leaf ranges, material ids), so the clamp
 //! never fires on valid data; but if a corrupt upload slipped through, a clamped read keeps the
-//! device from faulting or reading another buffer — the cost (a `min` per access) was within
-//! run-to-run noise on lavapipe.
+//! device from faulting or reading another buffer. The exception: on a device with
+//! `robustImageAccess` (VK_EXT_image_robustness, which the engine then enables) image loads
+//! are left unchecked, since the device already returns a defined value for any coordinate;
+//! the clamp cost 5 % of a frame on lavapipe, which checks every image load itself.
 
 use std::collections::BTreeMap;
 
@@ -56,6 +58,9 @@ impl Entry {
 pub struct Variant {
     pub textured: bool,
     pub float64: bool,
+    /// The device bounds-checks image loads itself (`robustImageAccess`): no clamp in the
+    /// kernel for them.
+    pub robust_images: bool,
 }
 
 /// The whole kernel source of a variant.
@@ -74,6 +79,7 @@ pub fn parse() -> Result<(naga::Module, naga::valid::ModuleInfo)> {
     parse_variant(Variant {
         textured: true,
         float64: true,
+        robust_images: false,
     })
 }
 
@@ -205,7 +211,11 @@ pub fn compile(
     let policy = BoundsCheckPolicies {
         index: BoundsCheckPolicy::Restrict,
         buffer: BoundsCheckPolicy::Restrict,
-        image_load: BoundsCheckPolicy::Restrict,
+        image_load: if v.robust_images {
+            BoundsCheckPolicy::Unchecked
+        } else {
+            BoundsCheckPolicy::Restrict
+        },
         binding_array: BoundsCheckPolicy::Restrict,
     };
     let options = spv::Options {
