@@ -138,11 +138,11 @@ fn packet_hits_array(p: ptr<function, Packet>) {
 
 // The BVH walk, nearest child first, for the whole packet: a node is entered when any ray
 // enters its box (packet_slab). The walk alternates two loops (the "while-while" form of Aila
-// and Laine 2009): inner nodes until the packet holds leaves or is done, then those leaves'
-// triangles. llvmpipe runs every loop body at least once and while any lane needs it, so a leaf
+// and Laine 2009): inner nodes until the packet holds three visits' leaves (measured best
+// against one, two and four) or is done, then those leaves' triangles. llvmpipe runs every loop body at least once and while any lane needs it, so a leaf
 // loop nested in the node loop cost a triangle test for every node visit (93 % of the Crytek
 // Sponza's node visits reach no leaf) and the longest of the lanes' leaves at every step.
-// Both leaf children are tested in one loop: it costs the longer range, not both.
+// All pending leaves are tested in one loop: it costs the longest lane's total, not each range.
 fn packet_hits_bvh(p: ptr<function, Packet>) {
     var stack: array<u32, MAX_DEPTH>;
     var sp = 0u;
@@ -157,9 +157,13 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
         var n2 = 0u;
         var leaf3 = 0u;
         var n3 = 0u;
+        var leaf4 = 0u;
+        var n4 = 0u;
+        var leaf5 = 0u;
+        var n5 = 0u;
         var walked = false;
         loop {
-            if node == INVALID_INDEX || n2 + n3 > 0u {
+            if node == INVALID_INDEX || n4 + n5 > 0u {
                 walked = true;
                 break;
             }
@@ -204,11 +208,16 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
                 n0 = na;
                 leaf1 = lb;
                 n1 = nb;
-            } else {
+            } else if n2 + n3 == 0u {
                 leaf2 = la;
                 n2 = na;
                 leaf3 = lb;
                 n3 = nb;
+            } else {
+                leaf4 = la;
+                n4 = na;
+                leaf5 = lb;
+                n5 = nb;
             }
             // Push, pop and move on without branches: llvmpipe stores to a per-lane stack one
             // lane at a time, each under a test of its lane mask, so the old push in both
@@ -232,15 +241,21 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
         var k = 0u;
         let m1 = n0 + n1;
         let m2 = m1 + n2;
-        let total = m2 + n3;
+        let m3 = m2 + n3;
+        let m4 = m3 + n4;
+        let total = m4 + n5;
         for (; k < total; k++) {
-            var s = leaf3 + (k - m2);
+            var s = leaf5 + (k - m4);
             if k < n0 {
                 s = leaf0 + k;
             } else if k < m1 {
                 s = leaf1 + (k - n0);
             } else if k < m2 {
                 s = leaf2 + (k - m1);
+            } else if k < m3 {
+                s = leaf3 + (k - m2);
+            } else if k < m4 {
+                s = leaf4 + (k - m3);
             }
             packet_test(p, s, false);
         }
