@@ -11,6 +11,11 @@ use super::layout::{BvhNode, INVALID_INDEX};
 /// Deepest tree either engine can walk: the fixed traversal stack of the CPU and GPU engines.
 pub const MAX_DEPTH: usize = 64;
 
+/// Most triangles in a leaf (obvhs's presets allow 8): the same speed on the CPU engine and
+/// about 5 % faster on lavapipe, whose lanes each run a leaf loop as long as the longest lane's
+/// (Crytek Sponza, docs/design.md).
+pub const MAX_LEAF: u32 = 4;
+
 /// obvhs build presets, fastest build first.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BvhPreset {
@@ -40,14 +45,17 @@ impl BvhPreset {
         }
     }
 
+    /// obvhs's parameters of the preset, with leaves of at most [`MAX_LEAF`] triangles.
     fn params(self) -> BvhBuildParams {
-        match self {
+        let mut p = match self {
             BvhPreset::Fastest => BvhBuildParams::fastest_build(),
             BvhPreset::VeryFast => BvhBuildParams::very_fast_build(),
             BvhPreset::Fast => BvhBuildParams::fast_build(),
             BvhPreset::Medium => BvhBuildParams::medium_build(),
             BvhPreset::Slow => BvhBuildParams::slow_build(),
-        }
+        };
+        p.max_prims_per_leaf = p.max_prims_per_leaf.min(MAX_LEAF);
+        p
     }
 }
 
