@@ -78,27 +78,18 @@ fn dead_hit() -> Closest {
     return Closest(-1.0, INVALID_INDEX, 0u);
 }
 
-// The nearer of two slab entry distances, where -1 means missed.
-fn nearer(acc: f32, t: f32) -> f32 {
-    if t < 0.0 {
-        return acc;
-    }
-    return select(min1(acc, t), t, acc < 0.0);
-}
-
-fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
-    return slab(q.r.origin, q.inv, bmin, bmax, q.best.t);
+fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> u32 {
+    return bitcast<u32>(slab(q.r.origin, q.inv, bmin, bmax, q.best.t));
 }
 
 // The nearest entry distance into the box over the packet's rays, or -1 if no ray enters it
-// before its closest hit so far.
+// before its closest hit so far. One unsigned min per ray: an entry distance is +0 or
+// positive, whose bits order like the numbers, and the bits of -1 (0xbf800000) are above them
+// all.
 fn packet_slab(p: ptr<function, Packet>, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
-    var t = -1.0;
-    t = nearer(t, ray_slab((*p).a, bmin, bmax));
-    t = nearer(t, ray_slab((*p).b, bmin, bmax));
-    t = nearer(t, ray_slab((*p).c, bmin, bmax));
-    t = nearer(t, ray_slab((*p).d, bmin, bmax));
-    return t;
+    let ab = min(ray_slab((*p).a, bmin, bmax), ray_slab((*p).b, bmin, bmax));
+    let cd = min(ray_slab((*p).c, bmin, bmax), ray_slab((*p).d, bmin, bmax));
+    return bitcast<f32>(min(ab, cd));
 }
 
 fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Closest {
