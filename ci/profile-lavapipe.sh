@@ -9,7 +9,7 @@ export EYERAYS_SCENE_PATH=${EYERAYS_SCENE_PATH:-../shared/scenes}
 out=$(mktemp -d)
 bin=target/release/eyerays
 setarch -R perf record -F 2000 -o "$out/perf.data" \
-  "$bin" bench "$scene" --engine vulkan --no-textures --repeats 8 >"$out/bench.txt" 2>&1 &
+  "$bin" bench "$scene" --engine vulkan ${PROFILE_FLAGS:---no-textures} --repeats 8 >"$out/bench.txt" 2>&1 &
 sleep 1
 pid=$(pgrep -n -f "$bin bench")
 # Wait until the kernel runs (JIT code exists), then dump every anonymous r-xp mapping.

@@ -18,6 +18,17 @@ fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
     return 1.0;
 }
 
+// False when an alpha-masked material is cut out at this point: the ray passes through.
+fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
+    return color_passes(tri, base_color(tri, b));
+}
+
+// The alpha test of a hit whose base colour is `color`.
+fn color_passes(tri: GpuTriangle, color: vec4<f32>) -> bool {
+    let m = load_material(tri.material);
+    return m.alpha_mode != ALPHA_MASK || color.w >= m.alpha_cutoff;
+}
+
 // The surface point and frame that shading uses (SurfacePoint in src/shading.rs).
 struct SurfacePoint {
     position: vec3<f32>,
@@ -27,7 +38,8 @@ struct SurfacePoint {
     albedo: vec3<f32>,
 }
 
-fn surface_point(hit: Hit, dir: vec3<f32>) -> SurfacePoint {
+// `albedo`: the hit's base colour as the alpha test found it (ALPHA_CUTOUTS), else unused.
+fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
     let tri = load_triangle(hit.slot);
     let sh = load_shading(hit.slot);
     let b = hit.bary;
@@ -44,7 +56,11 @@ fn surface_point(hit: Hit, dir: vec3<f32>) -> SurfacePoint {
     if dot(n, dir) > 0.0 {
         n = -n;
     }
-    return SurfacePoint(p, n, base_color(tri, b).xyz);
+    var k = albedo;
+    if !ALPHA_CUTOUTS {
+        k = base_color(tri, b).xyz;
+    }
+    return SurfacePoint(p, n, k);
 }
 
 // The radiance light `l` sends back along the ray from surface point `s`.

@@ -74,15 +74,16 @@ fn sample_texture(image: u32, smp: u32, uv: vec2<f32>) -> vec4<f32> {
     let wt = (smp >> 2u) & 3u;
     let x = uv.x * f32(img.width);
     let y = uv.y * f32(img.height);
-    if (smp & 16u) == 0u {
-        return fetch_texel(img, wrap_texel(to_index(floor(x)), w, ws), wrap_texel(to_index(floor(y)), h, wt));
-    }
-    let fx = x - 0.5;
-    let fy = y - 0.5;
+    // Nearest is the bilinear blend with weights (1, 0) on texel floor(x): the same bits as
+    // fetching that texel alone (t * 1 + u * 0 = t for the finite, non-negative texels), in one
+    // code path instead of two that llvmpipe would both run.
+    let bilinear = (smp & 16u) != 0u;
+    let fx = select(x, x - 0.5, bilinear);
+    let fy = select(y, y - 0.5, bilinear);
     let x0f = floor(fx);
     let y0f = floor(fy);
-    let tx = fx - x0f;
-    let ty = fy - y0f;
+    let tx = select(0.0, fx - x0f, bilinear);
+    let ty = select(0.0, fy - y0f, bilinear);
     let x0 = to_index(x0f);
     let y0 = to_index(y0f);
     let xa = wrap_texel(x0, w, ws);
@@ -106,10 +107,4 @@ fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
         m.uv_row1.x * p.x + m.uv_row1.y * p.y + m.uv_row1.z,
     );
     return m.base_color * sample_texture(m.texture, m.sampler_bits, uv);
-}
-
-// False when an alpha-masked material is cut out at this point: the ray passes through.
-fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
-    let m = load_material(tri.material);
-    return m.alpha_mode != ALPHA_MASK || base_color(tri, b).w >= m.alpha_cutoff;
 }

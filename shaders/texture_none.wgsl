@@ -4,8 +4,3 @@
 fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
     return load_material(tri.material).base_color;
 }
-
-fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
-    let m = load_material(tri.material);
-    return m.alpha_mode != ALPHA_MASK || m.base_color.w >= m.alpha_cutoff;
-}
