@@ -2,7 +2,8 @@
 # Where lavapipe spends the Vulkan engine's time: samples the untextured Crytek Sponza benchmark
 # with `perf record`, dumps llvmpipe's JIT code (anonymous executable mappings) from the same
 # process with gdb, and splits the JIT samples by function. Needs perf (linux-perf), gdb,
-# binutils and a release build. Usage: ci/profile-lavapipe.sh [scene.toml]
+# binutils and a release build. Usage: ci/profile-lavapipe.sh [scene.toml]; PROFILE_FLAGS=" "
+# times the textured scene (default --no-textures).
 set -euo pipefail
 scene=${1:-scenes/crytek-sponza.toml}
 export EYERAYS_SCENE_PATH=${EYERAYS_SCENE_PATH:-../shared/scenes}
@@ -59,6 +60,18 @@ s, a, b = max(funcs, key=lambda f: f[0])
 s = s or 1
 moves = sum(ips.get(x, 0) for x, i in b if i.split()[:1] and i.split()[0].lstrip("v").startswith("mov"))
 print(f"kernel body: {100 * moves / s:.1f} % of its samples on mov instructions")
+# Loops: each backward jump in the body closes one; innermost first by size. The shares say
+# where the walk's time goes (node loop, leaf loop, alpha-retrace loop around them).
+loops = []
+for x, i in b:
+    m = re.match(r"j\w+\s+0x([0-9a-f]+)", i)
+    if m and a <= int(m.group(1), 16) < x:
+        lo = int(m.group(1), 16)
+        inside = [(y, j) for y, j in b if lo <= y <= x]
+        loops.append((sum(ips.get(y, 0) for y, _ in inside), len(inside), lo))
+print("loops in the kernel body (share of its samples, instructions per iteration, start):")
+for w, n, lo in sorted(loops, reverse=True)[:6]:
+    print(f"  {100 * w / s:5.1f} %  {n:6d}  {lo:#x}")
 windows = sorted(((sum(ips.get(x, 0) for x, _ in b[k:k + 100]), k) for k in range(0, len(b), 100)), reverse=True)
 for w, k in windows[:3]:
     print(f"  {100 * w / s:5.1f} %  stretch at {b[k][0]:#x} (disassembly in jit.asm)")

@@ -134,10 +134,11 @@ fn packet_hits_array(p: ptr<function, Packet>) {
 // The BVH walk, nearest child first, for the whole packet: a node is entered when any ray
 // enters its box (packet_slab). The walk alternates two loops (the "while-while" form of Aila
 // and Laine 2009): inner nodes until the packet holds three visits' leaves (measured best
-// against one, two and four) or is done, then those leaves' triangles. llvmpipe runs every loop body at least once and while any lane needs it, so a leaf
-// loop nested in the node loop cost a triangle test for every node visit (93 % of the Crytek
-// Sponza's node visits reach no leaf) and the longest of the lanes' leaves at every step.
-// All pending leaves are tested in one loop: it costs the longest lane's total, not each range.
+// against one, two and four) or is done, then those leaves' triangles. llvmpipe runs every
+// loop body at least once and while any lane needs it, so a leaf loop nested in the node loop
+// cost a triangle test for every node visit (93 % of the Crytek Sponza's node visits reach no
+// leaf) and the longest of the lanes' leaves at every step. All pending leaves are tested in
+// one loop: it costs the longest lane's total, not each range's.
 fn packet_hits_bvh(p: ptr<function, Packet>) {
     var stack: array<u32, MAX_DEPTH>;
     var sp = 0u;
