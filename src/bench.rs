@@ -252,6 +252,14 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// (median, min, max, count) of the per-repeat ratios `num[i] / den[i]` of back-to-back runs.
+fn paired_ratios(num: &[f64], den: &[f64]) -> (f64, f64, f64, usize) {
+    let mut ratios: Vec<f64> = num.iter().zip(den).map(|(a, b)| a / b).collect();
+    let lo = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = ratios.iter().cloned().fold(0.0, f64::max);
+    (median(&mut ratios), lo, hi, ratios.len())
+}
+
 /// Speed-up of each thread count over one thread: the median of the per-repeat ratios of
 /// back-to-back renders (min and max beside it).
 fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>]) {
@@ -259,25 +267,17 @@ fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>
         return;
     };
     for (k, &t) in threads.iter().enumerate().filter(|&(_, &t)| t != 1) {
-        let mut ratios: Vec<f64> = times[one]
-            .iter()
-            .zip(&times[k])
-            .map(|(a, b)| a / b)
-            .collect();
-        let lo = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = ratios.iter().cloned().fold(0.0, f64::max);
-        let med = median(&mut ratios);
+        let (med, lo, hi, pairs) = paired_ratios(&times[one], &times[k]);
         if json {
             println!(
                 "{}",
                 serde_json::json!({"accel": accel.name(), "threads": t, "speedup_over_1_thread_median": med,
-                    "speedup_min": lo, "speedup_max": hi, "pairs": ratios.len()})
+                    "speedup_min": lo, "speedup_max": hi, "pairs": pairs})
             );
         } else {
             println!(
-                "{t}-thread speed-up over 1 thread ({}): {med:.2}× (median of {} interleaved pairs; {lo:.2}–{hi:.2}×)",
+                "{t}-thread speed-up over 1 thread ({}): {med:.2}× (median of {pairs} interleaved pairs; {lo:.2}–{hi:.2}×)",
                 accel.name(),
-                ratios.len()
             );
         }
     }
@@ -294,27 +294,19 @@ fn print_engine_ratios(
 ) {
     for (k, &t) in threads.iter().enumerate() {
         // Equal work per render: throughput ratio = CPU time / GPU time.
-        let mut ratios: Vec<f64> = cpu_times[k]
-            .iter()
-            .zip(gpu_times)
-            .map(|(c, g)| c / g)
-            .collect();
-        let lo = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = ratios.iter().cloned().fold(0.0, f64::max);
-        let med = median(&mut ratios);
+        let (med, lo, hi, pairs) = paired_ratios(&cpu_times[k], gpu_times);
         if json {
             println!(
                 "{}",
                 serde_json::json!({"accel": accel.name(), "threads": t,
                     "vulkan_over_cpu_throughput_median": med, "ratio_min": lo, "ratio_max": hi,
-                    "pairs": ratios.len()})
+                    "pairs": pairs})
             );
         } else {
             println!(
-                "vulkan / cpu on {t} thread{} ({}): {med:.2}× the throughput (median of {} interleaved pairs; {lo:.2}–{hi:.2}×)",
+                "vulkan / cpu on {t} thread{} ({}): {med:.2}× the throughput (median of {pairs} interleaved pairs; {lo:.2}–{hi:.2}×)",
                 if t == 1 { "" } else { "s" },
                 accel.name(),
-                ratios.len()
             );
         }
     }
