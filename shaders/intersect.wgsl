@@ -166,13 +166,13 @@ fn no_hit() -> Hit {
     return Hit(false, F32_MAX, INVALID_INDEX, 0u, vec3<f32>(0.0));
 }
 
-// The full record of a search's closest hit: its barycentrics from the same triangle test on
-// the same ray, so the same bits as during the search.
-fn hit_record(r: ShearedRay, c: Closest) -> Hit {
+// The full record of a search's closest hit `c`, whose triangle is `tri` (the caller loads it
+// once for this and the alpha test): its barycentrics from the same triangle test on the same
+// ray, so the same bits as during the search.
+fn hit_record(r: ShearedRay, c: Closest, tri: GpuTriangle) -> Hit {
     if c.prim == INVALID_INDEX {
         return no_hit();
     }
-    let tri = load_triangle(c.slot);
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, F32_MAX);
     return Hit(true, c.t, c.prim, c.slot, h.bary);
 }

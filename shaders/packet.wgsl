@@ -308,12 +308,12 @@ fn start_hit(q: PacketRay) -> Closest {
 fn settle(q: PacketRay) -> PacketRay {
     var r = q;
     if q.todo {
-        let h = hit_record(q.r, q.best);
+        let tri = load_triangle(q.best.slot);
+        let h = hit_record(q.r, q.best, tri);
         // With cut-outs, the base colour of the alpha test is kept to shade the hit with.
         var color = vec4<f32>(0.0);
         var passes = true;
         if ALPHA_CUTOUTS && h.found {
-            let tri = load_triangle(h.slot);
             color = base_color(tri, h.bary);
             passes = color_passes(tri, color);
         }

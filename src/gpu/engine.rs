@@ -611,7 +611,8 @@ impl GpuEngine {
         Ok(())
     }
 
-    /// Points every binding of `kernel` at the scene buffer or one of `extra` of that name.
+    /// Points every binding of `kernel` at the scene's row image or the buffer of `extra` of
+    /// that name.
     fn write_descriptors(&self, kernel: &Kernel, extra: &[(&str, &Buffer)]) {
         let scene = self.scene.as_ref().expect("scene set");
         let all: Vec<(&str, &Buffer)> = extra
