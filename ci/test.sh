@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# The full test suite. Vulkan tests run on lavapipe and fail (never skip) without it.
+# The full test suite: formatting, lints, docs, then every test. Vulkan tests run on lavapipe
+# and fail (never skip) without it. Tests build in the release profile, so they reuse the
+# artifacts of `cargo build --release` / `cargo run --release`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export EYERAYS_SCENE_PATH="${EYERAYS_SCENE_PATH:-$(cd .. && pwd)/shared/scenes}"
@@ -11,5 +13,8 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd*.json >/dev/null 2>&1; then
   echo "ci/test.sh: lavapipe (mesa-vulkan-drivers) is not installed; run ci/install-deps.sh" >&2
   exit 1
 fi
+cargo fmt --check
+cargo clippy --locked --all-targets -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps
 # The Vulkan tests pick lavapipe by name (EYERAYS_TEST_DEVICE overrides) and fail without it.
-cargo test --locked -- --test-threads=2
+cargo test --release --locked -- --test-threads=2

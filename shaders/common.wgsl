@@ -92,6 +92,14 @@ struct Params {
 // Width in texels of the row images: the smallest maxImageDimension2D Vulkan allows.
 const ROW_IMAGE_WIDTH: u32 = 4096u;
 
+// 16-byte rows of each record (the size of its Rust twin in src/layout.rs over 16; checked by
+// tests/suite/layout.rs).
+const NODE_ROWS: u32 = 4u;
+const TRIANGLE_ROWS: u32 = 3u;
+const SHADING_ROWS: u32 = 3u;
+const MATERIAL_ROWS: u32 = 4u;
+const LIGHT_ROWS: u32 = 3u;
+
 fn row_texel(img: texture_storage_2d<rgba32uint, read>, record: u32, rows: u32, row: u32) -> vec4<u32> {
     let per_line = ROW_IMAGE_WIDTH / rows;
     let x = (record % per_line) * rows + row;
@@ -99,10 +107,10 @@ fn row_texel(img: texture_storage_2d<rgba32uint, read>, record: u32, rows: u32, 
 }
 
 fn load_node(i: u32) -> BvhNode {
-    let r0 = row_texel(node_rows, i, 4u, 0u);
-    let r1 = row_texel(node_rows, i, 4u, 1u);
-    let r2 = row_texel(node_rows, i, 4u, 2u);
-    let r3 = row_texel(node_rows, i, 4u, 3u);
+    let r0 = row_texel(node_rows, i, NODE_ROWS, 0u);
+    let r1 = row_texel(node_rows, i, NODE_ROWS, 1u);
+    let r2 = row_texel(node_rows, i, NODE_ROWS, 2u);
+    let r3 = row_texel(node_rows, i, NODE_ROWS, 3u);
     return BvhNode(
         bitcast<vec3<f32>>(r0.xyz), r0.w,
         bitcast<vec3<f32>>(r1.xyz), r1.w,
@@ -112,9 +120,9 @@ fn load_node(i: u32) -> BvhNode {
 }
 
 fn load_triangle(i: u32) -> GpuTriangle {
-    let r0 = row_texel(triangle_rows, i, 3u, 0u);
-    let r1 = row_texel(triangle_rows, i, 3u, 1u);
-    let r2 = row_texel(triangle_rows, i, 3u, 2u);
+    let r0 = row_texel(triangle_rows, i, TRIANGLE_ROWS, 0u);
+    let r1 = row_texel(triangle_rows, i, TRIANGLE_ROWS, 1u);
+    let r2 = row_texel(triangle_rows, i, TRIANGLE_ROWS, 2u);
     return GpuTriangle(
         bitcast<vec3<f32>>(r0.xyz), r0.w,
         bitcast<vec3<f32>>(r1.xyz), r1.w,
@@ -123,9 +131,9 @@ fn load_triangle(i: u32) -> GpuTriangle {
 }
 
 fn load_shading(i: u32) -> GpuShading {
-    let r0 = row_texel(shading_rows, i, 3u, 0u);
-    let r1 = row_texel(shading_rows, i, 3u, 1u);
-    let r2 = row_texel(shading_rows, i, 3u, 2u);
+    let r0 = row_texel(shading_rows, i, SHADING_ROWS, 0u);
+    let r1 = row_texel(shading_rows, i, SHADING_ROWS, 1u);
+    let r2 = row_texel(shading_rows, i, SHADING_ROWS, 2u);
     return GpuShading(
         bitcast<vec3<f32>>(r0.xyz), r0.w,
         bitcast<vec3<f32>>(r1.xyz), r1.w,
@@ -134,10 +142,10 @@ fn load_shading(i: u32) -> GpuShading {
 }
 
 fn load_material(i: u32) -> GpuMaterial {
-    let r0 = row_texel(material_rows, i, 4u, 0u);
-    let r1 = row_texel(material_rows, i, 4u, 1u);
-    let r2 = row_texel(material_rows, i, 4u, 2u);
-    let r3 = row_texel(material_rows, i, 4u, 3u);
+    let r0 = row_texel(material_rows, i, MATERIAL_ROWS, 0u);
+    let r1 = row_texel(material_rows, i, MATERIAL_ROWS, 1u);
+    let r2 = row_texel(material_rows, i, MATERIAL_ROWS, 2u);
+    let r3 = row_texel(material_rows, i, MATERIAL_ROWS, 3u);
     return GpuMaterial(
         bitcast<vec4<f32>>(r0),
         bitcast<f32>(r1.x), r1.y, r1.z, r1.w,
@@ -147,9 +155,9 @@ fn load_material(i: u32) -> GpuMaterial {
 }
 
 fn load_light(i: u32) -> GpuLight {
-    let r0 = row_texel(light_rows, i, 3u, 0u);
-    let r1 = row_texel(light_rows, i, 3u, 1u);
-    let r2 = row_texel(light_rows, i, 3u, 2u);
+    let r0 = row_texel(light_rows, i, LIGHT_ROWS, 0u);
+    let r1 = row_texel(light_rows, i, LIGHT_ROWS, 1u);
+    let r2 = row_texel(light_rows, i, LIGHT_ROWS, 2u);
     return GpuLight(
         bitcast<vec3<f32>>(r0.xyz), r0.w,
         bitcast<vec3<f32>>(r1.xyz), bitcast<f32>(r1.w),

@@ -7,7 +7,7 @@
 
 use glam::Vec3;
 
-use crate::scene::Bounds;
+use crate::geometry::Bounds;
 
 /// A ray with origin and unit direction.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -7,6 +7,46 @@ use glam::Vec3;
 
 use crate::error::{Error, Result};
 
+/// The image formats eyerays writes, chosen by the file's extension: the one list of them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutputFormat {
+    /// 8-bit sRGB, clamped to [0, 1].
+    Png,
+    /// Linear f32 RGB (OpenEXR).
+    Exr,
+}
+
+impl OutputFormat {
+    /// Every format with its extension (lower case).
+    pub const ALL: [(OutputFormat, &'static str); 2] =
+        [(OutputFormat::Png, "png"), (OutputFormat::Exr, "exr")];
+
+    /// The format of `path` by its extension (any case), or an error naming the file.
+    pub fn from_path(path: &Path) -> Result<OutputFormat> {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        Self::ALL
+            .iter()
+            .find(|(_, e)| ext.eq_ignore_ascii_case(e))
+            .map(|(f, _)| *f)
+            .ok_or_else(|| Error::Image {
+                path: path.to_path_buf(),
+                message: format!(
+                    "unknown output format (expected {})",
+                    Self::ALL
+                        .iter()
+                        .map(|(_, e)| format!(".{e}"))
+                        .collect::<Vec<_>>()
+                        .join(" or ")
+                ),
+            })
+    }
+
+    /// Whether the format stores linear radiance (else sRGB-encoded 8-bit).
+    pub fn is_linear(self) -> bool {
+        self == OutputFormat::Exr
+    }
+}
+
 /// Linear RGB radiance per pixel, row-major, row 0 at the top.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RadianceImage {
@@ -45,40 +85,62 @@ impl RadianceImage {
     /// Writes PNG or EXR by the file's extension, through a temporary file renamed into place,
     /// so a failed write never leaves a partial file and never clobbers an existing one.
     pub fn save(&self, path: &Path) -> Result<()> {
-        let ext = path
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(|e| e.to_ascii_lowercase());
-        let format = match ext.as_deref() {
-            Some("png") => image::ImageFormat::Png,
-            Some("exr") => image::ImageFormat::OpenExr,
-            _ => {
-                return Err(Error::Image {
-                    path: path.to_path_buf(),
-                    message: "unknown output format (expected .png or .exr)".into(),
-                })
-            }
-        };
+        let format = OutputFormat::from_path(path)?;
         let mut bytes = std::io::Cursor::new(Vec::new());
+        let (w, h) = (self.width, self.height);
         let encoded = match format {
-            image::ImageFormat::Png => {
-                image::RgbImage::from_raw(self.width, self.height, self.to_srgb8())
+            OutputFormat::Png => image::RgbImage::from_raw(w, h, self.to_srgb8())
+                .expect("buffer matches size")
+                .write_to(&mut bytes, image::ImageFormat::Png),
+            OutputFormat::Exr => {
+                let data = self.pixels.iter().flat_map(|p| p.to_array()).collect();
+                image::Rgb32FImage::from_raw(w, h, data)
                     .expect("buffer matches size")
-                    .write_to(&mut bytes, format)
+                    .write_to(&mut bytes, image::ImageFormat::OpenExr)
             }
-            _ => image::Rgb32FImage::from_raw(
-                self.width,
-                self.height,
-                self.pixels.iter().flat_map(|p| p.to_array()).collect(),
-            )
-            .expect("buffer matches size")
-            .write_to(&mut bytes, format),
         };
         encoded.map_err(|e| Error::Image {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
         write_atomic(path, bytes.get_ref())
+    }
+
+    /// Reads a PNG (sRGB-encoded, decoded to linear) or an EXR (linear) written by [`save`]
+    /// or any other tool, so images of both kinds compare alike.
+    ///
+    /// [`save`]: RadianceImage::save
+    pub fn read(path: &Path) -> Result<RadianceImage> {
+        let format = OutputFormat::from_path(path)?;
+        let img = image::open(path).map_err(|e| Error::Image {
+            path: path.to_path_buf(),
+            message: format!("cannot read image: {e}"),
+        })?;
+        let rgb = img.to_rgb32f();
+        let decode = |c: f32| {
+            if format.is_linear() {
+                c
+            } else {
+                srgb_to_linear(c)
+            }
+        };
+        Ok(RadianceImage {
+            width: rgb.width(),
+            height: rgb.height(),
+            pixels: rgb
+                .pixels()
+                .map(|p| Vec3::new(decode(p.0[0]), decode(p.0[1]), decode(p.0[2])))
+                .collect(),
+        })
+    }
+}
+
+/// The inverse sRGB transfer function of one encoded channel in [0, 1].
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
     }
 }
 

@@ -10,12 +10,11 @@
 use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
-use crate::accel::layout::{
-    GpuTriangle, ALPHA_MASK, INVALID_INDEX, LIGHT_HARD_SPOT, LIGHT_SMOOTH_SPOT,
-};
-use crate::accel::SceneGeometry;
 use crate::camera::Camera;
 use crate::image::RadianceImage;
+use crate::layout::{GpuTriangle, ALPHA_MASK, INVALID_INDEX};
+use crate::packed::PackedScene;
+use crate::shading::LightModel;
 
 /// A hit in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,7 +92,7 @@ fn better(h: (f64, u32), best: &Option<Hit64>) -> bool {
     }
 }
 
-fn consider(geom: &SceneGeometry, r: &Sheared, slot: usize, best: &mut Option<Hit64>) {
+fn consider(geom: &PackedScene, r: &Sheared, slot: usize, best: &mut Option<Hit64>) {
     let tri = &geom.triangles[slot];
     let t_max = best.map_or(f64::MAX, |b| b.t);
     if let Some((t, bary)) = intersect(r, tri, t_max) {
@@ -109,7 +108,7 @@ fn consider(geom: &SceneGeometry, r: &Sheared, slot: usize, best: &mut Option<Hi
 }
 
 /// The closest hit by testing every triangle, in f64.
-pub fn closest_hit_exhaustive(geom: &SceneGeometry, o: DVec3, d: DVec3) -> Option<Hit64> {
+pub fn closest_hit_exhaustive(geom: &PackedScene, o: DVec3, d: DVec3) -> Option<Hit64> {
     let r = shear(o, d);
     let mut best = None;
     for slot in 0..geom.triangles.len() {
@@ -119,7 +118,7 @@ pub fn closest_hit_exhaustive(geom: &SceneGeometry, o: DVec3, d: DVec3) -> Optio
 }
 
 /// The closest hit, the BVH culling conservatively; equal to [`closest_hit_exhaustive`].
-pub fn closest_hit(geom: &SceneGeometry, o: DVec3, d: DVec3) -> Option<Hit64> {
+pub fn closest_hit(geom: &PackedScene, o: DVec3, d: DVec3) -> Option<Hit64> {
     let r = shear(o, d);
     let inv = d.map(|c| {
         if c == 0.0 {
@@ -168,10 +167,10 @@ pub fn closest_hit(geom: &SceneGeometry, o: DVec3, d: DVec3) -> Option<Hit64> {
     best
 }
 
-fn texel(geom: &SceneGeometry, image: u32, x: i32, y: i32) -> DVec4 {
-    let img = &geom.images[image as usize];
-    let t = geom.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
-    let lut = &geom.srgb_lut;
+fn texel(geom: &PackedScene, image: u32, x: i32, y: i32) -> DVec4 {
+    let img = &geom.textures.images[image as usize];
+    let t = geom.textures.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
+    let lut = &geom.textures.srgb_lut;
     DVec4::new(
         lut[(t & 0xff) as usize] as f64,
         lut[((t >> 8) & 0xff) as usize] as f64,
@@ -180,8 +179,8 @@ fn texel(geom: &SceneGeometry, image: u32, x: i32, y: i32) -> DVec4 {
     )
 }
 
-fn sample(geom: &SceneGeometry, image: u32, sampler: u32, uv: DVec2) -> DVec4 {
-    let img = &geom.images[image as usize];
+fn sample(geom: &PackedScene, image: u32, sampler: u32, uv: DVec2) -> DVec4 {
+    let img = &geom.textures.images[image as usize];
     let (w, h) = (img.width as i32, img.height as i32);
     let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
     let idx = |v: f64| {
@@ -211,7 +210,7 @@ fn sample(geom: &SceneGeometry, image: u32, sampler: u32, uv: DVec2) -> DVec4 {
     top * (1.0 - ty) + bottom * ty
 }
 
-fn base_color(geom: &SceneGeometry, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
+fn base_color(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
     let m = &geom.materials[tri.material as usize];
     let factor = DVec4::from(m.base_color.map(f64::from));
     if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
@@ -229,13 +228,13 @@ fn base_color(geom: &SceneGeometry, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
     factor * sample(geom, m.texture, m.sampler_bits, uv)
 }
 
-fn alpha_passes(geom: &SceneGeometry, tri: &GpuTriangle, b: [f64; 3]) -> bool {
+fn alpha_passes(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> bool {
     let m = &geom.materials[tri.material as usize];
     m.alpha_mode != ALPHA_MASK || base_color(geom, tri, b).w >= m.alpha_cutoff as f64
 }
 
 /// Direct radiance at a hit, in f64.
-pub fn shade(geom: &SceneGeometry, h: &Hit64, dir: DVec3) -> DVec3 {
+pub fn shade(geom: &PackedScene, h: &Hit64, dir: DVec3) -> DVec3 {
     let tri = &geom.triangles[h.slot as usize];
     let sh = &geom.shading[h.slot as usize];
     let [b0, b1, b2] = h.bary;
@@ -257,37 +256,16 @@ pub fn shade(geom: &SceneGeometry, h: &Hit64, dir: DVec3) -> DVec3 {
         n = -n;
     }
     let k = base_color(geom, tri, h.bary).truncate();
-    let mut sum = DVec3::ZERO;
-    for l in &geom.lights {
-        let lv = v(l.position) - p;
-        let d2 = lv.length_squared();
-        if !(d2 > 0.0 && d2.is_finite()) {
-            continue;
-        }
-        let wi = lv / d2.sqrt();
-        let cos = wi.dot(n).max(0.0);
-        if cos <= 0.0 {
-            continue;
-        }
-        let cd = (-wi).dot(v(l.direction));
-        let spot = match l.kind {
-            LIGHT_HARD_SPOT => (cd >= l.cos_outer as f64) as u8 as f64,
-            LIGHT_SMOOTH_SPOT => {
-                let scale = 1.0 / (l.cos_inner as f64 - l.cos_outer as f64).max(0.001);
-                let a = ((cd - l.cos_outer as f64) * scale).clamp(0.0, 1.0);
-                a * a
-            }
-            _ => 1.0,
-        };
-        sum += v(l.power) * (cos * spot / (4.0 * std::f64::consts::PI * d2)) * k
-            / std::f64::consts::PI;
-    }
-    sum
+    // The engines' light model, in f64.
+    geom.lights.iter().fold(DVec3::ZERO, |sum, l| {
+        let term = LightModel::<f64>::new(l).term(p.to_array(), n.to_array(), k.to_array());
+        sum + DVec3::from(term)
+    })
 }
 
 /// Renders `spp_side`² stratified samples per pixel (1: the pixel centre) in f64 on `threads`.
 pub fn render(
-    geom: &SceneGeometry,
+    geom: &PackedScene,
     camera: &Camera,
     width: u32,
     height: u32,

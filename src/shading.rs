@@ -3,17 +3,186 @@
 //!
 //! n is the interpolated shading normal, flipped to face the ray origin when it faces away, so
 //! both sides of a surface are lit alike (eyerays does not cull back faces). Spot lights multiply
-//! by their cone factor. The WGSL twin of this file is `shaders/shade.wgsl`.
+//! by their cone factor.
+//!
+//! This is the one light model: [`pack_light`] turns a scene light into its [`GpuLight`] record
+//! and [`LightModel`] evaluates that record, generic over the precision, so the scalar CPU path,
+//! the packet path (`cpu/packet_shade.rs`, lane by lane) and the f64 reference (`reference.rs`)
+//! all run this code. Its WGSL twin is `shaders/shade.wgsl`. A new light kind: its variant in
+//! `scene::LightKind`, its code in `layout.rs` and `shaders/common.wgsl`, its packing and term
+//! here, and its term in `shaders/shade.wgsl` (and the loaders that read it).
 
-use std::f32::consts::{FRAC_1_PI, PI};
+use std::ops::{Add, Div, Mul, Neg, Sub};
 
 use glam::Vec3;
 
-use crate::accel::layout::{GpuLight, LIGHT_HARD_SPOT, LIGHT_SMOOTH_SPOT};
-use crate::accel::{Hit, SceneGeometry};
+use crate::accel::Hit;
 use crate::camera::Ray;
+use crate::layout::{self, GpuLight, LIGHT_HARD_SPOT, LIGHT_SMOOTH_SPOT};
+use crate::packed::PackedScene;
+use crate::scene::{Light, LightKind};
 
-const FOUR_PI: f32 = 4.0 * PI;
+/// The arithmetic the light model needs: f32 for the engines, f64 for the reference.
+pub trait Real:
+    Copy
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    const ZERO: Self;
+    const ONE: Self;
+    const FOUR_PI: Self;
+    const FRAC_1_PI: Self;
+    fn of(x: f32) -> Self;
+    fn sqrt(self) -> Self;
+    /// IEEE maximum: a NaN operand gives the other.
+    fn max(self, other: Self) -> Self;
+    fn clamp(self, lo: Self, hi: Self) -> Self;
+    fn is_finite(self) -> bool;
+}
+
+macro_rules! real {
+    ($t:ident) => {
+        impl Real for $t {
+            const ZERO: $t = 0.0;
+            const ONE: $t = 1.0;
+            const FOUR_PI: $t = 4.0 * std::$t::consts::PI;
+            const FRAC_1_PI: $t = std::$t::consts::FRAC_1_PI;
+            #[inline(always)]
+            fn of(x: f32) -> $t {
+                x as $t
+            }
+            #[inline(always)]
+            fn sqrt(self) -> $t {
+                $t::sqrt(self)
+            }
+            #[inline(always)]
+            fn max(self, other: $t) -> $t {
+                $t::max(self, other)
+            }
+            #[inline(always)]
+            fn clamp(self, lo: $t, hi: $t) -> $t {
+                $t::clamp(self, lo, hi)
+            }
+            #[inline(always)]
+            fn is_finite(self) -> bool {
+                $t::is_finite(self)
+            }
+        }
+    };
+}
+real!(f32);
+real!(f64);
+
+#[inline(always)]
+fn dot<R: Real>(a: [R; 3], b: [R; 3]) -> R {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The record of a scene light that the engines read (the GPU as it is).
+pub fn pack_light(l: &Light) -> GpuLight {
+    let (kind, direction, cos_outer, cos_inner) = match l.kind {
+        LightKind::Point => (layout::LIGHT_POINT, Vec3::Z, -1.0, -1.0),
+        LightKind::HardSpot {
+            direction,
+            half_angle,
+        } => {
+            let c = half_angle.cos();
+            (layout::LIGHT_HARD_SPOT, direction, c, c)
+        }
+        LightKind::SmoothSpot {
+            direction,
+            inner,
+            outer,
+        } => (
+            layout::LIGHT_SMOOTH_SPOT,
+            direction,
+            outer.cos(),
+            inner.cos(),
+        ),
+    };
+    GpuLight {
+        position: l.position.into(),
+        kind,
+        power: l.power.into(),
+        cos_outer,
+        direction: direction.into(),
+        cos_inner,
+    }
+}
+
+/// A [`GpuLight`] with its constants decoded once, in precision `R`.
+#[derive(Clone, Copy, Debug)]
+pub struct LightModel<R> {
+    kind: u32,
+    position: [R; 3],
+    direction: [R; 3],
+    power: [R; 3],
+    cos_outer: R,
+    /// The glTF smooth cone's falloff, a(cos) = clamp(cos · scale + offset, 0, 1).
+    smooth_scale: R,
+    smooth_offset: R,
+}
+
+impl<R: Real> LightModel<R> {
+    pub fn new(l: &GpuLight) -> Self {
+        let v = |a: [f32; 3]| a.map(R::of);
+        let (co, ci) = (R::of(l.cos_outer), R::of(l.cos_inner));
+        let smooth_scale = R::ONE / (ci - co).max(R::of(0.001));
+        LightModel {
+            kind: l.kind,
+            position: v(l.position),
+            direction: v(l.direction),
+            power: v(l.power),
+            cos_outer: co,
+            smooth_scale,
+            smooth_offset: -co * smooth_scale,
+        }
+    }
+
+    /// The cone factor toward unit direction `to_point` (from the light).
+    #[inline(always)]
+    pub fn cone(&self, to_point: [R; 3]) -> R {
+        let cd = dot(to_point, self.direction);
+        match self.kind {
+            LIGHT_HARD_SPOT => {
+                if cd >= self.cos_outer {
+                    R::ONE
+                } else {
+                    R::ZERO
+                }
+            }
+            LIGHT_SMOOTH_SPOT => {
+                // glTF KHR_lights_punctual falloff.
+                let a = (cd * self.smooth_scale + self.smooth_offset).clamp(R::ZERO, R::ONE);
+                a * a
+            }
+            _ => R::ONE,
+        }
+    }
+
+    /// The radiance this light sends back from a point at `position` with unit `normal`
+    /// (facing the viewer) and reflectance `albedo`: Φ / (4π d²) · cone · max(0, ω_i·n) · k/π.
+    /// Zero where it does not reach (behind the surface, or a light at the point or at
+    /// infinity, which would give NaN). Branch-free but for the light kind, so lanes vectorise.
+    #[inline(always)]
+    pub fn term(&self, position: [R; 3], normal: [R; 3], albedo: [R; 3]) -> [R; 3] {
+        let p = self.position;
+        let l = [p[0] - position[0], p[1] - position[1], p[2] - position[2]];
+        let d2 = dot(l, l);
+        let valid = d2 > R::ZERO && d2.is_finite();
+        let d = d2.sqrt();
+        let wi = [l[0] / d, l[1] / d, l[2] / d];
+        let cos = dot(wi, normal).max(R::ZERO);
+        let lit = valid && cos > R::ZERO;
+        let scale = cos * self.cone([-wi[0], -wi[1], -wi[2]]) / (R::FOUR_PI * d2);
+        let term = |c: usize| (self.power[c] * scale) * (albedo[c] * R::FRAC_1_PI);
+        [0, 1, 2].map(|c| if lit { term(c) } else { R::ZERO })
+    }
+}
 
 /// The surface point and frame that shading uses.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -26,7 +195,7 @@ pub struct SurfacePoint {
 }
 
 /// Interpolates position, normal and reflectance at a hit.
-pub fn surface_point(geom: &SceneGeometry, hit: &Hit, ray: &Ray) -> SurfacePoint {
+pub fn surface_point(geom: &PackedScene, hit: &Hit, ray: &Ray) -> SurfacePoint {
     let slot = hit.slot as usize;
     let tri = &geom.triangles[slot];
     let sh = &geom.shading[slot];
@@ -53,55 +222,24 @@ pub fn surface_point(geom: &SceneGeometry, hit: &Hit, ray: &Ray) -> SurfacePoint
     SurfacePoint {
         position,
         normal: n,
-        albedo: crate::texture::base_color(geom, tri, hit.bary).truncate(),
-    }
-}
-
-/// The cone factor of a light toward direction `to_point` (unit, from the light).
-#[inline]
-pub fn spot_factor(light: &GpuLight, to_point: Vec3) -> f32 {
-    let cd = to_point.dot(Vec3::from(light.direction));
-    match light.kind {
-        LIGHT_HARD_SPOT => {
-            if cd >= light.cos_outer {
-                1.0
-            } else {
-                0.0
-            }
-        }
-        LIGHT_SMOOTH_SPOT => {
-            // glTF KHR_lights_punctual falloff.
-            let scale = 1.0 / (light.cos_inner - light.cos_outer).max(0.001);
-            let offset = -light.cos_outer * scale;
-            let a = (cd * scale + offset).clamp(0.0, 1.0);
-            a * a
-        }
-        _ => 1.0,
+        albedo: geom.base_color(tri, hit.bary).truncate(),
     }
 }
 
 /// The radiance one light sends back along the ray from surface point `s`.
 #[inline]
 pub fn light_term(light: &GpuLight, s: &SurfacePoint) -> Vec3 {
-    let l = Vec3::from(light.position) - s.position;
-    let d2 = l.dot(l);
-    // A light at the shaded point (d = 0) or at infinity contributes nothing rather than NaN.
-    if !(d2 > 0.0 && d2.is_finite()) {
-        return Vec3::ZERO;
-    }
-    let d = d2.sqrt();
-    let wi = l / d;
-    let cos = wi.dot(s.normal).max(0.0);
-    if cos <= 0.0 {
-        return Vec3::ZERO;
-    }
-    let scale = cos * spot_factor(light, -wi) / (FOUR_PI * d2);
-    Vec3::from(light.power) * scale * (s.albedo * FRAC_1_PI)
+    let t = LightModel::<f32>::new(light).term(
+        s.position.to_array(),
+        s.normal.to_array(),
+        s.albedo.to_array(),
+    );
+    Vec3::from(t)
 }
 
 /// Total direct radiance at `s`.
 #[inline]
-pub fn shade(geom: &SceneGeometry, s: &SurfacePoint) -> Vec3 {
+pub fn shade(geom: &PackedScene, s: &SurfacePoint) -> Vec3 {
     geom.lights
         .iter()
         .fold(Vec3::ZERO, |acc, l| acc + light_term(l, s))

@@ -4,8 +4,54 @@
 
 use glam::{Vec2, Vec4};
 
-use crate::accel::layout::{GpuImage, GpuMaterial, GpuTriangle, GpuUv, ALPHA_MASK, INVALID_INDEX};
-use crate::accel::SceneGeometry;
+use crate::layout::{GpuImage, GpuMaterial, GpuUv, INVALID_INDEX};
+use crate::scene::Image;
+
+/// The base-colour images as both engines read them: an image table, the packed sRGB RGBA8
+/// texels of every image back to back, and the sRGB → linear table. All empty when untextured.
+#[derive(Clone, Debug, Default)]
+pub struct Textures {
+    pub images: Vec<GpuImage>,
+    pub texels: Vec<u32>,
+    pub srgb_lut: Vec<f32>,
+}
+
+impl Textures {
+    /// Packs `images` (in material-index order) into one texel array.
+    pub fn new(images: &[Image]) -> Textures {
+        if images.is_empty() {
+            return Textures::default();
+        }
+        let mut table = Vec::with_capacity(images.len());
+        let mut texels = Vec::with_capacity(images.iter().map(|i| i.texels.len()).sum());
+        for img in images {
+            table.push(GpuImage {
+                offset: texels.len() as u32,
+                width: img.width,
+                height: img.height,
+                _pad: 0,
+            });
+            texels.extend_from_slice(&img.texels);
+        }
+        Textures {
+            images: table,
+            texels,
+            srgb_lut: srgb_lut(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.images.is_empty()
+    }
+
+    /// Bytes of the three tables.
+    pub fn bytes(&self) -> u64 {
+        use std::mem::size_of_val;
+        (size_of_val(self.texels.as_slice())
+            + size_of_val(self.images.as_slice())
+            + size_of_val(self.srgb_lut.as_slice())) as u64
+    }
+}
 
 /// sRGB-encoded 8-bit value → linear, computed in f64 and rounded once.
 pub fn srgb_lut() -> Vec<f32> {
@@ -21,7 +67,7 @@ pub fn srgb_lut() -> Vec<f32> {
         .collect()
 }
 
-/// Wrap mode codes of [`GpuMaterial::sampler`].
+/// Wrap mode codes of [`GpuMaterial::sampler_bits`].
 pub const WRAP_REPEAT: u32 = 0;
 pub const WRAP_CLAMP: u32 = 1;
 pub const WRAP_MIRROR: u32 = 2;
@@ -55,9 +101,9 @@ fn to_index(x: f32) -> i32 {
 }
 
 #[inline]
-fn texel(geom: &SceneGeometry, img: &GpuImage, x: i32, y: i32) -> Vec4 {
-    let t = geom.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
-    let lut = &geom.srgb_lut;
+fn texel(tex: &Textures, img: &GpuImage, x: i32, y: i32) -> Vec4 {
+    let t = tex.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
+    let lut = &tex.srgb_lut;
     Vec4::new(
         lut[(t & 0xff) as usize],
         lut[((t >> 8) & 0xff) as usize],
@@ -68,15 +114,15 @@ fn texel(geom: &SceneGeometry, img: &GpuImage, x: i32, y: i32) -> Vec4 {
 }
 
 /// Linear RGBA of image `image` at texture coordinate `uv` (v = 0 is the image's top row).
-pub fn sample(geom: &SceneGeometry, image: u32, sampler: u32, uv: Vec2) -> Vec4 {
-    let img = &geom.images[image as usize];
+pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2) -> Vec4 {
+    let img = &tex.images[image as usize];
     let (w, h) = (img.width as i32, img.height as i32);
     let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
     let x = uv.x * img.width as f32;
     let y = uv.y * img.height as f32;
     if sampler & 16 == 0 {
         let (ix, iy) = (to_index(x.floor()), to_index(y.floor()));
-        return texel(geom, img, wrap(ix, w, ws), wrap(iy, h, wt));
+        return texel(tex, img, wrap(ix, w, ws), wrap(iy, h, wt));
     }
     // Bilinear between the four texel centres around (x, y).
     let (fx, fy) = (x - 0.5, y - 0.5);
@@ -85,8 +131,8 @@ pub fn sample(geom: &SceneGeometry, image: u32, sampler: u32, uv: Vec2) -> Vec4 
     let (x0, y0) = (to_index(x0f), to_index(y0f));
     let (xa, xb) = (wrap(x0, w, ws), wrap(x0.saturating_add(1), w, ws));
     let (ya, yb) = (wrap(y0, h, wt), wrap(y0.saturating_add(1), h, wt));
-    let top = texel(geom, img, xa, ya) * (1.0 - tx) + texel(geom, img, xb, ya) * tx;
-    let bottom = texel(geom, img, xa, yb) * (1.0 - tx) + texel(geom, img, xb, yb) * tx;
+    let top = texel(tex, img, xa, ya) * (1.0 - tx) + texel(tex, img, xb, ya) * tx;
+    let bottom = texel(tex, img, xa, yb) * (1.0 - tx) + texel(tex, img, xb, yb) * tx;
     top * (1.0 - ty) + bottom * ty
 }
 
@@ -102,20 +148,14 @@ pub fn interpolate_uv(m: &GpuMaterial, uv: &GpuUv, b: [f32; 3]) -> Vec2 {
     )
 }
 
-/// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`.
-pub fn base_color(geom: &SceneGeometry, tri: &GpuTriangle, b: [f32; 3]) -> Vec4 {
-    let m = &geom.materials[tri.material as usize];
+/// Linear RGBA base colour of material `m` (factor × texture) at barycentrics `b` of a triangle
+/// with texture coordinates `uv` (`None`: untextured triangle).
+pub fn base_color(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]) -> Vec4 {
     let factor = Vec4::from(m.base_color);
-    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
-        return factor;
+    match uv {
+        Some(uv) if m.texture != INVALID_INDEX => {
+            factor * sample(tex, m.texture, m.sampler_bits, interpolate_uv(m, uv, b))
+        }
+        _ => factor,
     }
-    let uv = interpolate_uv(m, &geom.uvs[tri.uv_index as usize], b);
-    factor * sample(geom, m.texture, m.sampler_bits, uv)
-}
-
-/// False when an alpha-masked material is cut out at this point: the ray passes through.
-#[inline]
-pub fn alpha_passes(geom: &SceneGeometry, tri: &GpuTriangle, b: [f32; 3]) -> bool {
-    let m = &geom.materials[tri.material as usize];
-    m.alpha_mode != ALPHA_MASK || base_color(geom, tri, b).w >= m.alpha_cutoff
 }

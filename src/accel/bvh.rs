@@ -6,7 +6,7 @@ use glam::Vec3A;
 use obvhs::bvh2::{leaf_collapser::collapse, reinsertion::ReinsertionOptimizer, Bvh2};
 use obvhs::{aabb::Aabb, ploc::PlocBuilder, splits::split_aabbs_preset, BvhBuildParams};
 
-use super::layout::{BvhNode, INVALID_INDEX};
+use crate::layout::{BvhNode, INVALID_INDEX};
 
 /// Deepest tree either engine can walk: the fixed traversal stack of the CPU and GPU engines.
 pub const MAX_DEPTH: usize = 64;
@@ -79,6 +79,8 @@ pub struct FlatBvh {
     pub nodes: Vec<BvhNode>,
     pub leaf_order: Vec<u32>,
     pub depth: usize,
+    /// The preset's tree was deeper than [`MAX_DEPTH`] and was replaced by a median tree.
+    pub median_fallback: bool,
     pub build_seconds: f64,
 }
 
@@ -145,9 +147,72 @@ fn break_ties(aabbs: &mut [Aabb]) {
     }
 }
 
-/// Builds a BVH over triangles given by their vertices.
+/// A BVH2 of object-median splits along the longest centroid axis: depth at most
+/// ⌈log₂(n / [`MAX_LEAF`])⌉ + 1, whatever the triangles. The fallback when a preset's tree would
+/// be deeper than [`MAX_DEPTH`] (PLOC on exponentially spaced triangles builds a chain).
+fn build_median_bvh2(tris: &[obvhs::triangle::Triangle]) -> Bvh2 {
+    let aabbs: Vec<Aabb> = tris.iter().map(|t| t.aabb()).collect();
+    let mut bvh = Bvh2 {
+        primitive_indices: (0..tris.len() as u32).collect(),
+        ..Default::default()
+    };
+    bvh.nodes
+        .push(obvhs::bvh2::node::Bvh2Node::new(Aabb::INVALID, 0, 0));
+    // (node, first primitive, primitive count)
+    let mut todo = vec![(0usize, 0usize, tris.len())];
+    while let Some((node, first, count)) = todo.pop() {
+        let prims = &mut bvh.primitive_indices[first..first + count];
+        let mut bounds = Aabb::INVALID;
+        let mut centroids = Aabb::INVALID;
+        for &p in prims.iter() {
+            bounds = bounds.union(&aabbs[p as usize]);
+            centroids.extend(aabbs[p as usize].center());
+        }
+        if count <= MAX_LEAF as usize {
+            bvh.nodes[node] = obvhs::bvh2::node::Bvh2Node::new(bounds, count as u32, first as u32);
+            continue;
+        }
+        let axis = centroids.largest_axis();
+        let half = count / 2;
+        prims.select_nth_unstable_by(half, |&a, &b| {
+            let (ca, cb) = (aabbs[a as usize].center(), aabbs[b as usize].center());
+            ca[axis].total_cmp(&cb[axis])
+        });
+        let child = bvh.nodes.len();
+        bvh.nodes
+            .push(obvhs::bvh2::node::Bvh2Node::new(Aabb::INVALID, 0, 0));
+        bvh.nodes
+            .push(obvhs::bvh2::node::Bvh2Node::new(Aabb::INVALID, 0, 0));
+        bvh.nodes[node] = obvhs::bvh2::node::Bvh2Node::new(bounds, 0, child as u32);
+        todo.push((child, first, half));
+        todo.push((child + 1, first + half, count - half));
+    }
+    bvh
+}
+
+/// Builds a BVH over triangles given by their vertices. Its depth is at most [`MAX_DEPTH`]:
+/// a preset's tree that is deeper is replaced by an object-median tree.
 pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
     let start = Instant::now();
+    let mut flat = build_with(tris, |t| build_bvh2(t, preset.params()));
+    if flat.depth > MAX_DEPTH {
+        flat = build_with(tris, build_median_bvh2);
+        flat.median_fallback = true;
+    }
+    assert!(
+        flat.depth <= MAX_DEPTH,
+        "median BVH of depth {}",
+        flat.depth
+    );
+    flat.build_seconds = start.elapsed().as_secs_f64();
+    flat
+}
+
+/// Flattens the BVH2 that `bvh2_of` builds over `tris`.
+fn build_with(
+    tris: &[[glam::Vec3; 3]],
+    bvh2_of: impl FnOnce(&[obvhs::triangle::Triangle]) -> Bvh2,
+) -> FlatBvh {
     if tris.is_empty() {
         return FlatBvh {
             nodes: vec![BvhNode {
@@ -162,6 +227,7 @@ pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
             }],
             leaf_order: vec![],
             depth: 1,
+            median_fallback: false,
             build_seconds: 0.0,
         };
     }
@@ -173,7 +239,7 @@ pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
             v2: t[2].into(),
         })
         .collect();
-    let bvh2 = build_bvh2(&ob_tris, preset.params());
+    let bvh2 = bvh2_of(&ob_tris);
 
     let mut nodes: Vec<BvhNode> = Vec::with_capacity(bvh2.nodes.len() / 2 + 1);
     let mut leaf_order: Vec<u32> = Vec::with_capacity(tris.len());
@@ -233,7 +299,8 @@ pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
         nodes,
         leaf_order,
         depth,
-        build_seconds: start.elapsed().as_secs_f64(),
+        median_fallback: false,
+        build_seconds: 0.0,
     }
 }
 

@@ -13,10 +13,11 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use crate::accel::bvh::BvhPreset;
-use crate::accel::{Hit, SceneGeometry};
+use crate::accel::Hit;
 use crate::camera::{Camera, CameraFrame, Ray};
 use crate::error::{Error, Result};
 use crate::image::RadianceImage;
+use crate::packed::PackedScene;
 use crate::scene::Scene;
 use crate::settings::{Accel, RenderSettings};
 use crate::shading::{self, SurfacePoint};
@@ -41,7 +42,7 @@ pub struct PixelTrace {
 /// The CPU ray caster. Give it a scene with [`RayTracer::set_scene`], then render.
 pub struct RayTracer {
     preset: BvhPreset,
-    geom: Option<SceneGeometry>,
+    geom: Option<PackedScene>,
     /// The last thread pool used, kept so repeated renders do not start threads each time.
     pool: Mutex<Option<Arc<rayon::ThreadPool>>>,
 }
@@ -68,22 +69,22 @@ impl RayTracer {
 
     /// Prepares `scene` (builds the BVH); returns the triangle count.
     pub fn set_scene(&mut self, scene: &Scene) -> usize {
-        self.geom = Some(SceneGeometry::new(scene, self.preset));
+        self.geom = Some(PackedScene::new(scene, self.preset));
         scene.triangles.len()
     }
 
     /// Uses already prepared geometry (shared with another engine).
-    pub fn set_geometry(&mut self, geom: SceneGeometry) -> usize {
+    pub fn set_geometry(&mut self, geom: PackedScene) -> usize {
         let n = geom.scene_triangles;
         self.geom = Some(geom);
         n
     }
 
-    pub fn geometry(&self) -> Option<&SceneGeometry> {
+    pub fn geometry(&self) -> Option<&PackedScene> {
         self.geom.as_ref()
     }
 
-    fn geom(&self) -> Result<&SceneGeometry> {
+    fn geom(&self) -> Result<&PackedScene> {
         self.geom
             .as_ref()
             .ok_or_else(|| Error::Invalid("no scene set on the ray tracer".into()))
@@ -231,7 +232,7 @@ fn check_pixel(settings: &RenderSettings, x: u32, y: u32) -> Result<()> {
 /// samples per pixel (`spp_side` = k). The BVH path traces 8×8 packets ([`packet`]), one
 /// packet per stratum; the array path is the scalar reference loop.
 pub fn trace_region(
-    geom: &SceneGeometry,
+    geom: &PackedScene,
     frame: &CameraFrame,
     accel: Accel,
     spp_side: u32,
@@ -286,7 +287,7 @@ pub fn trace_region(
 
 /// The scene triangle hit by each pixel's first stratum (`u32::MAX` for a miss), row-major: what
 /// the Vulkan engine reports as its hit ids, for comparing the engines.
-pub fn hit_ids(geom: &SceneGeometry, frame: &CameraFrame, accel: Accel, spp_side: u32) -> Vec<u32> {
+pub fn hit_ids(geom: &PackedScene, frame: &CameraFrame, accel: Accel, spp_side: u32) -> Vec<u32> {
     let o = crate::camera::stratum(0, spp_side.max(1));
     (0..frame.height)
         .flat_map(|y| (0..frame.width).map(move |x| (x, y)))
@@ -300,7 +301,7 @@ pub fn hit_ids(geom: &SceneGeometry, frame: &CameraFrame, accel: Accel, spp_side
 /// Radiance of pixel (x, y): the mean of its k² stratified samples (`spp_side` = k).
 #[inline]
 pub fn trace_pixel(
-    geom: &SceneGeometry,
+    geom: &PackedScene,
     frame: &CameraFrame,
     accel: Accel,
     spp_side: u32,
@@ -325,7 +326,7 @@ pub fn trace_pixel(
 
 /// Shading of a hit, or the background for a miss.
 #[inline]
-fn radiance(geom: &SceneGeometry, ray: &Ray, hit: Option<&Hit>) -> Vec3 {
+fn radiance(geom: &PackedScene, ray: &Ray, hit: Option<&Hit>) -> Vec3 {
     match hit {
         Some(h) => shading::shade(geom, &shading::surface_point(geom, h, ray)),
         None => geom.background,
@@ -334,6 +335,6 @@ fn radiance(geom: &SceneGeometry, ray: &Ray, hit: Option<&Hit>) -> Vec3 {
 
 /// Radiance along `ray`: direct light at the closest hit, or the background.
 #[inline]
-pub fn trace_ray(geom: &SceneGeometry, ray: &Ray, accel: Accel, _bounces_left: u32) -> Vec3 {
+pub fn trace_ray(geom: &PackedScene, ray: &Ray, accel: Accel, _bounces_left: u32) -> Vec3 {
     radiance(geom, ray, geom.closest_hit(ray, accel).as_ref())
 }

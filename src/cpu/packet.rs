@@ -2,7 +2,7 @@
 //! slab and watertight tests run across the packet's lanes (auto-vectorised; AVX2 when the CPU
 //! has it), and each lane keeps its own closest hit.
 //!
-//! Exactness: a lane's triangle test is the scalar [`intersect`] step for step (the same f32
+//! Exactness: a lane's triangle test is the scalar [`crate::accel::triangle::intersect`] step for step (the same f32
 //! operations in the same order; Rust never contracts to fma), and every lane whose edge
 //! function rounds to zero is redone by the scalar test with its f64 fallback. Box tests only
 //! decide which triangles are tried and are conservative, so the packet result equals the
@@ -12,10 +12,11 @@
 use glam::Vec3;
 
 use crate::accel::bvh::MAX_DEPTH;
-use crate::accel::layout::INVALID_INDEX;
 use crate::accel::triangle::ShearedRay;
-use crate::accel::{safe_inverse, Hit, SceneGeometry, SLAB_FAR_SCALE};
+use crate::accel::{safe_inverse, Hit, SLAB_FAR_SCALE};
 use crate::camera::Ray;
+use crate::layout::INVALID_INDEX;
+use crate::packed::PackedScene;
 
 /// Packet width and height in pixels.
 pub const PW: u32 = 8;
@@ -43,8 +44,8 @@ struct Lanes {
     bary: [[f32; N]; 3],
 }
 
-/// Closest hits of `rays` (at most [`N`]); identical to [`SceneGeometry::closest_hit_array`].
-pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>]) {
+/// Closest hits of `rays` (at most [`N`]); identical to [`PackedScene::closest_hit`] (either accel).
+pub fn closest_hits(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
     assert!(rays.len() <= N && out.len() == rays.len());
     if rays.is_empty() {
         return;
@@ -61,7 +62,7 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
         .all(|s| s.origin == s0.origin && (s.kx, s.ky, s.kz) == (s0.kx, s0.ky, s0.kz));
     if !coherent {
         for (r, o) in rays.iter().zip(out.iter_mut()) {
-            *o = geom.closest_hit_bvh(r);
+            *o = geom.closest_hit(r, crate::settings::Accel::Bvh);
         }
         return;
     }
@@ -123,37 +124,57 @@ pub fn closest_hits(geom: &SceneGeometry, rays: &[Ray], out: &mut [Option<Hit>])
     }
 }
 
-/// Widest vector extension to use: 2 AVX-512F, 1 AVX2, 0 baseline. `EYERAYS_SIMD=avx2|sse2`
-/// caps it (for benchmarks); the result is the same bits whatever the level.
+/// A vector extension of the packet paths. The image is the same bits whatever the level.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Simd {
+    Sse2 = 0,
+    Avx2 = 1,
+    Avx512 = 2,
+}
+
+/// The widest extension the packet paths may use (process-wide; the binary maps `EYERAYS_SIMD`
+/// onto it for benchmarks).
+static SIMD_CAP: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(Simd::Avx512 as u8);
+
+/// Caps the vector extension of every later packet trace in this process.
+pub fn set_simd_cap(cap: Simd) {
+    SIMD_CAP.store(cap as u8, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Widest vector extension in use: 2 AVX-512F, 1 AVX2, 0 baseline (what the CPU has, capped
+/// by [`set_simd_cap`]).
 #[cfg(target_arch = "x86_64")]
 pub(super) fn simd_level() -> u8 {
-    static LEVEL: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
-    *LEVEL.get_or_init(|| {
-        let cap = match std::env::var("EYERAYS_SIMD").as_deref() {
-            Ok("sse2") => 0,
-            Ok("avx2") => 1,
-            _ => 2,
-        };
-        let have = if std::arch::is_x86_feature_detected!("avx512f") {
+    static HAVE: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
+    let have = *HAVE.get_or_init(|| {
+        if std::arch::is_x86_feature_detected!("avx512f") {
             2
         } else if std::arch::is_x86_feature_detected!("avx2") {
             1
         } else {
             0
-        };
-        have.min(cap)
-    })
+        }
+    });
+    have.min(SIMD_CAP.load(std::sync::atomic::Ordering::Relaxed))
 }
 
 #[cfg(target_arch = "x86_64")]
+/// The same code compiled for AVX-512F.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
 #[target_feature(enable = "avx512f")]
-unsafe fn traverse_avx512(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
+unsafe fn traverse_avx512(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
     traverse(geom, l, sheared)
 }
 
 #[cfg(target_arch = "x86_64")]
+/// The same code compiled for AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
-unsafe fn traverse_avx2(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
+unsafe fn traverse_avx2(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
     traverse(geom, l, sheared)
 }
 
@@ -220,14 +241,14 @@ fn slab_lanes(l: &Lanes, min: [f32; 3], max: [f32; 3], mask: &mut [bool; N]) -> 
 /// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
 #[inline(always)]
 fn triangle_lanes(
-    geom: &SceneGeometry,
+    geom: &PackedScene,
     l: &mut Lanes,
     sheared: &[ShearedRay],
     slot: usize,
     mask: &[bool; N],
 ) {
     let tri = &geom.triangles[slot];
-    if geom.materials[tri.material as usize].alpha_mode == crate::accel::layout::ALPHA_MASK {
+    if geom.materials[tri.material as usize].alpha_mode == crate::layout::ALPHA_MASK {
         triangle_lanes_impl::<true>(geom, l, sheared, slot, mask);
     } else {
         triangle_lanes_impl::<false>(geom, l, sheared, slot, mask);
@@ -238,7 +259,7 @@ fn triangle_lanes(
 /// texture is read for those lanes alone); without, commits are branch-free selects.
 #[inline(always)]
 fn triangle_lanes_impl<const MASKED: bool>(
-    geom: &SceneGeometry,
+    geom: &PackedScene,
     l: &mut Lanes,
     sheared: &[ShearedRay],
     slot: usize,
@@ -300,7 +321,7 @@ fn triangle_lanes_impl<const MASKED: bool>(
     if MASKED {
         for i in (0..N).filter(|&i| improves[i]) {
             let bary = [cand[1][i], cand[2][i], cand[3][i]];
-            if crate::texture::alpha_passes(geom, tri, bary) {
+            if geom.alpha_passes(tri, bary) {
                 l.best_t[i] = cand[0][i];
                 l.best_prim[i] = prim;
                 l.best_slot[i] = slot as u32;
@@ -325,7 +346,7 @@ const SPARSE_LANES: usize = 4;
 
 /// The scalar test of one lane against one triangle, with the tie-break and alpha mask.
 #[inline(always)]
-fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize, i: usize) {
+fn scalar_lane(geom: &PackedScene, l: &mut Lanes, s: &ShearedRay, slot: usize, i: usize) {
     let mut best = (l.best_prim[i] != u32::MAX).then(|| Hit {
         t: l.best_t[i],
         prim: l.best_prim[i],
@@ -333,7 +354,15 @@ fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize,
         bary: [l.bary[0][i], l.bary[1][i], l.bary[2][i]],
     });
     let mut t_max = l.best_t[i];
-    geom.test_triangle(s, &geom.triangles[slot], slot, &mut t_max, &mut best);
+    let alpha = |t: &crate::layout::GpuTriangle, b| geom.alpha_passes(t, b);
+    crate::accel::test_triangle(
+        s,
+        &geom.triangles[slot],
+        slot,
+        &mut t_max,
+        &mut best,
+        &alpha,
+    );
     if let Some(h) = best {
         l.best_t[i] = h.t;
         l.best_prim[i] = h.prim;
@@ -344,12 +373,12 @@ fn scalar_lane(geom: &SceneGeometry, l: &mut Lanes, s: &ShearedRay, slot: usize,
     }
 }
 
-/// The walk of [`SceneGeometry::closest_hit_bvh`] with a lane mask per box. The descend-or-pop
+/// The walk of [`crate::accel::Geometry::closest_hit_bvh`] with a lane mask per box. The descend-or-pop
 /// step is written out in both walks on purpose: a shared helper taking the stack by reference
 /// was 3–8 % slower in three alternating runs (likely the stack pointer leaving its register;
 /// within this machine's run-to-run noise, so not certain).
 #[inline(always)]
-fn traverse(geom: &SceneGeometry, l: &mut Lanes, sheared: &[ShearedRay]) {
+fn traverse(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
     // Each entry keeps the packet's nearest entry distance into it, so a popped subtree that
     // starts beyond every lane's closest hit is skipped without reading it.
     let mut stack = [(0u32, 0.0f32); MAX_DEPTH];

@@ -1,81 +1,110 @@
 //! Storage buffers: device-local where possible, filled by mapping (unified memory) or through
-//! a staging copy (discrete GPUs). The engine owns them and destroys them before the device.
+//! a staging copy (discrete GPUs); or host-visible for readback. Each frees itself on drop.
+
+use std::sync::Arc;
 
 use ash::vk;
 
-use super::context::{vk_err, Context};
+use super::context::{vk_err, Context, Device};
 use crate::error::{Error, Result};
 
+/// Where a buffer's memory lives.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Residence {
+    /// Device-local, host-visible if the device allows (unified memory): the kernel reads it.
+    GpuOnly,
+    /// Host-visible, preferably cached: the host reads what the kernel wrote, or fills a copy.
+    HostVisible,
+}
+
+/// A buffer and its memory. Dropping it destroys both: every submission is waited for, so no
+/// work that uses it is in flight by then.
 pub(crate) struct Buffer {
     pub buffer: vk::Buffer,
     pub memory: vk::DeviceMemory,
     pub size: u64,
     host_visible: bool,
+    device: Arc<Device>,
 }
 
 impl Buffer {
-    /// A buffer of `size` bytes; `readback` asks for host-visible (preferably cached) memory.
-    pub fn new(
+    /// A buffer of `size` bytes the kernel reads (device-local where possible).
+    pub fn new_gpu_only(ctx: &Context, size: u64, usage: vk::BufferUsageFlags) -> Result<Buffer> {
+        Buffer::new(ctx, size, usage, Residence::GpuOnly)
+    }
+
+    /// A buffer of `size` bytes the kernel writes and the host reads in place.
+    pub fn new_readback(ctx: &Context, size: u64, usage: vk::BufferUsageFlags) -> Result<Buffer> {
+        Buffer::new(ctx, size, usage, Residence::HostVisible)
+    }
+
+    /// A host-visible transfer source holding `bytes`.
+    pub fn new_staging(ctx: &Context, bytes: &[u8]) -> Result<Buffer> {
+        let b = Buffer::new(
+            ctx,
+            bytes.len() as u64,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            Residence::HostVisible,
+        )?;
+        b.upload(ctx, bytes)?;
+        Ok(b)
+    }
+
+    fn new(
         ctx: &Context,
         size: u64,
         usage: vk::BufferUsageFlags,
-        readback: bool,
+        residence: Residence,
     ) -> Result<Buffer> {
         let d = &ctx.device;
         let info = vk::BufferCreateInfo::default()
             .size(size.max(16))
             .usage(usage | vk::BufferUsageFlags::TRANSFER_DST | vk::BufferUsageFlags::TRANSFER_SRC)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
-        // SAFETY: valid device and create info; on failure below the buffer is destroyed.
+        // SAFETY: valid device and create info.
         let buffer = unsafe { d.create_buffer(&info, None) }.map_err(vk_err("vkCreateBuffer"))?;
+        // From here on `b` owns the buffer (and later the memory) and frees them on early return.
+        let mut b = Buffer {
+            buffer,
+            memory: vk::DeviceMemory::null(),
+            size: size.max(16),
+            host_visible: false,
+            device: ctx.device.clone(),
+        };
+        // SAFETY: the buffer was just created on this device.
         let req = unsafe { d.get_buffer_memory_requirements(buffer) };
         let host = vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT;
-        let ty = if readback {
-            ctx.memory_type(
+        let ty = match residence {
+            Residence::HostVisible => ctx.memory_type(
                 req.memory_type_bits,
                 host,
                 vk::MemoryPropertyFlags::HOST_CACHED,
-            )
-        } else {
-            ctx.memory_type(
-                req.memory_type_bits,
-                vk::MemoryPropertyFlags::DEVICE_LOCAL,
-                host,
-            )
-            .or_else(|| {
-                ctx.memory_type(req.memory_type_bits, host, vk::MemoryPropertyFlags::empty())
-            })
+            ),
+            Residence::GpuOnly => ctx
+                .memory_type(
+                    req.memory_type_bits,
+                    vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                    host,
+                )
+                .or_else(|| {
+                    ctx.memory_type(req.memory_type_bits, host, vk::MemoryPropertyFlags::empty())
+                }),
         };
-        let Some(ty) = ty else {
-            unsafe { d.destroy_buffer(buffer, None) };
-            return Err(Error::Gpu(
-                "no suitable memory type for a storage buffer".into(),
-            ));
-        };
-        let flags = ctx.memory.memory_types[ty as usize].property_flags;
+        let ty =
+            ty.ok_or_else(|| Error::Gpu("no suitable memory type for a storage buffer".into()))?;
+        b.host_visible = ctx.memory.memory_types[ty as usize]
+            .property_flags
+            .contains(host);
         let alloc = vk::MemoryAllocateInfo::default()
             .allocation_size(req.size)
             .memory_type_index(ty);
-        let memory = match unsafe { d.allocate_memory(&alloc, None) } {
-            Ok(m) => m,
-            Err(e) => {
-                unsafe { d.destroy_buffer(buffer, None) };
-                return Err(vk_err(&format!("allocating {} bytes", req.size))(e));
-            }
-        };
-        if let Err(e) = unsafe { d.bind_buffer_memory(buffer, memory, 0) } {
-            unsafe {
-                d.destroy_buffer(buffer, None);
-                d.free_memory(memory, None);
-            }
-            return Err(vk_err("vkBindBufferMemory")(e));
-        }
-        Ok(Buffer {
-            buffer,
-            memory,
-            size: size.max(16),
-            host_visible: flags.contains(host),
-        })
+        // SAFETY: a memory type of this device that the buffer accepts.
+        b.memory = unsafe { d.allocate_memory(&alloc, None) }
+            .map_err(vk_err(&format!("allocating {} bytes", req.size)))?;
+        // SAFETY: fresh buffer and memory of the size it requires.
+        unsafe { d.bind_buffer_memory(buffer, b.memory, 0) }
+            .map_err(vk_err("vkBindBufferMemory"))?;
+        Ok(b)
     }
 
     /// Copies `bytes` into the start of the buffer.
@@ -88,7 +117,8 @@ impl Buffer {
             return Ok(());
         }
         if self.host_visible {
-            // SAFETY: host-visible coherent memory of at least `bytes.len()` bytes, not in use.
+            // SAFETY: host-visible coherent memory of at least `bytes.len()` bytes, not in use
+            // by the device (every submission is waited for); unmapped before returning.
             unsafe {
                 let p = ctx
                     .device
@@ -104,28 +134,12 @@ impl Buffer {
             }
             return Ok(());
         }
-        let staging = Buffer::staging(ctx, bytes)?;
-        let result = ctx.submit_and_wait(|d, cmd| unsafe {
+        let staging = Buffer::new_staging(ctx, bytes)?;
+        // SAFETY: both buffers are live, large enough, and idle; the copy is waited for.
+        ctx.submit_and_wait(|d, cmd| unsafe {
             let region = [vk::BufferCopy::default().size(bytes.len() as u64)];
             d.cmd_copy_buffer(cmd, staging.buffer, self.buffer, &region);
-        });
-        unsafe { staging.destroy(&ctx.device) };
-        result
-    }
-
-    /// A host-visible transfer source holding `bytes`; the caller destroys it after the copy.
-    pub fn staging(ctx: &Context, bytes: &[u8]) -> Result<Buffer> {
-        let b = Buffer::new(
-            ctx,
-            bytes.len() as u64,
-            vk::BufferUsageFlags::TRANSFER_SRC,
-            true,
-        )?;
-        if let Err(e) = b.upload(ctx, bytes) {
-            unsafe { b.destroy(&ctx.device) };
-            return Err(e);
-        }
-        Ok(b)
+        })
     }
 
     /// Calls `f` with the first `count` records of a readback buffer, read in place from the
@@ -157,13 +171,15 @@ impl Buffer {
             Ok(out)
         }
     }
+}
 
-    /// # Safety
-    /// The buffer must not be in use by the device.
-    pub unsafe fn destroy(&self, device: &ash::Device) {
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        // SAFETY: created on `self.device`, not in use (every submission is waited for); a null
+        // memory handle (allocation failed) is a no-op to free.
         unsafe {
-            device.destroy_buffer(self.buffer, None);
-            device.free_memory(self.memory, None);
+            self.device.destroy_buffer(self.buffer, None);
+            self.device.free_memory(self.memory, None);
         }
     }
 }

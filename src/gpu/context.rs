@@ -9,12 +9,15 @@ use ash::vk;
 use crate::error::{Error, Result};
 
 /// What the engine reports about a physical device (also `eyerays devices`).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct DeviceInfo {
     pub index: usize,
     pub name: String,
     pub device_type: String,
     pub driver: String,
+    /// The driver's `VkDriverId` (e.g. 13: Mesa llvmpipe); device quirks are chosen by it,
+    /// never by the device name.
+    pub driver_id: i32,
     pub api_version: String,
     pub max_storage_buffer_range: u64,
     pub max_image_dimension_2d: u32,
@@ -46,6 +49,13 @@ pub enum DeviceSelector {
     Name(String),
 }
 
+impl DeviceInfo {
+    /// Mesa's llvmpipe (lavapipe), whose loop-iteration limit the engine works around.
+    pub fn is_llvmpipe(&self) -> bool {
+        self.driver_id == vk::DriverId::MESA_LLVMPIPE.as_raw()
+    }
+}
+
 impl std::str::FromStr for DeviceSelector {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
@@ -67,13 +77,13 @@ pub(crate) fn vk_err(what: &str) -> impl Fn(vk::Result) -> Error + '_ {
     }
 }
 
-/// Environment variable naming the Vulkan loader library to use instead of the system's.
-pub const VULKAN_LIBRARY_VAR: &str = "EYERAYS_VULKAN_LIBRARY";
-
-fn load_entry() -> Result<ash::Entry> {
-    // SAFETY: loading a Vulkan loader; its initialisation has no preconditions.
-    let entry = match std::env::var_os(VULKAN_LIBRARY_VAR) {
+/// Loads the Vulkan loader: `library` (a path), or the system's.
+fn load_entry(library: Option<&std::path::Path>) -> Result<ash::Entry> {
+    let entry = match library {
+        // SAFETY: loading a Vulkan loader runs its initialisation, which has no preconditions;
+        // the library must be a Vulkan loader, which the caller names.
         Some(lib) => unsafe { ash::Entry::load_from(lib) },
+        // SAFETY: as above, for the system's loader.
         None => unsafe { ash::Entry::load() },
     };
     entry.map_err(|e| {
@@ -103,6 +113,8 @@ unsafe extern "system" fn debug_callback(
         let msg = unsafe { CStr::from_ptr((*data).p_message) }
             .to_string_lossy()
             .into_owned();
+        // SAFETY: `user` is the `Arc<Mutex<..>>` registered with the messenger, kept alive by
+        // the instance owner until the messenger is destroyed.
         let log = unsafe { &*(user as *const Mutex<Vec<String>>) };
         if let Ok(mut l) = log.lock() {
             l.push(msg);
@@ -180,6 +192,7 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
                 .unwrap_or_default(),
             device_type: format!("{:?}", p.device_type),
             driver: format!("{driver_name} {driver_info}").trim().to_string(),
+            driver_id: driver.driver_id.as_raw(),
             api_version: format!(
                 "{}.{}.{}",
                 vk::api_version_major(v),
@@ -205,9 +218,9 @@ fn describe(instance: &ash::Instance, index: usize, pd: vk::PhysicalDevice) -> D
     }
 }
 
-/// Lists every Vulkan physical device.
-pub fn list_devices() -> Result<Vec<DeviceInfo>> {
-    let entry = load_entry()?;
+/// The Vulkan devices of the loader `library` (`None`: the system's).
+pub fn list_devices(library: Option<&std::path::Path>) -> Result<Vec<DeviceInfo>> {
+    let entry = load_entry(library)?;
     let instance = create_instance(&entry, false)?;
     // SAFETY: the instance is valid and destroyed right after.
     let result = unsafe { instance.enumerate_physical_devices() }
@@ -218,20 +231,67 @@ pub fn list_devices() -> Result<Vec<DeviceInfo>> {
                 .map(|(i, &pd)| describe(&instance, i, pd))
                 .collect()
         });
+    // SAFETY: nothing made from the instance is left.
     unsafe { instance.destroy_instance(None) };
     result
 }
 
-/// The device state. Fields are destroyed in reverse order of creation by `Drop`.
-pub struct Context {
+/// The loader, the instance and its validation messenger: destroyed (messenger, then instance)
+/// when dropped.
+struct InstanceOwner {
     _entry: ash::Entry,
-    pub(crate) instance: ash::Instance,
+    instance: ash::Instance,
     debug: Option<(
         ash::ext::debug_utils::Instance,
         vk::DebugUtilsMessengerEXT,
         ValidationLog,
     )>,
-    pub(crate) device: ash::Device,
+}
+
+impl Drop for InstanceOwner {
+    fn drop(&mut self) {
+        // SAFETY: the device made from this instance is gone (`Device` drops it first) and
+        // nothing else uses the instance or the messenger.
+        unsafe {
+            if let Some((du, m, _)) = self.debug.take() {
+                du.destroy_debug_utils_messenger(m, None);
+            }
+            self.instance.destroy_instance(None);
+        }
+    }
+}
+
+/// The logical device, with the instance it came from. Every Vulkan object of the engine
+/// (buffers, row images, kernels, query pools) holds an `Arc` of it and destroys itself in its
+/// own `Drop`, so the device outlives them all: when the last holder lets go, the device is
+/// waited idle and destroyed, then the instance. Dereferences to `ash::Device`.
+pub(crate) struct Device {
+    raw: ash::Device,
+    // Dropped after `Drop::drop` has destroyed `raw`.
+    instance: InstanceOwner,
+}
+
+impl std::ops::Deref for Device {
+    type Target = ash::Device;
+    fn deref(&self) -> &ash::Device {
+        &self.raw
+    }
+}
+
+impl Drop for Device {
+    fn drop(&mut self) {
+        // SAFETY: no object created on the device is left (each holds an Arc of it); the wait
+        // makes sure no work is in flight.
+        unsafe {
+            let _ = self.raw.device_wait_idle();
+            self.raw.destroy_device(None);
+        }
+    }
+}
+
+/// The device, its compute queue, and the one command buffer and fence every submission uses.
+pub struct Context {
+    pub(crate) device: Arc<Device>,
     pub(crate) queue: vk::Queue,
     pub(crate) pool: vk::CommandPool,
     pub(crate) cmd: vk::CommandBuffer,
@@ -243,8 +303,12 @@ pub struct Context {
 
 impl Context {
     /// Opens the selected device (default: the first with a compute queue, discrete GPUs first).
-    pub fn new(selector: Option<&DeviceSelector>, validation: bool) -> Result<Context> {
-        let entry = load_entry()?;
+    pub fn new(
+        library: Option<&std::path::Path>,
+        selector: Option<&DeviceSelector>,
+        validation: bool,
+    ) -> Result<Context> {
+        let entry = load_entry(library)?;
         let validation = validation && {
             let ok = validation_available(&entry);
             if !ok {
@@ -257,15 +321,17 @@ impl Context {
             ok
         };
         let instance = create_instance(&entry, validation)?;
-        // From here on, partial state is cleaned up by `Partial`'s drop on early return.
-        let mut partial = Partial {
-            instance: Some(instance),
+        // From here on, the instance is destroyed by `owner`'s drop on early return.
+        let mut owner = InstanceOwner {
+            _entry: entry,
+            instance,
             debug: None,
         };
-        let instance = partial.instance.as_ref().unwrap();
+        let entry = &owner._entry;
+        let instance = &owner.instance;
         if validation {
             let log: ValidationLog = Arc::new(Mutex::new(Vec::new()));
-            let du = ash::ext::debug_utils::Instance::new(&entry, instance);
+            let du = ash::ext::debug_utils::Instance::new(entry, instance);
             let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
                 .message_severity(
                     vk::DebugUtilsMessageSeverityFlagsEXT::ERROR
@@ -281,8 +347,9 @@ impl Context {
             // SAFETY: `log` is kept alive in `debug` until the messenger is destroyed.
             let m = unsafe { du.create_debug_utils_messenger(&info, None) }
                 .map_err(vk_err("vkCreateDebugUtilsMessengerEXT"))?;
-            partial.debug = Some((du, m, log));
+            owner.debug = Some((du, m, log));
         }
+        let instance = &owner.instance;
         // SAFETY: enumeration on a valid instance.
         let pds = unsafe { instance.enumerate_physical_devices() }
             .map_err(vk_err("vkEnumeratePhysicalDevices"))?;
@@ -360,10 +427,17 @@ impl Context {
                 .push_next(&mut robustness);
         }
         // SAFETY: valid physical device and create info.
-        let device = unsafe { instance.create_device(physical, &dinfo, None) }
+        let raw = unsafe { instance.create_device(physical, &dinfo, None) }
             .map_err(vk_err(&format!("{}: vkCreateDevice", chosen.name)))?;
+        // From here on, the device (then the instance) is destroyed when `device` drops.
+        let device = Arc::new(Device {
+            raw,
+            instance: owner,
+        });
         // SAFETY: the queue family was requested above.
         let queue = unsafe { device.get_device_queue(queue_family, 0) };
+        // SAFETY: a live device and valid create infos; what a failing step leaves is freed
+        // before the error returns (the device itself by `device`'s drop).
         let setup = (|| unsafe {
             let pool = device
                 .create_command_pool(
@@ -393,19 +467,8 @@ impl Context {
                 }
             }
         })();
-        let (pool, cmd, fence) = match setup {
-            Ok(v) => v,
-            Err(e) => {
-                unsafe { device.destroy_device(None) };
-                return Err(e);
-            }
-        };
-        let instance = partial.instance.take().unwrap();
-        let debug = partial.debug.take();
+        let (pool, cmd, fence) = setup?;
         Ok(Context {
-            _entry: entry,
-            instance,
-            debug,
             device,
             queue,
             pool,
@@ -419,14 +482,16 @@ impl Context {
 
     /// Validation messages so far (empty without validation).
     pub fn validation_messages(&self) -> Vec<String> {
-        self.debug
+        self.device
+            .instance
+            .debug
             .as_ref()
             .map(|(_, _, log)| log.lock().map(|l| l.clone()).unwrap_or_default())
             .unwrap_or_default()
     }
 
     pub fn validation_enabled(&self) -> bool {
-        self.debug.is_some()
+        self.device.instance.debug.is_some()
     }
 
     /// Records commands with `record`, submits them and waits for completion.
@@ -487,42 +552,14 @@ fn names(infos: &[DeviceInfo]) -> String {
         .join(", ")
 }
 
-/// Instance-level state created before the device; destroyed if `Context::new` fails midway.
-struct Partial {
-    instance: Option<ash::Instance>,
-    debug: Option<(
-        ash::ext::debug_utils::Instance,
-        vk::DebugUtilsMessengerEXT,
-        ValidationLog,
-    )>,
-}
-
-impl Drop for Partial {
-    fn drop(&mut self) {
-        // SAFETY: whatever is still here was created by `Context::new` and is unused.
-        unsafe {
-            if let Some((du, m, _)) = self.debug.take() {
-                du.destroy_debug_utils_messenger(m, None);
-            }
-            if let Some(i) = self.instance.take() {
-                i.destroy_instance(None);
-            }
-        }
-    }
-}
-
 impl Drop for Context {
     fn drop(&mut self) {
-        // SAFETY: the device is idle after the wait; objects go in reverse order of creation.
+        // SAFETY: the device is idle after the wait, so the fence and the command buffer are
+        // unused; the device itself goes when its last holder drops.
         unsafe {
             let _ = self.device.device_wait_idle();
             self.device.destroy_fence(self.fence, None);
             self.device.destroy_command_pool(self.pool, None);
-            self.device.destroy_device(None);
-            if let Some((du, m, _)) = self.debug.take() {
-                du.destroy_debug_utils_messenger(m, None);
-            }
-            self.instance.destroy_instance(None);
         }
     }
 }

@@ -1,33 +1,45 @@
 //! The Vulkan compute engine. Everything Vulkan lives in this module tree; no `ash` type
 //! leaves it.
 //!
-//! - [`context`]: instance, device choice, compute queue, `submit_and_wait`; `Drop` waits idle.
-//! - [`buffer`]: storage buffers (mapped on unified memory, staged on discrete GPUs).
-//! - [`rows`]: the BVH nodes, triangles, texels and sRGB table as 2D storage images of 16-byte
+//! - [`context`]: instance, device choice, compute queue, `submit_and_wait`; the device that
+//!   every object holds and that goes with the last of them.
+//! - `buffer`: storage buffers (mapped on unified memory, staged on discrete GPUs).
+//! - `rows`: the BVH nodes, triangles, texels and sRGB table as 2D storage images of 16-byte
 //!   texels ("row images").
 //! - [`shader`]: WGSL → SPIR-V with naga; the binding table reflected from the WGSL.
-//! - [`spirv`]: the one edit to naga's SPIR-V (the walk's stack is not zero-initialised).
-//! - [`engine`]: uploads a scene, dispatches the kernel in tiles, reads the image back.
+//! - `spirv`: the one edit to naga's SPIR-V (the walk's stack is not zero-initialised).
+//! - `kernel`: a kernel variant's descriptor set and pipelines.
+//! - `upload`: limit checks and the upload of a packed scene.
+//! - [`dispatch`]: one timed submission; the tiling and row order of a render.
+//! - `readback`: the output buffers, read in place.
+//! - [`engine`]: `GpuEngine`, which puts these together.
+//!
+//! Every Vulkan object frees itself in `Drop` and holds the device, so none outlives it.
 //!
 //! The Vulkan library is loaded at run time, so the binary starts (and the CPU engine works)
 //! on machines without Vulkan.
 
 mod buffer;
 pub mod context;
+pub mod dispatch;
 pub mod engine;
+mod kernel;
+mod readback;
 mod rows;
 pub mod shader;
 mod spirv;
+mod upload;
 
 pub use context::{list_devices, DeviceInfo, DeviceSelector};
-pub use engine::{GpuEngine, GpuOptions, GpuRender, Params, UploadStats};
+pub use engine::{GpuEngine, GpuOptions, GpuRender};
+pub use upload::UploadStats;
 
 #[cfg(test)]
 mod tests {
     #[test]
     fn row_step_permutes_the_rows_and_spreads_them() {
         for rows in 1..=400u32 {
-            let step = super::engine::row_step(rows);
+            let step = super::dispatch::row_step(rows);
             let mut seen = vec![false; rows as usize];
             for r in 0..rows {
                 seen[((r as u64 * step as u64) % rows as u64) as usize] = true;
@@ -45,7 +57,7 @@ mod tests {
                 );
             }
         }
-        assert_eq!(super::engine::row_step(70_000), 1);
+        assert_eq!(super::dispatch::row_step(70_000), 1);
     }
 
     #[test]

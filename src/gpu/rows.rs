@@ -15,16 +15,21 @@
 
 use ash::vk;
 
+use std::sync::Arc;
+
 use super::buffer::Buffer;
-use super::context::{vk_err, Context};
+use super::context::{vk_err, Context, Device};
 use crate::error::{Error, Result};
 
+/// A read-only storage image of 16-byte texels holding one array of the scene. Dropping it
+/// destroys the view, the image and its memory (no submission is in flight by then).
 pub(crate) struct RowImage {
     pub image: vk::Image,
     pub memory: vk::DeviceMemory,
     pub view: vk::ImageView,
     pub width: u32,
     pub height: u32,
+    device: Arc<Device>,
 }
 
 /// Image rows needed for `records` records of `rows` texels in an image `width` texels wide
@@ -57,30 +62,25 @@ impl RowImage {
     pub fn new(ctx: &Context, words: &[u32], rows: u32, width: u32) -> Result<RowImage> {
         let height = image_height(records(words.len(), rows), rows, width) as u32;
         let per_line = (width / rows) as usize;
-        let d = &ctx.device;
         let mut out = RowImage {
             image: vk::Image::null(),
             memory: vk::DeviceMemory::null(),
             view: vk::ImageView::null(),
             width,
             height,
+            device: ctx.device.clone(),
         };
         let mut padded = vec![[0u32; 4]; (width * height) as usize];
         let line = per_line * rows as usize * 4;
         for (dst, src) in padded.chunks_mut(width as usize).zip(words.chunks(line)) {
             bytemuck::cast_slice_mut::<_, u32>(dst)[..src.len()].copy_from_slice(src);
         }
-        // SAFETY: on failure `destroy` releases what was created (null handles are no-ops).
-        match unsafe { out.create(ctx, &padded) } {
-            Ok(()) => Ok(out),
-            Err(e) => {
-                unsafe { out.destroy(d) };
-                Err(e)
-            }
-        }
+        // On failure `out`'s drop releases what was created (null handles are no-ops).
+        out.create(ctx, &padded)?;
+        Ok(out)
     }
 
-    unsafe fn create(&mut self, ctx: &Context, texels: &[[u32; 4]]) -> Result<()> {
+    fn create(&mut self, ctx: &Context, texels: &[[u32; 4]]) -> Result<()> {
         let d = &ctx.device;
         let format = vk::Format::R32G32B32A32_UINT;
         let extent = vk::Extent3D {
@@ -88,6 +88,8 @@ impl RowImage {
             height: self.height,
             depth: 1,
         };
+        // SAFETY: every call gets valid create infos and handles made just before on this
+        // device; each handle is stored in `self` as soon as it exists, for `Drop`.
         unsafe {
             self.image = d
                 .create_image(
@@ -130,7 +132,7 @@ impl RowImage {
                 .map_err(vk_err(&format!("allocating {} bytes", req.size)))?;
             d.bind_image_memory(self.image, self.memory, 0)
                 .map_err(vk_err("vkBindImageMemory"))?;
-            let staging = Buffer::staging(ctx, bytemuck::cast_slice(texels))?;
+            let staging = Buffer::new_staging(ctx, bytemuck::cast_slice(texels))?;
             let image = self.image;
             let range = vk::ImageSubresourceRange::default()
                 .aspect_mask(vk::ImageAspectFlags::COLOR)
@@ -185,7 +187,7 @@ impl RowImage {
                     ),
                 );
             });
-            staging.destroy(d);
+            drop(staging);
             result?;
             self.view = d
                 .create_image_view(
@@ -200,14 +202,16 @@ impl RowImage {
         }
         Ok(())
     }
+}
 
-    /// # Safety
-    /// The image must not be in use by the device.
-    pub unsafe fn destroy(&self, d: &ash::Device) {
+impl Drop for RowImage {
+    fn drop(&mut self) {
+        // SAFETY: created on `self.device` and not in use (every submission is waited for);
+        // null handles of a failed creation are no-ops.
         unsafe {
-            d.destroy_image_view(self.view, None);
-            d.destroy_image(self.image, None);
-            d.free_memory(self.memory, None);
+            self.device.destroy_image_view(self.view, None);
+            self.device.destroy_image(self.image, None);
+            self.device.free_memory(self.memory, None);
         }
     }
 }

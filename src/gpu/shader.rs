@@ -163,7 +163,7 @@ pub fn cut_short() -> u32 {
 
 /// A `const NAME: u32 = literal;` of the kernel. The kernel's own source is compiled into the
 /// binary, so failing to read one is a bug (a panic), not a user error.
-fn u32_constant(name: &str) -> u32 {
+pub fn u32_constant(name: &str) -> u32 {
     let (module, _) = parse().expect("the kernel parses");
     let c = module
         .constants
@@ -182,7 +182,7 @@ pub struct Specialization {
     /// `USE_BVH`: walk the BVH, else loop over every triangle.
     pub use_bvh: bool,
     /// `ALPHA_CUTOUTS`: some surface may be cut out by its alpha mask
-    /// ([`crate::accel::SceneGeometry::may_cut_out`]); false compiles the alpha test out.
+    /// ([`crate::packed::PackedScene::may_cut_out`]); false compiles the alpha test out.
     pub cutouts: bool,
 }
 

@@ -28,9 +28,6 @@ use super::{Light, LightKind, LoadOptions, Scene};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 
-/// Environment variable listing directories (`:`-separated) to search for manifest models.
-pub const SCENE_PATH_VAR: &str = "EYERAYS_SCENE_PATH";
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Manifest {
@@ -76,7 +73,7 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
         };
         Error::manifest(path, element, e.message().to_string())
     })?;
-    let model = resolve_model(path, &m.model)?;
+    let model = resolve_model(path, &m.model, options.scene_path.as_deref())?;
     let mut scene = Scene::load_with(&model, options)?;
     if let Some(bg) = m.background {
         let bg = Vec3::from(bg);
@@ -154,9 +151,9 @@ fn light(path: &Path, i: usize, l: &ManifestLight) -> Result<Light> {
     })
 }
 
-/// The model path: relative to the manifest if it exists there, else the first hit in
-/// [`SCENE_PATH_VAR`].
-fn resolve_model(manifest: &Path, model: &str) -> Result<PathBuf> {
+/// The model path: relative to the manifest if it exists there, else the first hit in the
+/// search path (`None`: `../../shared/scenes` from the manifest, where a checkout keeps them).
+fn resolve_model(manifest: &Path, model: &str, search: Option<&[PathBuf]>) -> Result<PathBuf> {
     let model_path = Path::new(model);
     if model_path.is_absolute() {
         return Ok(model_path.to_path_buf());
@@ -165,26 +162,22 @@ fn resolve_model(manifest: &Path, model: &str) -> Result<PathBuf> {
     if local.exists() {
         return Ok(local);
     }
-    // Unset: the shared scenes beside a checkout (`<repo>/scenes/x.toml` → `<repo>/../shared/scenes`).
-    let dirs: Vec<PathBuf> = match std::env::var_os(SCENE_PATH_VAR) {
-        Some(v) => std::env::split_paths(&v).collect(),
+    let dirs: Vec<PathBuf> = match search {
+        Some(dirs) => dirs.to_vec(),
         None => manifest
             .parent()
             .map(|d| vec![d.join("../../shared/scenes")])
             .unwrap_or_default(),
     };
-    for d in &dirs {
-        let p = d.join(model_path);
-        if p.exists() {
-            return Ok(p);
-        }
+    if let Some(p) = dirs.iter().map(|d| d.join(model_path)).find(|p| p.exists()) {
+        return Ok(p);
     }
     Err(Error::manifest(
         manifest,
         "model",
         format!(
-            "'{model}' is neither next to the manifest nor in {SCENE_PATH_VAR} ({})",
-            if std::env::var_os(SCENE_PATH_VAR).is_none() {
+            "'{model}' is neither next to the manifest nor in the scene search path ({})",
+            if search.is_none() {
                 "unset, so only ../shared/scenes beside the repo was tried; e.g. export EYERAYS_SCENE_PATH=/path/to/scenes".to_string()
             } else {
                 dirs.iter()

@@ -11,6 +11,7 @@ use glam::{Vec2, Vec3};
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+use crate::geometry::Bounds;
 
 /// The default scene (our Cornell box), embedded in the binary.
 pub const CORNELL_BOX_GLTF: &str = include_str!("../../scenes/cornell-box.gltf");
@@ -159,37 +160,6 @@ impl Light {
     }
 }
 
-/// World-space axis-aligned bounds.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Bounds {
-    pub min: Vec3,
-    pub max: Vec3,
-}
-
-impl Bounds {
-    pub const EMPTY: Bounds = Bounds {
-        min: Vec3::splat(f32::INFINITY),
-        max: Vec3::splat(f32::NEG_INFINITY),
-    };
-
-    pub fn grow(&mut self, p: Vec3) {
-        self.min = self.min.min(p);
-        self.max = self.max.max(p);
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.min.x > self.max.x
-    }
-
-    pub fn center(&self) -> Vec3 {
-        (self.min + self.max) * 0.5
-    }
-
-    pub fn diagonal(&self) -> Vec3 {
-        self.max - self.min
-    }
-}
-
 /// Loader options.
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
@@ -198,6 +168,9 @@ pub struct LoadOptions {
     pub texture_placeholder: bool,
     /// Ignore base-colour textures: materials keep their factors and no image is read.
     pub no_textures: bool,
+    /// Directories where manifests find their models when not beside the manifest (the binary
+    /// fills it from `EYERAYS_SCENE_PATH`); `None`: `../../shared/scenes` from the manifest.
+    pub scene_path: Option<Vec<PathBuf>>,
 }
 
 /// A loaded scene: flattened world-space triangles, materials, lights and cameras.

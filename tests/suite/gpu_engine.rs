@@ -1,17 +1,17 @@
 //! The Vulkan engine on lavapipe, checked against the CPU engine. These tests fail (never skip)
 //! without a Vulkan device: CI installs lavapipe.
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::accel::SceneGeometry;
 use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
 use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions, GpuRender};
 use eyerays::image::RadianceImage;
+use eyerays::packed::PackedScene;
 use eyerays::scene::{Light, Scene};
 use eyerays::settings::{Accel, RenderSettings};
 use glam::Vec3;
@@ -44,11 +44,25 @@ fn write_diff(name: &str, a: &RadianceImage, b: &RadianceImage) -> String {
     path.display().to_string()
 }
 
-/// GPU vs CPU, Array and Bvh; returns the GPU renders (Array first).
+/// GPU vs CPU, Array and Bvh, with both edge-function fallbacks (f64 as lavapipe has it, and
+/// the f32 path of devices without shaderFloat64); returns the f64 path's renders (Array first).
 fn parity(name: &str, scene: &Scene, w: u32, h: u32) -> Vec<GpuRender> {
+    let mut renders = Vec::new();
+    for (edges, mut gpu) in common::gpus_f64_and_f32() {
+        renders.push(parity_on(
+            &format!("{name} ({edges})"),
+            scene,
+            w,
+            h,
+            &mut gpu,
+        ));
+    }
+    renders.swap_remove(0)
+}
+
+fn parity_on(name: &str, scene: &Scene, w: u32, h: u32, gpu: &mut GpuEngine) -> Vec<GpuRender> {
     let cam = scene.camera(None).unwrap();
-    let geom = SceneGeometry::new(scene, BvhPreset::Fast);
-    let mut gpu = common::gpu();
+    let geom = PackedScene::new(scene, BvhPreset::Fast);
     gpu.set_scene(&geom).unwrap();
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
@@ -99,8 +113,7 @@ fn gpu_matches_cpu_at_odd_sizes_with_partial_packets() {
 
 #[test]
 fn gpu_matches_cpu_on_dabrovic_sponza() {
-    common::set_scene_path();
-    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let scene = common::load_repo_scene("scenes/sponza.toml");
     let renders = parity("sponza", &scene, 64, 32);
     // The array loop's work budget splits this image into tiles (one submission each), so tile
     // edges are covered too.
@@ -133,8 +146,7 @@ fn gpu_bvh_matches_the_array_loop_for_every_preset() {
     let mut soup = common::scene_from(&tris);
     soup.lights = vec![Light::point(Vec3::new(3.0, 4.0, 6.0), Vec3::splat(400.0))];
     let soup_cam = Camera::new(Vec3::new(0.5, 1.0, 7.0), Vec3::ZERO, Vec3::Y, 45.0);
-    common::set_scene_path();
-    let sponza = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let sponza = common::load_repo_scene("scenes/sponza.toml");
     let sponza_cam = sponza.camera(None).unwrap();
     let mut gpu = common::gpu();
     for (name, scene, cam, (w, h)) in [
@@ -142,7 +154,7 @@ fn gpu_bvh_matches_the_array_loop_for_every_preset() {
         ("sponza", &sponza, &sponza_cam, (48, 27)),
     ] {
         let s = RenderSettings::new(w, h, 2, Accel::Array);
-        gpu.set_scene(&SceneGeometry::new(scene, BvhPreset::Fast))
+        gpu.set_scene(&PackedScene::new(scene, BvhPreset::Fast))
             .unwrap();
         let brute = gpu.render(&s, cam).unwrap();
         let hits = brute.hit_ids.iter().filter(|&&i| i != u32::MAX).count();
@@ -151,7 +163,7 @@ fn gpu_bvh_matches_the_array_loop_for_every_preset() {
             "{name}: the view sees the scene"
         );
         for preset in BvhPreset::ALL {
-            gpu.set_scene(&SceneGeometry::new(scene, preset)).unwrap();
+            gpu.set_scene(&PackedScene::new(scene, preset)).unwrap();
             let r = gpu.render(&s.with_accel(Accel::Bvh), cam).unwrap();
             assert_eq!(r.hit_ids, brute.hit_ids, "{name} {preset:?}: hit triangles");
             assert!(r.image == brute.image, "{name} {preset:?}: images differ");
@@ -162,7 +174,7 @@ fn gpu_bvh_matches_the_array_loop_for_every_preset() {
 #[test]
 fn pipelines_compile_once_and_only_when_needed() {
     let scene = Scene::cornell_box();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let cam = scene.camera(None).unwrap();
     let mut g = common::gpu();
     assert!(g.prepare(Accel::Bvh).is_err(), "no scene uploaded yet");
@@ -208,7 +220,7 @@ fn gpu_analytic_triangle() {
     scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, d), Vec3::splat(power))];
     let cam = Camera::new(Vec3::new(0.0, 0.0, 6.0), Vec3::ZERO, Vec3::Y, 40.0);
     let mut gpu = common::gpu();
-    gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast))
+    gpu.set_scene(&PackedScene::new(&scene, BvhPreset::Fast))
         .unwrap();
     let expected = power as f64 / (4.0 * std::f64::consts::PI * (d as f64).powi(2)) * k as f64
         / std::f64::consts::PI;
@@ -245,7 +257,7 @@ fn array_loop_past_llvmpipes_loop_limit_is_refused_and_the_bvh_renders() {
         })
         .collect();
     let scene = common::scene_from(&tris);
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fastest);
+    let geom = PackedScene::new(&scene, BvhPreset::Fastest);
     let mut gpu = common::gpu();
     gpu.set_scene(&geom).unwrap();
     let cam = Camera::new(
@@ -255,7 +267,7 @@ fn array_loop_past_llvmpipes_loop_limit_is_refused_and_the_bvh_renders() {
         10.0,
     );
     let s = RenderSettings::new(4, 4, 1, Accel::Array);
-    let llvmpipe = gpu.device_info().name.contains("llvmpipe");
+    let llvmpipe = gpu.device_info().is_llvmpipe();
     match gpu.render(&s, &cam) {
         Err(e) => {
             let e = e.to_string();
@@ -272,7 +284,7 @@ fn array_loop_past_llvmpipes_loop_limit_is_refused_and_the_bvh_renders() {
 
 #[test]
 fn scene_over_the_image_dimension_limit_is_refused_with_the_limit_named() {
-    let geom = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
+    let geom = PackedScene::new(&Scene::cornell_box(), BvhPreset::Fast);
     // The node and triangle images are 4096 texels wide: a 2048 limit cannot hold them.
     let mut gpu = GpuEngine::new(&GpuOptions {
         image_dimension_limit: Some(2048),
@@ -290,7 +302,7 @@ fn scene_over_the_image_dimension_limit_is_refused_with_the_limit_named() {
 fn output_over_the_storage_buffer_limit_is_refused_with_the_limit_named() {
     // The scene's arrays are row images, so a 1 KiB storage-buffer limit still takes the
     // Cornell box; the outputs (16 bytes of radiance a pixel) are storage buffers.
-    let geom = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
+    let geom = PackedScene::new(&Scene::cornell_box(), BvhPreset::Fast);
     let mut gpu = GpuEngine::new(&GpuOptions {
         storage_buffer_limit: Some(1024),
         ..common::gpu_options()
@@ -392,7 +404,7 @@ fn validation_layer_reports_nothing() {
     })
     .unwrap_or_else(|e| panic!("validation layer needed (ci/install-deps.sh): {e}"));
     let scene = Scene::cornell_box();
-    gpu.set_scene(&SceneGeometry::new(&scene, BvhPreset::Fast))
+    gpu.set_scene(&PackedScene::new(&scene, BvhPreset::Fast))
         .unwrap();
     for accel in [Accel::Array, Accel::Bvh] {
         gpu.render(
@@ -432,7 +444,7 @@ fn no_vulkan_library_is_a_clear_error_and_auto_falls_back() {
 #[test]
 fn workgroup_size_changes_nothing_but_speed_and_is_checked_against_the_limit() {
     let scene = Scene::cornell_box();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let cam = scene.camera(None).unwrap();
     let s = RenderSettings::new(50, 30, 1, Accel::Bvh);
     let mut images = vec![];

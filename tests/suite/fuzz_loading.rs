@@ -3,13 +3,13 @@
 //! input must give a scene or an error, never a panic. `EYERAYS_FUZZ_ITERS` sets the count
 //! (default 3000); docs/robustness.md records a long run.
 
-mod common;
+use crate::common;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 use eyerays::hardcases::Rng;
-use eyerays::scene::{gltf_loader, manifest, LoadOptions};
+use eyerays::scene::{gltf_loader, manifest};
 
 fn seeds() -> Vec<(&'static str, Vec<u8>)> {
     let d = common::shared_scenes();
@@ -95,12 +95,21 @@ fn mutated_inputs_never_panic() {
         .unwrap_or(3000);
     let seeds = seeds();
     let tmp = common::TempDir::new("fuzz");
-    common::set_scene_path();
+    let options = common::load_options();
     let mut rng = Rng::new(7);
     let (mut ok, mut errors) = (0usize, 0usize);
     let mut crashes = Vec::new();
     let mut bad_messages = Vec::new();
-    std::panic::set_hook(Box::new(|_| {}));
+    // The suite is one process: silence panics of this thread only (they are counted below),
+    // so other tests' failures still print.
+    thread_local!(static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) });
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !QUIET.with(|q| q.get()) {
+            hook(info)
+        }
+    }));
+    QUIET.with(|q| q.set(true));
     for i in 0..iters {
         let (name, src) = &seeds[i % seeds.len()];
         let input = mutate(src, &mut rng);
@@ -108,9 +117,9 @@ fn mutated_inputs_never_panic() {
             if name.ends_with(".toml") {
                 let p = tmp.path("m.toml");
                 std::fs::write(&p, &input).unwrap();
-                manifest::load(&p, &LoadOptions::default()).map(|s| s.triangles.len())
+                manifest::load(&p, &options).map(|s| s.triangles.len())
             } else {
-                gltf_loader::load_from_bytes(&input, Path::new(name), None, &LoadOptions::default())
+                gltf_loader::load_from_bytes(&input, Path::new(name), None, &options)
                     .map(|s| s.triangles.len())
             }
         }));
@@ -137,7 +146,7 @@ fn mutated_inputs_never_panic() {
             }
         }
     }
-    let _ = std::panic::take_hook();
+    QUIET.with(|q| q.set(false));
     eprintln!(
         "fuzz: {iters} executions, {ok} loaded, {errors} clean errors, {} panics",
         crashes.len()

@@ -20,9 +20,18 @@ pub fn shared_scenes() -> PathBuf {
     dir
 }
 
-/// Makes manifests that name shared models resolvable.
-pub fn set_scene_path() {
-    std::env::set_var("EYERAYS_SCENE_PATH", shared_scenes());
+/// Load options under which manifests find the shared models.
+pub fn load_options() -> eyerays::scene::LoadOptions {
+    eyerays::scene::LoadOptions {
+        scene_path: Some(vec![shared_scenes()]),
+        ..Default::default()
+    }
+}
+
+/// Loads a scene file of the repository (e.g. `scenes/sponza.toml`) with [`load_options`].
+pub fn load_repo_scene(relative: &str) -> Scene {
+    let p = repo().join(relative);
+    Scene::load_with(&p, &load_options()).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 pub fn repo() -> PathBuf {
@@ -45,28 +54,46 @@ pub fn gpu_options() -> eyerays::gpu::GpuOptions {
 }
 
 pub fn gpu() -> eyerays::gpu::GpuEngine {
-    eyerays::gpu::GpuEngine::new(&gpu_options())
+    gpu_with(&gpu_options())
+}
+
+pub fn gpu_with(options: &eyerays::gpu::GpuOptions) -> eyerays::gpu::GpuEngine {
+    eyerays::gpu::GpuEngine::new(options)
         .unwrap_or_else(|e| panic!("the Vulkan tests need lavapipe (run ci/install-deps.sh): {e}"))
 }
 
+/// The test device with each kernel variant of the edge-function fallback: shaderFloat64 as the
+/// device has it (lavapipe: yes), and the f32 path of devices without it.
+pub fn gpus_f64_and_f32() -> [(&'static str, eyerays::gpu::GpuEngine); 2] {
+    [
+        ("f64 edges", gpu()),
+        (
+            "f32 edges",
+            gpu_with(&eyerays::gpu::GpuOptions {
+                no_float64: true,
+                ..gpu_options()
+            }),
+        ),
+    ]
+}
+
 /// A temporary directory removed on drop.
-pub struct TempDir(pub PathBuf);
+pub struct TempDir(tempfile::TempDir);
 
 impl TempDir {
     pub fn new(name: &str) -> TempDir {
-        let p = std::env::temp_dir().join(format!("eyerays-test-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        TempDir(p)
+        TempDir(
+            tempfile::Builder::new()
+                .prefix(&format!("eyerays-test-{name}-"))
+                .tempdir()
+                .unwrap(),
+        )
     }
     pub fn path(&self, f: &str) -> PathBuf {
-        self.0.join(f)
+        self.0.path().join(f)
     }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
+    pub fn dir(&self) -> &Path {
+        self.0.path()
     }
 }
 

@@ -8,13 +8,13 @@ use clap::Args;
 use rayon::prelude::*;
 
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::accel::SceneGeometry;
 use eyerays::hardcases::{self, LeakRow};
+use eyerays::packed::PackedScene;
 use eyerays::scene::Scene;
 use eyerays::settings::Accel;
 
 #[derive(Args)]
-pub(crate) struct StressArgs {
+pub struct StressArgs {
     /// CPU rays in all (BVH; the exhaustive loop gets a hundredth of them).
     #[arg(long, default_value_t = 10_000_000)]
     rays: usize,
@@ -22,11 +22,11 @@ pub(crate) struct StressArgs {
     #[arg(long, default_value_t = 1_000_000)]
     gpu_rays: usize,
     #[command(flatten)]
-    gpu: crate::GpuArgs,
+    gpu: crate::args::GpuArgs,
 }
 
-fn geometry(tris: &[[glam::Vec3; 3]]) -> SceneGeometry {
-    SceneGeometry::new(&Scene::from_triangles(tris), BvhPreset::Fast)
+fn geometry(tris: &[[glam::Vec3; 3]]) -> PackedScene {
+    PackedScene::new(&Scene::from_triangles(tris), BvhPreset::Fast)
 }
 
 fn print(engine: &str, accel: Accel, rows: &[LeakRow], seconds: f64) {
@@ -62,7 +62,7 @@ fn per_case(total: usize) -> usize {
     total.div_ceil(rows).max(1)
 }
 
-pub(crate) fn run(args: StressArgs) -> Result<()> {
+pub fn run(args: StressArgs) -> Result<()> {
     let meshes = hardcases::closed_meshes();
     println!("| mesh | placement | rays | engine | accel | rays | leaks | NaN/Inf/≤0 t |");
     println!("|---|---|---|---|---|---|---|---|");

@@ -1,6 +1,6 @@
 //! CPU engine: analytic radiance, spot cones, camera convention, determinism, array vs BVH.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::PI;
 
@@ -348,8 +348,7 @@ fn array_and_bvh_identical_for_axis_aligned_views() {
 
 #[test]
 fn array_and_bvh_identical_on_dabrovic_sponza() {
-    common::set_scene_path();
-    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let scene = common::load_repo_scene("scenes/sponza.toml");
     assert_eq!(scene.triangles.len(), 66450);
     array_equals_bvh(&scene, 64, 32);
 }
@@ -375,11 +374,10 @@ fn pixel_render_and_debug_trace_agree_with_the_full_image() {
 
 #[test]
 fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
-    use eyerays::accel::SceneGeometry;
     use eyerays::camera::Ray;
-    common::set_scene_path();
-    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    use eyerays::packed::PackedScene;
+    let scene = common::load_repo_scene("scenes/sponza.toml");
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let mut state = 12345u64;
     let mut rnd = || {
         state = state
@@ -403,7 +401,7 @@ fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
             let mut out = vec![None; n];
             eyerays::cpu::packet::closest_hits(&geom, &rays, &mut out);
             for (r, h) in rays.iter().zip(&out) {
-                assert_eq!(*h, geom.closest_hit_array(r));
+                assert_eq!(*h, geom.closest_hit(r, Accel::Array));
             }
         }
     }

@@ -215,7 +215,7 @@ pub fn scatter_panels(
             esc(y_label)
         );
         let mut front: Vec<&&Point> = good.iter().filter(|q| q.pareto).collect();
-        front.sort_by(|a, b| a.x.partial_cmp(&b.x).unwrap());
+        front.sort_by(|a, b| a.x.total_cmp(&b.x));
         if front.len() > 1 {
             let path: Vec<String> = front
                 .iter()

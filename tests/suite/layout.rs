@@ -3,10 +3,10 @@
 
 use std::mem::{offset_of, size_of};
 
-use eyerays::accel::layout::{
+use eyerays::layout::Params;
+use eyerays::layout::{
     BvhNode, GpuImage, GpuLight, GpuMaterial, GpuRay, GpuShading, GpuTriangle, GpuUv,
 };
-use eyerays::gpu::Params;
 
 macro_rules! rust_layout {
     ($t:ty { $($f:ident),* $(,)? }) => {
@@ -90,4 +90,34 @@ fn row_image_records_are_whole_16_byte_rows() {
         (64..=4096).contains(&w),
         "{w}: Vulkan guarantees maxImageDimension2D >= 4096"
     );
+}
+
+/// Every constant the WGSL shares with the host has one value on both sides: a change on one
+/// side alone fails here.
+#[test]
+fn wgsl_constants_match_rust_constants() {
+    use eyerays::gpu::shader::u32_constant;
+    use eyerays::layout;
+    let rows = |bytes: usize| (bytes / 16) as u32;
+    #[rustfmt::skip]
+    let expected = [
+        ("INVALID_INDEX", layout::INVALID_INDEX),
+        ("LIGHT_HARD_SPOT", layout::LIGHT_HARD_SPOT),
+        ("LIGHT_SMOOTH_SPOT", layout::LIGHT_SMOOTH_SPOT),
+        ("ALPHA_MASK", layout::ALPHA_MASK),
+        ("MAX_DEPTH", eyerays::accel::bvh::MAX_DEPTH as u32),
+        ("WRAP_CLAMP", eyerays::texture::WRAP_CLAMP),
+        ("WRAP_MIRROR", eyerays::texture::WRAP_MIRROR),
+        ("NODE_ROWS", rows(size_of::<BvhNode>())),
+        ("TRIANGLE_ROWS", rows(size_of::<GpuTriangle>())),
+        ("SHADING_ROWS", rows(size_of::<GpuShading>())),
+        ("MATERIAL_ROWS", rows(size_of::<GpuMaterial>())),
+        ("LIGHT_ROWS", rows(size_of::<GpuLight>())),
+    ];
+    for (name, value) in expected {
+        assert_eq!(u32_constant(name), value, "WGSL {name} vs Rust");
+    }
+    // Kinds and modes the WGSL tests by omission (`else` arms) keep the values it assumes.
+    assert_eq!((layout::LIGHT_POINT, layout::ALPHA_OPAQUE), (0, 0));
+    assert_eq!(eyerays::texture::WRAP_REPEAT, 0);
 }

@@ -2,20 +2,20 @@
 //! rays aimed exactly at shared vertices and edges, axis-parallel and −0.0 directions, rays on
 //! box faces and triangle planes, grazing rays, degenerate triangles, far and tiny scenes.
 
-mod common;
+use crate::common;
 
 use eyerays::accel::bvh::BvhPreset;
 use eyerays::accel::triangle::{intersect, ShearedRay};
-use eyerays::accel::SceneGeometry;
 use eyerays::camera::{Camera, Ray};
 use eyerays::cpu::RayTracer;
 use eyerays::hardcases::{self, LeakRow};
+use eyerays::packed::PackedScene;
 use eyerays::scene::Scene;
 use eyerays::settings::{Accel, RenderSettings};
 use glam::Vec3;
 
-fn geometry(tris: &[[Vec3; 3]]) -> SceneGeometry {
-    SceneGeometry::new(&common::scene_from(tris), BvhPreset::Fast)
+fn geometry(tris: &[[Vec3; 3]]) -> PackedScene {
+    PackedScene::new(&common::scene_from(tris), BvhPreset::Fast)
 }
 
 fn assert_no_leaks(rows: &[LeakRow], what: &str, min_rays: usize) {
@@ -68,22 +68,24 @@ fn closed_meshes_do_not_leak_on_the_cpu() {
 
 #[test]
 fn closed_meshes_do_not_leak_on_the_gpu() {
-    let mut g = common::gpu();
-    for accel in [Accel::Bvh, Accel::Array] {
-        let per_case = if accel == Accel::Bvh { 2500 } else { 250 };
-        let rows = hardcases::leak_suite(per_case, &hardcases::closed_meshes(), |tris, rays| {
-            g.set_scene(&geometry(tris)).unwrap();
-            g.trace_rays(rays, accel)
-                .unwrap()
-                .into_iter()
-                .map(|h| h.map(|(_, t)| t))
-                .collect()
-        });
-        assert_no_leaks(
-            &rows,
-            &format!("gpu {accel:?}"),
-            if accel == Accel::Bvh { 100_000 } else { 10_000 },
-        );
+    for (edges, mut g) in common::gpus_f64_and_f32() {
+        for accel in [Accel::Bvh, Accel::Array] {
+            let per_case = if accel == Accel::Bvh { 2500 } else { 250 };
+            let rows =
+                hardcases::leak_suite(per_case, &hardcases::closed_meshes(), |tris, rays| {
+                    g.set_scene(&geometry(tris)).unwrap();
+                    g.trace_rays(rays, accel)
+                        .unwrap()
+                        .into_iter()
+                        .map(|h| h.map(|(_, t)| t))
+                        .collect()
+                });
+            assert_no_leaks(
+                &rows,
+                &format!("gpu {accel:?} {edges}"),
+                if accel == Accel::Bvh { 100_000 } else { 10_000 },
+            );
+        }
     }
 }
 
@@ -307,7 +309,7 @@ fn subnormal_direction_from_a_box_plane_still_enters_the_box() {
     ];
     let mut gpu = common::gpu();
     for preset in BvhPreset::ALL {
-        let g = SceneGeometry::new(&common::scene_from(&[tri, far]), preset);
+        let g = PackedScene::new(&common::scene_from(&[tri, far]), preset);
         let mut packet = [None; 2];
         eyerays::cpu::packet::closest_hits(&g, &rays, &mut packet);
         for (r, p) in rays.iter().zip(packet) {
@@ -386,5 +388,78 @@ fn far_and_tiny_scenes_match_the_scene_at_the_origin() {
             same >= min_same && rmse <= max_rmse,
             "scale {s} offset {o}: same {same}, rmse {rmse}"
         );
+    }
+}
+
+/// Triangles at exponentially growing distances make PLOC build a chain deeper than the
+/// engines' traversal stacks; the build falls back to a median tree, and every engine's walk
+/// finds every triangle.
+#[test]
+fn a_scene_that_makes_a_deep_tree_is_walked_right_on_both_engines() {
+    use eyerays::accel::bvh::{build, MAX_DEPTH};
+    // PLOC's tree is about half as deep as the triangles are many. The edge functions'
+    // products, ~size², stay normal f32 numbers from size 1e-18 (the first triangle) to 1.3e17
+    // (the last, at 1.3e18).
+    let tris: Vec<[Vec3; 3]> = (0..200)
+        .map(|i| {
+            let x = 1e-17 * 1.5f32.powi(i);
+            let s = x * 0.1;
+            [
+                Vec3::new(x, 0.0, 0.0),
+                Vec3::new(x + s, 0.0, 0.0),
+                Vec3::new(x, s, 0.0),
+            ]
+        })
+        .collect();
+    let rays: Vec<Ray> = tris
+        .iter()
+        .map(|t| {
+            let c = (t[0] + t[1] + t[2]) / 3.0;
+            Ray {
+                origin: Vec3::new(c.x, c.y, 1.0),
+                dir: Vec3::new(0.0, 0.0, -1.0),
+            }
+        })
+        .collect();
+    let mut gpu = common::gpu();
+    for preset in BvhPreset::ALL {
+        let flat = build(&tris, preset);
+        assert!(flat.depth <= MAX_DEPTH, "{preset:?}: depth {}", flat.depth);
+        assert!(
+            flat.median_fallback,
+            "{preset:?}: the scene no longer makes a deep tree"
+        );
+        assert_eq!(flat.validate(&tris), Ok(()));
+        let g = PackedScene::new(&common::scene_from(&tris), preset);
+        assert_eq!(g.validate(), Ok(()));
+        let expect: Vec<Option<u32>> = (0..tris.len() as u32).map(Some).collect();
+        let array: Vec<Option<u32>> = rays
+            .iter()
+            .map(|r| g.closest_hit(r, Accel::Array).map(|h| h.prim))
+            .collect();
+        assert_eq!(array, expect, "the exhaustive loop");
+        let bvh: Vec<Option<u32>> = rays
+            .iter()
+            .map(|r| g.closest_hit(r, Accel::Bvh).map(|h| h.prim))
+            .collect();
+        assert_eq!(bvh, expect, "{preset:?}");
+        // A coherent packet (one origin) per triangle takes the packet walk.
+        for (i, r) in rays.iter().enumerate() {
+            let packet = [*r; eyerays::cpu::packet::N];
+            let mut hits = [None; eyerays::cpu::packet::N];
+            eyerays::cpu::packet::closest_hits(&g, &packet, &mut hits);
+            assert!(
+                hits.iter().all(|h| h.map(|h| h.prim) == Some(i as u32)),
+                "packet, {preset:?}, triangle {i}"
+            );
+        }
+        gpu.set_scene(&g).unwrap();
+        let on_gpu: Vec<Option<u32>> = gpu
+            .trace_rays(&rays, Accel::Bvh)
+            .unwrap()
+            .iter()
+            .map(|h| h.map(|(p, _)| p))
+            .collect();
+        assert_eq!(on_gpu, expect, "vulkan, {preset:?}");
     }
 }

@@ -141,3 +141,33 @@ pub struct GpuRay {
     pub _pad1: u32,
 }
 const _: () = assert!(std::mem::size_of::<GpuRay>() == 32);
+
+/// The kernel's push constants (112 bytes); twin of `Params` in `shaders/common.wgsl`.
+/// `row_step` is [`crate::gpu::dispatch::row_step`] of the dispatch's workgroup rows.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct Params {
+    pub eye: [f32; 3],
+    pub width: u32,
+    pub forward: [f32; 3],
+    pub height: u32,
+    pub right: [f32; 3],
+    pub tan_half: f32,
+    pub true_up: [f32; 3],
+    pub aspect: f32,
+    pub background: [f32; 3],
+    pub tri_count: u32,
+    pub tile_x: u32,
+    pub tile_y: u32,
+    pub tile_w: u32,
+    pub tile_h: u32,
+    pub light_count: u32,
+    /// k for k² stratified samples per pixel.
+    pub spp_side: u32,
+    /// The image kernel draws workgroup row `(r · row_step) mod rows` as dispatch row r.
+    pub row_step: u32,
+    /// The stratum this dispatch traces, 0..k² (row-major); the image kernel traces one
+    /// sample per dispatch and accumulates the samples in the radiance buffer.
+    pub sample: u32,
+}
+const _: () = assert!(std::mem::size_of::<Params>() == 112);

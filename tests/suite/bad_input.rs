@@ -1,7 +1,7 @@
 //! Bad input through the CLI: a one-line error naming the file and element, exit code 1
 //! (2 for usage), no panic, no output file.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;
@@ -42,7 +42,7 @@ fn expect_failure(scene: &Path, needles: &[&str], tmp: &common::TempDir) {
         assert!(err.contains(n), "'{n}' missing from: {err}");
     }
     assert!(!out.exists(), "no output file on failure");
-    let leftovers: Vec<_> = std::fs::read_dir(&tmp.0)
+    let leftovers: Vec<_> = std::fs::read_dir(tmp.dir())
         .unwrap()
         .flatten()
         .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))

@@ -1,19 +1,39 @@
-//! `eyerays bench`: timed renders, each checked against the exhaustive reference first.
+//! `eyerays bench`: timed renders, each checked first (CPU: sampled pixels bit-identical to the
+//! other closest-hit query; Vulkan: against the CPU image); `eyerays bench matrix`: the report's
+//! timing matrix (`matrix.rs`).
 
 use std::time::Instant;
 
 use anyhow::{bail, Result};
-use clap::Args;
+use clap::{Args, Subcommand};
 
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::accel::SceneGeometry;
 use eyerays::cpu::{self, RayTracer};
+use eyerays::packed::PackedScene;
 use eyerays::settings::{parse_size, Accel, RenderSettings};
 
-use crate::SceneArgs;
+use crate::args::{default_threads, Engine, GpuArgs, SceneArgs};
+use crate::report::{print_json, BenchCheck, BenchRatio, BenchRecord, BenchRun, Spread};
 
 #[derive(Args)]
-pub(crate) struct BenchArgs {
+#[command(args_conflicts_with_subcommands = true)]
+pub struct BenchArgs {
+    #[command(subcommand)]
+    matrix: Option<BenchCommand>,
+    #[command(flatten)]
+    one: OneSceneArgs,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The whole matrix (scenes × engines × accelerations × sizes, then speed against error and
+    /// BVH presets); writes matrix.md/.csv/.json and SVG plots to --out.
+    Matrix(super::matrix::MatrixArgs),
+}
+
+/// One scene's timed renders.
+#[derive(Args)]
+struct OneSceneArgs {
     #[command(flatten)]
     scene: SceneArgs,
     /// Image size WxH.
@@ -37,22 +57,6 @@ pub(crate) struct BenchArgs {
     /// Pixels checked against the exhaustive reference (spread evenly over the image).
     #[arg(long, default_value_t = 256)]
     check_pixels: usize,
-    /// Run the whole matrix instead (scenes × engines × accelerations × sizes, then speed
-    /// against error and BVH presets); writes matrix.md/.csv/.json and SVG plots to --out.
-    #[arg(long)]
-    matrix: bool,
-    /// Output folder of --matrix.
-    #[arg(long, default_value = "docs/bench")]
-    out: std::path::PathBuf,
-    /// Sizes of --matrix.
-    #[arg(long, value_delimiter = ',', value_parser = parse_size, default_value = "256x128,320x200,640x400,1280x720")]
-    sizes: Vec<(u32, u32)>,
-    /// Size of the speed-against-error runs of --matrix.
-    #[arg(long, value_parser = parse_size, default_value = "320x200")]
-    error_size: (u32, u32),
-    /// Leave the Vulkan engine out of --matrix.
-    #[arg(long)]
-    no_vulkan: bool,
     /// Print JSON lines instead of a Markdown table.
     #[arg(long)]
     json: bool,
@@ -61,29 +65,27 @@ pub(crate) struct BenchArgs {
     spp: u32,
     /// Engines to time, comma-separated: cpu, vulkan.
     #[arg(long, value_delimiter = ',', default_value = "cpu")]
-    engine: Vec<crate::Engine>,
+    engine: Vec<Engine>,
     #[command(flatten)]
-    gpu: crate::GpuArgs,
+    gpu: GpuArgs,
 }
 
+/// The median of `v` (sorted in place; NaN sorts last, never panics).
 fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v.sort_by(f64::total_cmp);
     v[v.len() / 2]
 }
 
-pub(crate) fn run(args: BenchArgs) -> Result<()> {
+pub fn run(args: BenchArgs) -> Result<()> {
+    match args.matrix {
+        Some(BenchCommand::Matrix(m)) => super::matrix::run(m),
+        None => run_one(args.one),
+    }
+}
+
+fn run_one(args: OneSceneArgs) -> Result<()> {
     if args.repeats == 0 {
         bail!("--repeats must be at least 1");
-    }
-    if args.matrix {
-        return crate::matrix::run(crate::matrix::MatrixOptions {
-            out: args.out.clone(),
-            sizes: args.sizes.clone(),
-            error_size: args.error_size,
-            repeats: args.repeats,
-            warmup: args.warmup,
-            gpu: (!args.no_vulkan).then(|| args.gpu.options()),
-        });
     }
     let t0 = Instant::now();
     let scene = args.scene.load()?;
@@ -95,7 +97,7 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
     let mut builds = Vec::new();
     let mut geom = None;
     for _ in 0..args.repeats.max(1) {
-        let g = SceneGeometry::new(&scene, args.bvh_preset);
+        let g = PackedScene::new(&scene, args.bvh_preset);
         builds.push(g.build_seconds);
         geom = Some(g);
     }
@@ -109,7 +111,7 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
     let frame = camera.frame(w, h);
 
     let threads = if args.threads.is_empty() {
-        let all = crate::default_threads();
+        let all = default_threads();
         if all > 1 {
             vec![1, all]
         } else {
@@ -125,8 +127,8 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
         println!("| engine | accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
         println!("|---|---|---|---|---|---|---|---|---|");
     }
-    let want_cpu = args.engine.iter().any(|e| *e != crate::Engine::Vulkan);
-    let want_gpu = args.engine.contains(&crate::Engine::Vulkan);
+    let want_cpu = args.engine.iter().any(|e| *e != Engine::Vulkan);
+    let want_gpu = args.engine.contains(&Engine::Vulkan);
     let mut gpu = if want_gpu {
         Some(GpuBench::new(&args, geom)?)
     } else {
@@ -168,7 +170,7 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
             }
         }
         if let (Some(g), Some(run)) = (gpu.as_ref(), gpu_run.as_mut()) {
-            g.report(&args, run, &scene, triangles, build_seconds)?;
+            g.report(&args, run, &scene, (load_seconds, build_seconds))?;
         }
         if !want_cpu {
             continue;
@@ -208,18 +210,37 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
                 f64::NAN
             };
             if args.json {
-                println!(
-                    "{}",
-                    serde_json::json!({
-                        "scene": scene.source.display().to_string(), "triangles": triangles,
-                        "width": w, "height": h, "engine": "cpu", "accel": accel.name(), "threads": t,
-                        "bvh_preset": args.bvh_preset.name(), "load_seconds": load_seconds,
-                        "build_seconds": build_seconds, "render_seconds_median": med,
-                        "render_seconds_min": tmin, "render_seconds_max": tmax,
-                        "rays_per_second": if ok { rays / med } else { f64::NAN },
-                        "checked_pixels": checked, "mismatches": mismatches, "non_finite": nonfinite, "ok": ok,
-                    })
-                );
+                print_json(&BenchRecord::Run(BenchRun {
+                    scene: scene.source.display().to_string(),
+                    triangles,
+                    width: w,
+                    height: h,
+                    spp: settings.spp,
+                    engine: "cpu",
+                    accel: accel.name(),
+                    bvh_preset: args.bvh_preset.name(),
+                    threads: Some(t),
+                    device: None,
+                    load_seconds,
+                    build_seconds,
+                    upload_seconds: None,
+                    compile_seconds: None,
+                    render_seconds: Spread {
+                        median: med,
+                        min: tmin,
+                        max: tmax,
+                    },
+                    gpu_seconds: None,
+                    rays_per_second: ok.then_some(rays / med),
+                    check: BenchCheck {
+                        ok,
+                        checked_pixels: Some(checked),
+                        mismatches: Some(mismatches),
+                        same_triangle_fraction: None,
+                        relative_rmse: None,
+                        non_finite: nonfinite,
+                    },
+                }))?;
             } else if ok {
                 println!(
                     "| cpu | {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} px identical |",
@@ -244,9 +265,9 @@ pub(crate) fn run(args: BenchArgs) -> Result<()> {
                 bail!("benchmark result disagrees with the reference");
             }
         }
-        print_speedups(args.json, accel, &threads, &all_times);
+        print_speedups(args.json, accel, &threads, &all_times)?;
         if let Some(run) = &gpu_run {
-            print_engine_ratios(args.json, accel, &threads, &all_times, &run.times);
+            print_engine_ratios(args.json, accel, &threads, &all_times, &run.times)?;
         }
     }
     Ok(())
@@ -262,18 +283,22 @@ fn paired_ratios(num: &[f64], den: &[f64]) -> (f64, f64, f64, usize) {
 
 /// Speed-up of each thread count over one thread: the median of the per-repeat ratios of
 /// back-to-back renders (min and max beside it).
-fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>]) {
+fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>]) -> Result<()> {
     let Some(one) = threads.iter().position(|&t| t == 1) else {
-        return;
+        return Ok(());
     };
     for (k, &t) in threads.iter().enumerate().filter(|&(_, &t)| t != 1) {
         let (med, lo, hi, pairs) = paired_ratios(&times[one], &times[k]);
         if json {
-            println!(
-                "{}",
-                serde_json::json!({"accel": accel.name(), "threads": t, "speedup_over_1_thread_median": med,
-                    "speedup_min": lo, "speedup_max": hi, "pairs": pairs})
-            );
+            print_json(&BenchRecord::Ratio(BenchRatio {
+                ratio: "speedup_over_1_thread",
+                accel: accel.name(),
+                threads: t,
+                median: med,
+                min: lo,
+                max: hi,
+                pairs,
+            }))?;
         } else {
             println!(
                 "{t}-thread speed-up over 1 thread ({}): {med:.2}× (median of {pairs} interleaved pairs; {lo:.2}–{hi:.2}×)",
@@ -281,6 +306,7 @@ fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>
             );
         }
     }
+    Ok(())
 }
 
 /// Throughput of the Vulkan engine over the CPU engine at each thread count: the median of
@@ -291,17 +317,20 @@ fn print_engine_ratios(
     threads: &[usize],
     cpu_times: &[Vec<f64>],
     gpu_times: &[f64],
-) {
+) -> Result<()> {
     for (k, &t) in threads.iter().enumerate() {
         // Equal work per render: throughput ratio = CPU time / GPU time.
         let (med, lo, hi, pairs) = paired_ratios(&cpu_times[k], gpu_times);
         if json {
-            println!(
-                "{}",
-                serde_json::json!({"accel": accel.name(), "threads": t,
-                    "vulkan_over_cpu_throughput_median": med, "ratio_min": lo, "ratio_max": hi,
-                    "pairs": pairs})
-            );
+            print_json(&BenchRecord::Ratio(BenchRatio {
+                ratio: "vulkan_over_cpu_throughput",
+                accel: accel.name(),
+                threads: t,
+                median: med,
+                min: lo,
+                max: hi,
+                pairs,
+            }))?;
         } else {
             println!(
                 "vulkan / cpu on {t} thread{} ({}): {med:.2}× the throughput (median of {pairs} interleaved pairs; {lo:.2}–{hi:.2}×)",
@@ -310,6 +339,7 @@ fn print_engine_ratios(
             );
         }
     }
+    Ok(())
 }
 
 /// The Vulkan engine of a bench, with the scene uploaded.
@@ -331,7 +361,7 @@ struct GpuRun {
 }
 
 impl GpuBench {
-    fn new(args: &BenchArgs, geom: &SceneGeometry) -> Result<GpuBench> {
+    fn new(args: &OneSceneArgs, geom: &PackedScene) -> Result<GpuBench> {
         let mut gpu = eyerays::gpu::GpuEngine::new(&args.gpu.options())?;
         let upload = gpu.set_scene(geom)?;
         let device = gpu.device_info().name.clone();
@@ -351,15 +381,14 @@ impl GpuBench {
     /// The CPU reference image and hit ids, the pipeline compiled, the warm-up renders done.
     fn prepare(
         &mut self,
-        args: &BenchArgs,
+        args: &OneSceneArgs,
         rt: &RayTracer,
         camera: &eyerays::camera::Camera,
         accel: Accel,
     ) -> Result<GpuRun> {
         let geom = rt.geometry().expect("set");
         let (w, h) = args.size;
-        let settings =
-            RenderSettings::new(w, h, crate::default_threads(), accel).with_spp(args.spp);
+        let settings = RenderSettings::new(w, h, default_threads(), accel).with_spp(args.spp);
         let reference = rt.render(&settings.with_accel(Accel::Bvh), camera, None)?;
         let ref_ids = cpu::hit_ids(geom, &camera.frame(w, h), Accel::Bvh, settings.spp_side());
         let compile = self.gpu.prepare(accel)?;
@@ -390,12 +419,12 @@ impl GpuBench {
     /// relative RMSE ≤ 1e-5) and prints the times only if it passes.
     fn report(
         &self,
-        args: &BenchArgs,
+        args: &OneSceneArgs,
         run: &mut GpuRun,
         scene: &eyerays::scene::Scene,
-        triangles: usize,
-        build_seconds: f64,
+        (load_seconds, build_seconds): (f64, f64),
     ) -> Result<()> {
+        let triangles = scene.triangles.len();
         let (w, h) = args.size;
         let (device, accel, compile) = (&self.device, run.settings.accel, run.compile);
         let r = run.last.as_ref().expect("repeats >= 1");
@@ -407,28 +436,49 @@ impl GpuBench {
         let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
         let tmax = times.iter().cloned().fold(0.0, f64::max);
         let med = median(&mut times);
-        let gmed = median(&mut run.gpu_times.clone());
+        let gpu_seconds = Spread::of(&run.gpu_times);
         let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
         if args.json {
-            println!(
-                "{}",
-                serde_json::json!({
-                    "scene": scene.source.display().to_string(), "triangles": triangles, "width": w, "height": h,
-                    "engine": "vulkan", "device": device, "accel": accel.name(), "build_seconds": build_seconds,
-                    "upload_seconds": self.upload.upload_seconds, "compile_seconds": compile, "render_seconds_median": med, "render_seconds_min": tmin,
-                    "render_seconds_max": tmax, "gpu_seconds_median": gmed,
-                    "rays_per_second": if ok { rays / med } else { f64::NAN },
-                    "same_triangle_fraction": same, "relative_rmse": rel_rmse, "non_finite": nonfinite, "ok": ok,
-                })
-            );
+            print_json(&BenchRecord::Run(BenchRun {
+                scene: scene.source.display().to_string(),
+                triangles,
+                width: w,
+                height: h,
+                spp: run.settings.spp,
+                engine: "vulkan",
+                accel: accel.name(),
+                bvh_preset: args.bvh_preset.name(),
+                threads: None,
+                device: Some(device.clone()),
+                load_seconds,
+                build_seconds,
+                upload_seconds: Some(self.upload.upload_seconds),
+                compile_seconds: Some(compile),
+                render_seconds: Spread {
+                    median: med,
+                    min: tmin,
+                    max: tmax,
+                },
+                gpu_seconds,
+                rays_per_second: ok.then_some(rays / med),
+                check: BenchCheck {
+                    ok,
+                    checked_pixels: None,
+                    mismatches: None,
+                    same_triangle_fraction: Some(same),
+                    relative_rmse: Some(rel_rmse),
+                    non_finite: nonfinite,
+                },
+            }))?;
         } else if ok {
             let tests = if accel == Accel::Array {
                 format!("{:.3e}", rays * triangles as f64 / med)
             } else {
                 "–".into()
             };
-            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {:.4} s; compile {:.2} s |",
-                accel.name(), med, tmin, tmax, rays / med / 1e6, same * 100.0, rel_rmse, gmed, compile);
+            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {}; compile {:.2} s |",
+                accel.name(), med, tmin, tmax, rays / med / 1e6, same * 100.0, rel_rmse,
+                gpu_seconds.map_or("no timestamps".into(), |g| format!("{:.4} s", g.median)), compile);
         } else {
             println!("| vulkan | {} | {device} | FAILED: same triangle {:.4} %, rel. RMSE {:.1e}, {nonfinite} non-finite | | | | | |",
                 accel.name(), same * 100.0, rel_rmse);

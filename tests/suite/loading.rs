@@ -1,6 +1,6 @@
 //! Scene loading: the shared models' triangle counts, node transforms, instancing, manifests.
 
-mod common;
+use crate::common;
 
 use eyerays::scene::{LightKind, Scene};
 use glam::Vec3;
@@ -174,8 +174,7 @@ fn lights_and_cameras_from_gltf() {
 
 #[test]
 fn manifests_set_camera_lights_and_background() {
-    common::set_scene_path();
-    let s = Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap();
+    let s = common::load_repo_scene("scenes/crytek-sponza.toml");
     assert_eq!(s.triangles.len(), 262087);
     let c = s.camera(None).unwrap();
     assert_eq!(c.eye, Vec3::new(15.0, 5.0, -0.8));

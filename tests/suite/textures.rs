@@ -1,12 +1,12 @@
 //! Textures and alpha masks on both engines: orientation, exact texel values, wrap modes,
 //! bilinear filtering, cut-outs, engine parity on textured scenes, and bad images.
 
-mod common;
+use crate::common;
 
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::accel::SceneGeometry;
 use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
+use eyerays::packed::PackedScene;
 use eyerays::scene::{
     AlphaMode, Filter, Image, Light, Material, Sampler, Scene, TextureRef, Triangle, Wrap,
     IDENTITY_UV_TRANSFORM,
@@ -111,7 +111,7 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
         wrap_t: wt,
         filter: f,
     };
-    let g = SceneGeometry::new(&textured_scene(NEAREST_REPEAT), BvhPreset::Fast);
+    let g = PackedScene::new(&textured_scene(NEAREST_REPEAT), BvhPreset::Fast);
     let bits = |s: Sampler| {
         g.materials[0].sampler_bits & !0x1f
             | s.wrap_s as u32
@@ -131,7 +131,7 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
         for (x, y) in [(0, 0), (1, 2), (2, 1)] {
             let uv = Vec2::new((x as f32 + 0.5) / 3.0, (y as f32 + 0.5) / 3.0);
             assert_eq!(
-                texture::sample(&g, 0, bits(smp(Wrap::Repeat, Wrap::Repeat, f)), uv),
+                texture::sample(&g.textures, 0, bits(smp(Wrap::Repeat, Wrap::Repeat, f)), uv),
                 texel(x, y),
                 "{f:?} ({x},{y})"
             );
@@ -139,7 +139,7 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
     }
     // Top-left texel is v = 0: row 0 of the image.
     assert_eq!(
-        texture::sample(&g, 0, bits(NEAREST_REPEAT), Vec2::new(0.1, 0.1)).z,
+        texture::sample(&g.textures, 0, bits(NEAREST_REPEAT), Vec2::new(0.1, 0.1)).z,
         lut(200)
     );
     // Borders: u just outside [0, 1] on each side.
@@ -151,30 +151,36 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
     ] {
         let b = bits(smp(mode, Wrap::Repeat, Filter::Nearest));
         assert_eq!(
-            texture::sample(&g, 0, b, Vec2::new(-0.1, row)),
+            texture::sample(&g.textures, 0, b, Vec2::new(-0.1, row)),
             texel(left, 1),
             "{mode:?} left"
         );
         assert_eq!(
-            texture::sample(&g, 0, b, Vec2::new(1.2, row)),
+            texture::sample(&g.textures, 0, b, Vec2::new(1.2, row)),
             texel(right, 1),
             "{mode:?} right"
         );
     }
     // Mirrored repeat one period out: u in (1, 2) runs backwards.
     let m = bits(smp(Wrap::MirroredRepeat, Wrap::Repeat, Filter::Nearest));
-    assert_eq!(texture::sample(&g, 0, m, Vec2::new(1.1, row)), texel(2, 1));
-    assert_eq!(texture::sample(&g, 0, m, Vec2::new(1.9, row)), texel(0, 1));
+    assert_eq!(
+        texture::sample(&g.textures, 0, m, Vec2::new(1.1, row)),
+        texel(2, 1)
+    );
+    assert_eq!(
+        texture::sample(&g.textures, 0, m, Vec2::new(1.9, row)),
+        texel(0, 1)
+    );
     // Bilinear exactly on the edge between texels 0 and 1: their mean.
     let b = bits(smp(Wrap::Repeat, Wrap::Repeat, Filter::Linear));
-    let mid = texture::sample(&g, 0, b, Vec2::new(1.0 / 3.0, 0.5 / 3.0));
+    let mid = texture::sample(&g.textures, 0, b, Vec2::new(1.0 / 3.0, 0.5 / 3.0));
     let expect = texel(0, 0) * 0.5 + texel(1, 0) * 0.5;
     assert!(
         (mid - expect).abs().max_element() < 1e-7,
         "{mid} vs {expect}"
     );
     // Bilinear across the repeat seam at u = 0 mixes the last and first columns.
-    let seam = texture::sample(&g, 0, b, Vec2::new(0.0, 0.5));
+    let seam = texture::sample(&g.textures, 0, b, Vec2::new(0.0, 0.5));
     assert!(
         (seam - (texel(2, 1) * 0.5 + texel(0, 1) * 0.5))
             .abs()
@@ -198,7 +204,7 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
         vfov: 2.0 * 0.5f32.atan(),
     };
     let (w, h) = (6u32, 6u32);
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
     let mut g = common::gpu();
@@ -279,7 +285,7 @@ fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
     let scene = cut_out_scene();
     // The frame (±0.79 × ±0.39 at the front quad) lies inside both quads.
     let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let (w, h) = (16u32, 8u32);
     let f = cam.frame(w, h);
     let mut g = common::gpu();
@@ -315,10 +321,10 @@ fn alpha_mask_cut_out_shows_the_quad_behind_on_both_engines() {
 
 /// Untextured alpha masks: a material whose factor fails its cutoff is cut out everywhere, one
 /// that passes is solid. The Vulkan engine compiles its alpha test out when no surface may be
-/// cut out (`SceneGeometry::may_cut_out`), so both cases and the textured one are checked.
+/// cut out (`PackedScene::may_cut_out`), so both cases and the textured one are checked.
 #[test]
 fn untextured_alpha_masks_cut_out_whole_materials_on_both_engines() {
-    assert!(SceneGeometry::new(&cut_out_scene(), BvhPreset::Fast).may_cut_out());
+    assert!(PackedScene::new(&cut_out_scene(), BvhPreset::Fast).may_cut_out());
     let cam = Camera::new(Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 15.0);
     let (w, h) = (8u32, 4u32);
     let mut g = common::gpu();
@@ -342,7 +348,7 @@ fn untextured_alpha_masks_cut_out_whole_materials_on_both_engines() {
             },
         ];
         scene.lights = vec![Light::point(Vec3::new(0.0, 0.0, 3.0), Vec3::splat(50.0))];
-        let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+        let geom = PackedScene::new(&scene, BvhPreset::Fast);
         assert!(!geom.textured());
         assert_eq!(geom.may_cut_out(), cut_out, "alpha {alpha}");
         g.set_scene(&geom).unwrap();
@@ -373,7 +379,7 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
             Vec3::splat(20.0 * d * d),
         )];
     }
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     assert!(geom.textured(), "{name} is textured");
     let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
@@ -405,7 +411,7 @@ fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
     // pixel packets, so some packets hold rays that retrace past the cut-out texel and rays
     // that do not, and the last packet row and column stick out of the image.
     let scene = cut_out_scene();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     let mut cpu = RayTracer::new();
@@ -457,7 +463,6 @@ fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
 
 #[test]
 fn gpu_matches_cpu_on_textured_scenes() {
-    common::set_scene_path();
     let d = common::shared_scenes();
     parity_with_light(
         "BoxTextured",
@@ -473,13 +478,13 @@ fn gpu_matches_cpu_on_textured_scenes() {
     );
     parity_with_light(
         "Dabrovic",
-        Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap(),
+        common::load_repo_scene("scenes/sponza.toml"),
         64,
         32,
     );
     parity_with_light(
         "Crytek",
-        Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap(),
+        common::load_repo_scene("scenes/crytek-sponza.toml"),
         32,
         18,
     );
@@ -509,7 +514,7 @@ fn a_walk_cut_short_by_the_device_is_an_error_not_a_wrong_image() {
     let s = RenderSettings::new(4, 2, 1, Accel::Bvh);
     for layers in [20u32, 10000] {
         let scene = stacked_cut_outs(layers);
-        let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+        let geom = PackedScene::new(&scene, BvhPreset::Fast);
         let mut g = common::gpu();
         g.set_scene(&geom).unwrap();
         let mut cpu = RayTracer::new();
@@ -520,7 +525,7 @@ fn a_walk_cut_short_by_the_device_is_an_error_not_a_wrong_image() {
             ids.iter().all(|&p| p >= 2 * layers),
             "the CPU sees the back quad"
         );
-        let llvmpipe = g.device_info().name.contains("llvmpipe");
+        let llvmpipe = g.device_info().is_llvmpipe();
         let rays: Vec<_> = (0..8).map(|i| cam.frame(4, 2).ray(i % 4, i / 4)).collect();
         match (g.render(&s, &cam), g.trace_rays(&rays, Accel::Bvh)) {
             (Ok(r), Ok(hits)) => {
@@ -549,10 +554,9 @@ fn many_samples_per_pixel_on_the_textured_crytek_sponza_match_the_cpu() {
     // llvmpipe exits every loop of an invocation once their iterations together reach 65 535;
     // when one invocation traced all k² samples of its packet, 64 spp here ran past it
     // (relative RMSE 2e-2). The engine now dispatches each sample on its own.
-    common::set_scene_path();
-    let scene = Scene::load(&common::repo().join("scenes/crytek-sponza.toml")).unwrap();
+    let scene = common::load_repo_scene("scenes/crytek-sponza.toml");
     let cam = scene.camera(None).unwrap();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let mut g = common::gpu();
     g.set_scene(&geom).unwrap();
     let mut cpu = RayTracer::new();
@@ -593,8 +597,13 @@ fn only_base_colour_images_are_decoded() {
         assert_eq!(s.images.len(), expect, "{file}");
     }
     // An untextured scene prepares no texel, UV or table data.
-    let g = SceneGeometry::new(&Scene::cornell_box(), BvhPreset::Fast);
-    assert!(!g.textured() && g.uvs.is_empty() && g.texels.is_empty() && g.srgb_lut.is_empty());
+    let g = PackedScene::new(&Scene::cornell_box(), BvhPreset::Fast);
+    assert!(
+        !g.textured()
+            && g.uvs.is_empty()
+            && g.textures.texels.is_empty()
+            && g.textures.srgb_lut.is_empty()
+    );
 }
 
 /// A glTF whose material samples `uri`.
@@ -618,21 +627,6 @@ fn textured_gltf(uri: &str) -> String {
     v["textures"] = serde_json::json!([{"source": 0}]);
     v["images"] = serde_json::json!([{"uri": uri}]);
     v.to_string()
-}
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xffff_ffffu32;
-    for &b in data {
-        c ^= b as u32;
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xedb8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
 }
 
 #[test]
@@ -688,12 +682,12 @@ fn missing_corrupt_and_huge_images_are_clear_errors() {
     let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
     png.extend(13u32.to_be_bytes());
     png.extend(&ihdr);
-    png.extend(crc32(&ihdr).to_be_bytes());
+    png.extend(crc32fast::hash(&ihdr).to_be_bytes());
     // An empty IDAT and IEND: a well-formed header, no pixel data at all.
     for chunk in [&b"IDAT"[..], &b"IEND"[..]] {
         png.extend(0u32.to_be_bytes());
         png.extend(chunk);
-        png.extend(crc32(chunk).to_be_bytes());
+        png.extend(crc32fast::hash(chunk).to_be_bytes());
     }
     std::fs::write(tmp.path("huge.png"), &png).unwrap();
     std::fs::write(&p, textured_gltf("huge.png")).unwrap();
@@ -748,7 +742,7 @@ fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
         up: Vec3::Y,
         vfov: 2.0 * 0.5f32.atan(),
     };
-    let geom = SceneGeometry::new(&s, BvhPreset::Fast);
+    let geom = PackedScene::new(&s, BvhPreset::Fast);
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
     let mut g = common::gpu();
@@ -759,7 +753,7 @@ fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
     // Pixel (0, 0) has uv ≈ (1/24, 1/24) → (0.5037 + 3·v, 0.2519 − 2·u) ≈ (0.629, 0.169): texel (1, 0).
     let r = cam.frame(12, 12).ray(0, 0);
     let hit = geom.closest_hit(&r, Accel::Bvh).unwrap();
-    let k = texture::base_color(&geom, &geom.triangles[hit.slot as usize], hit.bary);
+    let k = geom.base_color(&geom.triangles[hit.slot as usize], hit.bary);
     assert_eq!(k.x, lut(50));
     assert_eq!(k.y, lut(20));
 }

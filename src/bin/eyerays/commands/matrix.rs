@@ -1,4 +1,4 @@
-//! `eyerays bench --matrix`: the timing matrix (scenes × engines × accelerations × resolutions)
+//! `eyerays bench matrix`: the timing matrix (scenes × engines × accelerations × resolutions)
 //! and the speed-against-error runs, each result checked before it is timed; writes Markdown,
 //! CSV, JSON and SVG plots (docs/report.md shows them).
 
@@ -8,16 +8,18 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
+use crate::args::{default_threads, GpuArgs, LoadArgs};
+use crate::plot::{self, Point};
+use crate::report::peak_memory_bytes;
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::accel::SceneGeometry;
 use eyerays::cpu::RayTracer;
 use eyerays::gpu::GpuEngine;
 use eyerays::image::RadianceImage;
 use eyerays::metrics::{compare, ErrorStats};
-use eyerays::plot::{self, Point};
+use eyerays::packed::PackedScene;
 use eyerays::reference;
-use eyerays::scene::{Filter, Scene};
-use eyerays::settings::{Accel, RenderSettings};
+use eyerays::scene::{Filter, LoadOptions, Scene};
+use eyerays::settings::{parse_size, Accel, RenderSettings};
 
 /// The scenes of the matrix: name and file (None: the built-in Cornell box).
 pub const SCENES: [(&str, Option<&str>); 4] = [
@@ -31,13 +33,30 @@ pub const SCENES: [(&str, Option<&str>); 4] = [
 /// take minutes per image).
 pub const ARRAY_MAX_TRIANGLES: usize = 1000;
 
-pub(crate) struct MatrixOptions {
-    pub out: PathBuf,
-    pub sizes: Vec<(u32, u32)>,
-    pub error_size: (u32, u32),
-    pub repeats: usize,
-    pub warmup: usize,
-    pub gpu: Option<eyerays::gpu::GpuOptions>,
+#[derive(clap::Args)]
+pub struct MatrixArgs {
+    /// Output folder.
+    #[arg(long, default_value = "docs/bench")]
+    out: PathBuf,
+    /// Image sizes.
+    #[arg(long, value_delimiter = ',', value_parser = parse_size, default_value = "256x128,320x200,640x400,1280x720")]
+    sizes: Vec<(u32, u32)>,
+    /// Size of the speed-against-error runs.
+    #[arg(long, value_parser = parse_size, default_value = "320x200")]
+    error_size: (u32, u32),
+    /// Timed runs per configuration; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    repeats: usize,
+    /// Untimed runs before timing.
+    #[arg(long, default_value_t = 1)]
+    warmup: usize,
+    /// Leave the Vulkan engine out.
+    #[arg(long)]
+    no_vulkan: bool,
+    #[command(flatten)]
+    gpu: GpuArgs,
+    #[command(flatten)]
+    load: LoadArgs,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -80,7 +99,7 @@ struct ErrorPoint {
 }
 
 fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v.sort_by(f64::total_cmp);
     (v[v.len() / 2], v[0], v[v.len() - 1])
 }
 
@@ -100,31 +119,32 @@ fn reset_peak() -> bool {
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
-fn load(file: Option<&str>) -> Result<Scene> {
+fn load(file: Option<&str>, options: &LoadOptions) -> Result<Scene> {
     Ok(match file {
         None => Scene::cornell_box(),
-        Some(f) => Scene::load(Path::new(f))
+        Some(f) => Scene::load_with(Path::new(f), options)
             .with_context(|| format!("matrix scene {f} (run from the repository root)"))?,
     })
 }
 
-pub(crate) fn run(o: MatrixOptions) -> Result<()> {
+pub fn run(o: MatrixArgs) -> Result<()> {
+    if o.repeats == 0 || o.sizes.is_empty() {
+        bail!("bench matrix needs --repeats of at least 1 and at least one size");
+    }
     std::fs::create_dir_all(&o.out).with_context(|| format!("creating {}", o.out.display()))?;
-    let all = crate::default_threads();
-    let mut gpu = match &o.gpu {
-        Some(opts) => Some(GpuEngine::new(opts)?),
-        None => None,
+    let all = default_threads();
+    let mut gpu = match o.no_vulkan {
+        false => Some(GpuEngine::new(&o.gpu.options())?),
+        true => None,
     };
     let device = gpu.as_ref().map(|g| g.device_info().name.clone());
     let mut rows: Vec<Row> = Vec::new();
     let mut points: Vec<ErrorPoint> = Vec::new();
     let mut presets = String::new();
     for (name, file) in SCENES {
-        let (load_t, scene) = timed(o.repeats, || load(file))?;
+        let (load_t, scene) = timed(o.repeats, || load(file, &o.load.options()))?;
         let (load_s, load_min, load_max) = stats(load_t);
-        let (build_t, geom) = timed(o.repeats, || {
-            Ok(SceneGeometry::new(&scene, BvhPreset::Fast))
-        })?;
+        let (build_t, geom) = timed(o.repeats, || Ok(PackedScene::new(&scene, BvhPreset::Fast)))?;
         let (build_s, build_min, build_max) = stats(build_t);
         let cam = scene.camera(None)?;
         let tris = scene.triangles.len();
@@ -240,7 +260,7 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
                         row.time_to_image_s = load_s + build_s + row.upload_s.unwrap_or(0.0) + med;
                         row.mrays_per_s = (w as f64 * h as f64) / med / 1e6;
                         row.peak_rss_mib = if peak {
-                            crate::peak_memory_bytes().map(|b| b as f64 / (1 << 20) as f64)
+                            peak_memory_bytes().map(|b| b as f64 / (1 << 20) as f64)
                         } else {
                             None
                         };
@@ -268,7 +288,7 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
                             t.sampler.filter = f;
                         }
                     }
-                    SceneGeometry::new(&s2, BvhPreset::Fast)
+                    PackedScene::new(&s2, BvhPreset::Fast)
                 }
             };
             let mut c2 = RayTracer::new();
@@ -310,7 +330,7 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
         let &(w, h) = o.sizes.last().expect("at least one size");
         let _ = writeln!(presets, "\n**{name}** ({tris} triangles, {w}×{h}, cpu {all} threads)\n\n| preset | build s | render s | nodes |\n|---|---|---|---|");
         for p in BvhPreset::ALL {
-            let (bt, g) = timed(o.repeats, || Ok(SceneGeometry::new(&scene, p)))?;
+            let (bt, g) = timed(o.repeats, || Ok(PackedScene::new(&scene, p)))?;
             let mut c = RayTracer::with_preset(p);
             let nodes = g.nodes.len();
             c.set_geometry(g);
@@ -329,7 +349,7 @@ pub(crate) fn run(o: MatrixOptions) -> Result<()> {
 }
 
 fn write_outputs(
-    o: &MatrixOptions,
+    o: &MatrixArgs,
     rows: &[Row],
     points: &mut [ErrorPoint],
     presets: &str,
@@ -363,7 +383,7 @@ fn write_outputs(
         }
     };
     let mut md = String::new();
-    let _ = writeln!(md, "Machine: {} CPU threads; Vulkan device: {}. Times are medians of {} runs after {} warm-up (min–max beside the render time). Every row was checked first: CPU images bit-identical to the single-thread BVH image, Vulkan within 0.01 % of pixels on another triangle and 1e-5 relative RMSE; a failed check is reported and not timed. Error columns compare with the f64 reference at the same size (1 sample per pixel).\n", crate::default_threads(), device.unwrap_or("none"), o.repeats, o.warmup);
+    let _ = writeln!(md, "Machine: {} CPU threads; Vulkan device: {}. Times are medians of {} runs after {} warm-up (min–max beside the render time). Every row was checked first: CPU images bit-identical to the single-thread BVH image, Vulkan within 0.01 % of pixels on another triangle and 1e-5 relative RMSE; a failed check is reported and not timed. Error columns compare with the f64 reference at the same size (1 sample per pixel).\n", default_threads(), device.unwrap_or("none"), o.repeats, o.warmup);
     let _ = writeln!(md, "| scene | size | engine | accel | load s (min–max) | build s (min–max) | upload s (min–max) | render s (min–max) | time to image s | Mrays/s | peak RSS MiB | rel. RMSE vs f64 | max abs | hit ≠ | NaN | check |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mm = |v: f64, (a, b): (f64, f64)| format!("{} ({}–{})", f(v), f(a), f(b));
     for r in rows {

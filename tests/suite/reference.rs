@@ -2,21 +2,20 @@
 //! f64 loop, the f32 engines sit within f32 rounding of it, and error against a high-sample
 //! reference falls as samples per pixel grow — on both engines.
 
-mod common;
+use crate::common;
 
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::accel::SceneGeometry;
 use eyerays::cpu::RayTracer;
 use eyerays::metrics::compare;
+use eyerays::packed::PackedScene;
 use eyerays::reference;
 use eyerays::scene::Scene;
 use eyerays::settings::{Accel, RenderSettings};
 
 #[test]
 fn bvh_culled_reference_equals_the_exhaustive_f64_loop() {
-    common::set_scene_path();
-    let scene = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let scene = common::load_repo_scene("scenes/sponza.toml");
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let cam = scene.camera(None).unwrap();
     let (w, h) = (24u32, 12u32);
     let f = cam.frame(w, h);
@@ -35,15 +34,14 @@ fn bvh_culled_reference_equals_the_exhaustive_f64_loop() {
 
 #[test]
 fn engines_are_within_f32_rounding_of_the_reference() {
-    common::set_scene_path();
     // Untextured: f32 rounding of rays and shading, ~3e-6. Textured: bilinear weights come from
     // u·width in f32, and repeated UVs reach u·width ≈ 4000 (ulp 2.4e-4), ~2e-5.
-    let sponza = Scene::load(&common::repo().join("scenes/sponza.toml")).unwrap();
+    let sponza = common::load_repo_scene("scenes/sponza.toml");
     for (name, scene, bound) in [
         ("cornell", Scene::cornell_box(), 1e-5),
         ("dabrovic", sponza, 1e-4),
     ] {
-        let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+        let geom = PackedScene::new(&scene, BvhPreset::Fast);
         let cam = scene.camera(None).unwrap();
         let (w, h) = (64u32, 40u32);
         let r = reference::render(&geom, &cam, w, h, 1, 2);
@@ -66,7 +64,7 @@ fn engines_are_within_f32_rounding_of_the_reference() {
 #[test]
 fn stratified_samples_agree_across_engines_and_converge() {
     let scene = Scene::cornell_box();
-    let geom = SceneGeometry::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let cam = scene.camera(None).unwrap();
     let (w, h) = (40u32, 25u32);
     let mut cpu = RayTracer::new();

@@ -1,0 +1,9 @@
+//! One module per subcommand.
+
+pub mod bench;
+pub mod devices;
+pub mod diff;
+pub mod info;
+pub mod matrix;
+pub mod render;
+pub mod stress;

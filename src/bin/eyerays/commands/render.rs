@@ -1,0 +1,258 @@
+//! `eyerays render`: one image of a scene, on the CPU, Vulkan or the f64 reference.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use clap::Args;
+use glam::Vec3;
+
+use eyerays::accel::bvh::BvhPreset;
+use eyerays::cpu::RayTracer;
+use eyerays::image::{OutputFormat, RadianceImage};
+use eyerays::packed::PackedScene;
+use eyerays::scene::Scene;
+use eyerays::settings::{parse_size, Accel, RenderSettings};
+
+use crate::args::{default_threads, parse_pixel, Engine, GpuArgs, SceneArgs};
+use crate::progress::Progress;
+use crate::report::{peak_memory_bytes, print_json, RenderReport, SceneBytes};
+
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Output file, .png or .exr (default eyerays.png; with --pixel nothing is written unless given).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Image size WxH; the course sizes are 256x128, 320x200, 640x400, 1280x720.
+    #[arg(long, default_value = "640x400", value_parser = parse_size)]
+    size: (u32, u32),
+    /// Worker threads (1 = single-threaded; default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Closest-hit acceleration.
+    #[arg(long, default_value = "bvh")]
+    accel: Accel,
+    /// BVH build preset: fastest, very-fast, fast, medium, slow.
+    #[arg(long, default_value = "fast")]
+    bvh_preset: BvhPreset,
+    /// Samples per pixel, a square (1, 4, 9, 16, …): the centres of a k×k grid of strata.
+    #[arg(long, default_value_t = 1)]
+    spp: u32,
+    /// Render the f64 reference instead (the exact answer of the algorithm; CPU, slow).
+    #[arg(long)]
+    reference: bool,
+    /// Trace only pixel x,y and print every step of it.
+    #[arg(long, value_parser = parse_pixel)]
+    pixel: Option<(u32, u32)>,
+    /// Print one JSON object with the figures of the run.
+    #[arg(long)]
+    json: bool,
+    /// Rendering engine.
+    #[arg(long, value_enum, default_value = "cpu")]
+    engine: Engine,
+    #[command(flatten)]
+    gpu: GpuArgs,
+}
+
+/// What the engine part of a render measured beyond the image.
+#[derive(Default)]
+struct EngineFigures {
+    device: Option<String>,
+    upload_seconds: Option<f64>,
+    upload_bytes: Option<u64>,
+    compile_seconds: Option<f64>,
+    gpu_seconds: Option<f64>,
+    submissions: Option<u32>,
+    validation_messages: Option<usize>,
+}
+
+pub fn run(args: RenderArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let scene = args.scene.load()?;
+    let load_seconds = t0.elapsed().as_secs_f64();
+    let camera = args.scene.camera(&scene)?;
+    let (width, height) = args.size;
+    let threads = args.threads.unwrap_or_else(default_threads);
+    let settings = RenderSettings::new(width, height, threads, args.accel).with_spp(args.spp);
+    settings.validate()?;
+    let output = match (&args.output, args.pixel) {
+        (Some(o), _) => Some(o.clone()),
+        (None, None) => Some(PathBuf::from("eyerays.png")),
+        (None, Some(_)) => None,
+    };
+    if let Some(o) = &output {
+        check_output_path(o)?;
+    }
+    if args.reference && (args.engine != Engine::Cpu || args.pixel.is_some()) {
+        bail!("--reference renders on the CPU, without --pixel");
+    }
+
+    let geom = PackedScene::new(&scene, args.bvh_preset);
+    let build_seconds = geom.build_seconds;
+    let scene_bytes = SceneBytes::of(&geom);
+
+    let mut gpu = None;
+    if args.engine != Engine::Cpu {
+        match eyerays::gpu::GpuEngine::new(&args.gpu.options()) {
+            Ok(g) => gpu = Some(g),
+            Err(e) if args.engine == Engine::Auto => {
+                eprintln!("eyerays: notice: no Vulkan engine ({e}); rendering on the CPU");
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    if args.pixel.is_some() && gpu.is_some() {
+        bail!("--pixel traces on the CPU engine only; use --engine cpu");
+    }
+    let mut fig = EngineFigures::default();
+    let t1;
+    let image: RadianceImage;
+    let engine = if args.reference {
+        t1 = Instant::now();
+        let r =
+            eyerays::reference::render(&geom, &camera, width, height, settings.spp_side(), threads);
+        image = r.image;
+        "reference-f64"
+    } else if let Some(g) = gpu.as_mut() {
+        let up = g.set_scene(&geom)?;
+        fig.compile_seconds = Some(g.prepare(settings.accel)?);
+        t1 = Instant::now();
+        let r = g.render(&settings, &camera)?;
+        image = r.image;
+        fig.device = Some(g.device_info().name.clone());
+        fig.upload_seconds = Some(up.upload_seconds);
+        fig.upload_bytes = Some(up.bytes);
+        fig.gpu_seconds = r.gpu_seconds;
+        fig.submissions = Some(r.submissions);
+        let msgs = g.validation_messages();
+        if g.validation_enabled() {
+            fig.validation_messages = Some(msgs.len());
+        }
+        for m in &msgs {
+            eprintln!("eyerays: validation: {m}");
+        }
+        "vulkan"
+    } else {
+        let mut rt = RayTracer::with_preset(args.bvh_preset);
+        rt.set_geometry(geom);
+        if let Some((x, y)) = args.pixel {
+            let trace = rt.debug_pixel(&settings, &camera, x, y)?;
+            print_trace(&trace, &scene);
+        }
+        t1 = Instant::now();
+        image = if args.pixel.is_some() {
+            rt.render(&settings, &camera, args.pixel)?
+        } else {
+            let bar = Progress::new(settings.pixel_count());
+            let img = rt.render_with_progress(&settings, &camera, None, &|n| bar.inc(n))?;
+            bar.finish();
+            img
+        };
+        "cpu"
+    };
+    let render_seconds = t1.elapsed().as_secs_f64();
+    let pixels = if args.pixel.is_some() {
+        1
+    } else {
+        settings.pixel_count()
+    };
+    let rays_per_second = (settings.spp as u64 * pixels) as f64 / render_seconds.max(1e-12);
+    if let Some(o) = &output {
+        image.save(o)?;
+    }
+    if args.json {
+        print_json(&RenderReport {
+            scene: scene.source.display().to_string(),
+            triangles: scene.triangles.len(),
+            width,
+            height,
+            spp: settings.spp,
+            engine,
+            accel: settings.accel.name(),
+            bvh_preset: args.bvh_preset.name(),
+            threads: (engine != "vulkan").then_some(threads),
+            device: fig.device,
+            load_seconds,
+            decode_seconds: scene.decode_seconds,
+            build_seconds,
+            upload_seconds: fig.upload_seconds,
+            upload_bytes: fig.upload_bytes,
+            compile_seconds: fig.compile_seconds,
+            render_seconds,
+            gpu_seconds: fig.gpu_seconds,
+            submissions: fig.submissions,
+            time_to_image_seconds: t0.elapsed().as_secs_f64(),
+            rays_per_second,
+            non_finite_pixels: image.non_finite_count(),
+            zero_pixels: image.pixels.iter().filter(|p| **p == Vec3::ZERO).count(),
+            background_pixels: image
+                .pixels
+                .iter()
+                .filter(|p| **p == scene.background)
+                .count(),
+            peak_memory_bytes: peak_memory_bytes(),
+            scene_bytes,
+            output: output.as_ref().map(|o| o.display().to_string()),
+            validation_messages: fig.validation_messages,
+        })?;
+    } else if let Some(o) = &output {
+        let on = match &fig.device {
+            Some(d) => d.clone(),
+            None => format!("{threads} thread(s)"),
+        };
+        eprintln!(
+            "eyerays: {width}x{height} {} triangles, {engine} {} {on}: render {render_seconds:.3} s ({:.2} Mrays/s) -> {}",
+            scene.triangles.len(),
+            settings.accel.name(),
+            rays_per_second / 1e6,
+            o.display()
+        );
+    }
+    Ok(())
+}
+
+/// Fails early (before any work) when the output cannot be written.
+fn check_output_path(o: &Path) -> Result<()> {
+    OutputFormat::from_path(o)?;
+    let dir = o
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!("{}: output directory does not exist", o.display());
+    }
+    Ok(())
+}
+
+fn print_trace(t: &eyerays::cpu::PixelTrace, scene: &Scene) {
+    println!("pixel ({}, {})", t.pixel.0, t.pixel.1);
+    println!(
+        "  ray origin {:?} direction {:?}",
+        t.ray.origin.to_array(),
+        t.ray.dir.to_array()
+    );
+    match (&t.hit, &t.surface) {
+        (Some(h), Some(s)) => {
+            println!(
+                "  hit t = {} triangle {} barycentrics [{}, {}, {}]",
+                h.t, h.prim, h.bary[0], h.bary[1], h.bary[2]
+            );
+            println!("  position {:?}", s.position.to_array());
+            println!("  normal {:?} (facing the ray origin)", s.normal.to_array());
+            println!("  reflectance k {:?}", s.albedo.to_array());
+            for (i, term) in t.light_terms.iter().enumerate() {
+                let l = &scene.lights[i];
+                println!(
+                    "  light {i} at {:?} power {:?}: {:?}",
+                    l.position.to_array(),
+                    l.power.to_array(),
+                    term.to_array()
+                );
+            }
+        }
+        _ => println!("  miss: background"),
+    }
+    println!("  radiance {:?}", t.radiance.to_array());
+}

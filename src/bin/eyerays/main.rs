@@ -1,0 +1,76 @@
+//! The `eyerays` command line: a client of the library. Each subcommand lives in
+//! `commands/<name>.rs`; shared options in `args.rs`; JSON records in `report.rs`. This is the
+//! one place that reads the process environment (through clap's `env`).
+
+mod args;
+mod commands;
+mod plot;
+mod progress;
+mod report;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "eyerays",
+    version,
+    about = "A reference ray caster for glTF 2.0 scenes (CPU and Vulkan engines)"
+)]
+struct Cli {
+    /// Cap the CPU packet path's vector extension (benchmarks; the image is the same).
+    #[arg(long, global = true, env = "EYERAYS_SIMD", value_enum, hide = true)]
+    simd: Option<SimdCap>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum SimdCap {
+    Sse2,
+    Avx2,
+    Avx512,
+}
+
+#[derive(Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process
+enum Command {
+    /// Render a scene to PNG (8-bit sRGB) or EXR (linear f32).
+    Render(commands::render::RenderArgs),
+    /// Describe a scene: triangles, bounds, materials, lights, cameras, bytes.
+    Info(commands::info::InfoArgs),
+    /// Time renders and check each against the reference (see docs/benchmarks.md).
+    Bench(commands::bench::BenchArgs),
+    /// Count rays leaking out of closed meshes on hard cases (see docs/robustness.md).
+    Stress(commands::stress::StressArgs),
+    /// Compare two images (PNG or EXR): print the error metrics and write |a − b| × scale.
+    Diff(commands::diff::DiffArgs),
+    /// List Vulkan devices with the limits that matter to eyerays.
+    Devices(commands::devices::DevicesArgs),
+}
+
+fn main() {
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("eyerays: internal error (please report): {info}");
+    }));
+    let cli = Cli::parse();
+    if let Some(cap) = cli.simd {
+        use eyerays::cpu::packet::{set_simd_cap, Simd};
+        set_simd_cap(match cap {
+            SimdCap::Sse2 => Simd::Sse2,
+            SimdCap::Avx2 => Simd::Avx2,
+            SimdCap::Avx512 => Simd::Avx512,
+        });
+    }
+    let result = match cli.command {
+        Command::Render(a) => commands::render::run(a),
+        Command::Info(a) => commands::info::run(a),
+        Command::Bench(a) => commands::bench::run(a),
+        Command::Stress(a) => commands::stress::run(a),
+        Command::Devices(a) => commands::devices::run(a),
+        Command::Diff(a) => commands::diff::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("eyerays: error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,131 @@
+//! The upload of a packed scene: its indices and every size checked against the device's
+//! limits first, then each read-only array as a row image (`rows.rs`).
+
+use std::time::Instant;
+
+use glam::Vec3;
+
+use super::context::Context;
+use super::rows::{self, RowImage};
+use super::shader;
+use crate::error::{Error, Result};
+use crate::packed::PackedScene;
+
+/// The limits an upload is checked against: the device's, or lower ones forced by tests.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Limits {
+    pub storage_buffer: u64,
+    pub image_dimension: u32,
+}
+
+impl Limits {
+    /// Refuses a storage buffer over the limit, naming the device, the buffer and the sizes.
+    pub fn check_buffer(&self, device: &str, what: &str, bytes: u64) -> Result<()> {
+        if bytes > self.storage_buffer {
+            let mib = |b: u64| b as f64 / (1 << 20) as f64;
+            return Err(Error::Gpu(format!(
+                "{device}: the scene's {what} buffer needs {bytes} bytes ({:.1} MiB) but maxStorageBufferRange is {} bytes ({:.1} MiB); render this scene with --engine cpu",
+                mib(bytes),
+                self.storage_buffer,
+                mib(self.storage_buffer),
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Timings of one upload.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct UploadStats {
+    pub upload_seconds: f64,
+    pub bytes: u64,
+}
+
+/// The uploaded scene: every read-only array is a row image, by its binding's name.
+pub(crate) struct SceneImages {
+    pub images: Vec<(&'static str, RowImage)>,
+    pub tri_count: u32,
+    pub light_count: u32,
+    pub background: Vec3,
+    pub textured: bool,
+    /// [`PackedScene::may_cut_out`]: which pipelines its renders use.
+    pub cutouts: bool,
+}
+
+/// A row image's name, its records as words and the rows per record (the layouts are whole
+/// 16-byte rows: src/layout.rs).
+fn row_array<'a, T: bytemuck::Pod>(
+    name: &'static str,
+    records: &'a [T],
+) -> (&'static str, &'a [u32], u32) {
+    let size = std::mem::size_of::<T>();
+    assert!(size % 16 == 0, "records are whole 16-byte rows");
+    (name, bytemuck::cast_slice(records), (size / 16) as u32)
+}
+
+impl SceneImages {
+    /// Checks `geom` (indices, triangle count, image sizes) and uploads it. Nothing is created
+    /// when a check fails; what was created is freed when a later step fails.
+    pub fn upload(
+        ctx: &Context,
+        geom: &PackedScene,
+        limits: Limits,
+    ) -> Result<(SceneImages, UploadStats)> {
+        geom.validate()
+            .map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
+        // Hit ids at and above CUT_SHORT are reserved (shaders/common.wgsl).
+        if geom.triangles.len() as u64 >= shader::cut_short() as u64 {
+            return Err(Error::Gpu(format!(
+                "{} triangles: the Vulkan engine takes at most {}",
+                geom.triangles.len(),
+                shader::cut_short() - 1
+            )));
+        }
+        let start = Instant::now();
+        let textured = geom.textured();
+        let mut arrays = vec![
+            row_array("node_rows", &geom.nodes),
+            row_array("triangle_rows", &geom.triangles),
+            row_array("shading_rows", &geom.shading),
+            row_array("material_rows", &geom.materials),
+            row_array("light_rows", &geom.lights),
+        ];
+        if textured {
+            arrays.extend([
+                row_array("uv_rows", &geom.uvs),
+                row_array("image_rows", &geom.textures.images),
+                // Four packed texels or table entries to a 16-byte row.
+                ("texel_rows", bytemuck::cast_slice(&geom.textures.texels), 1),
+                (
+                    "srgb_rows",
+                    bytemuck::cast_slice(&geom.textures.srgb_lut),
+                    1,
+                ),
+            ]);
+        }
+        let width = shader::row_image_width();
+        for (name, words, k) in &arrays {
+            let height = rows::image_height(rows::records(words.len(), *k), *k, width);
+            rows::check_dimensions(&ctx.info.name, name, width, height, limits.image_dimension)?;
+        }
+        let mut images = Vec::with_capacity(arrays.len());
+        let mut bytes = 0;
+        for (name, words, k) in arrays {
+            images.push((name, RowImage::new(ctx, words, k, width)?));
+            bytes += std::mem::size_of_val(words) as u64;
+        }
+        let scene = SceneImages {
+            images,
+            tri_count: geom.triangles.len() as u32,
+            light_count: geom.lights.len() as u32,
+            background: geom.background,
+            textured,
+            cutouts: geom.may_cut_out(),
+        };
+        let stats = UploadStats {
+            upload_seconds: start.elapsed().as_secs_f64(),
+            bytes,
+        };
+        Ok((scene, stats))
+    }
+}

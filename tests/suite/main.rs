@@ -1,0 +1,12 @@
+//! The integration tests: one binary (one link), a module per area.
+
+mod bad_input;
+mod common;
+mod cpu_engine;
+mod fuzz_loading;
+mod gpu_engine;
+mod layout;
+mod loading;
+mod reference;
+mod robustness;
+mod textures;
