@@ -171,6 +171,7 @@ const INVALID_INDEX: u32 = 0xffffffffu;
 const CUT_SHORT: u32 = 0xfffffffeu;
 const LIGHT_HARD_SPOT: u32 = 1u;
 const LIGHT_SMOOTH_SPOT: u32 = 2u;
+const LIGHT_DIRECTIONAL: u32 = 3u;
 const MAX_DEPTH: u32 = 64u;
 const ALPHA_MASK: u32 = 1u;
 

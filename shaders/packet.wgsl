@@ -7,7 +7,7 @@
 //
 // Why inside an invocation and not across a subgroup: llvmpipe runs an invocation's code on 8
 // lanes of SIMD registers, and Mesa 22.3's subgroup reductions are loops over lanes (the dropped
-// subgroup walk in docs/experiments/ measured slower). Within an invocation, "any ray of the
+// subgroup walk, docs/design.md "Experiments", measured slower). Within an invocation, "any ray of the
 // packet" is plain arithmetic. The four rays are written out by hand (a, b, c, d): Mesa 22.3 does
 // not unroll a loop over an array of rays, and then every array access is a per-lane memory
 // access.

@@ -1,5 +1,6 @@
 // Direct Lambertian shading, the same steps as src/shading.rs:
-// L = sum_j Phi_j / (4 pi d^2) * max(0, w_i . n) * k / pi, n flipped to face the ray origin.
+// L = sum_j Phi_j / (4 pi d^2) * max(0, w_i . n) * k / pi, n flipped to face the ray origin;
+// a directional light adds E * max(0, w_i . n) * k / pi.
 
 const PI: f32 = 3.14159265358979;
 const FRAC_1_PI: f32 = 0.318309886183791;
@@ -65,6 +66,11 @@ fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
 
 // The radiance light `l` sends back along the ray from surface point `s`.
 fn light_term(l: GpuLight, s: SurfacePoint) -> vec3<f32> {
+    if l.kind == LIGHT_DIRECTIONAL {
+        // Irradiance `power` from -direction, no falloff.
+        let c = max(dot(-l.direction, s.normal), 0.0);
+        return l.power * c * (s.albedo * FRAC_1_PI);
+    }
     let lv = l.position - s.position;
     let d2 = dot(lv, lv);
     // A light at the shaded point (d = 0) or at infinity contributes nothing rather than NaN.

@@ -47,6 +47,62 @@ impl OutputFormat {
     }
 }
 
+/// The curve that maps exposed linear radiance to [0, 1] before sRGB encoding (8-bit outputs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ToneMap {
+    /// Clamp to [0, 1] (radiance above 1 saturates).
+    #[default]
+    Clamp,
+    /// Reinhard, Stark, Shirley and Ferwerda 2002, "Photographic Tone Reproduction for Digital
+    /// Images": x / (1 + x).
+    Reinhard,
+    /// Narkowicz 2015, "ACES Filmic Tone Mapping Curve": the fit
+    /// x (2.51 x + 0.03) / (x (2.43 x + 0.59) + 0.14), clamped to [0, 1].
+    AcesFitted,
+}
+
+impl ToneMap {
+    /// The curve at one linear channel value (NaN and negative values map to 0).
+    pub fn apply(self, x: f32) -> f32 {
+        let x = if x.is_nan() { 0.0 } else { x.max(0.0) };
+        match self {
+            ToneMap::Clamp => x.min(1.0),
+            ToneMap::Reinhard => {
+                if x.is_infinite() {
+                    1.0
+                } else {
+                    x / (1.0 + x)
+                }
+            }
+            ToneMap::AcesFitted => {
+                if x.is_infinite() {
+                    return 1.0;
+                }
+                let y = (x * (2.51 * x + 0.03)) / (x * (2.43 * x + 0.59) + 0.14);
+                y.clamp(0.0, 1.0)
+            }
+        }
+    }
+}
+
+/// How linear radiance becomes an 8-bit image: × 2^exposure, the tone curve, then sRGB. The
+/// default (0 EV, clamp) is the plain clamped sRGB encoding. EXR output ignores it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Display {
+    /// Exposure in stops (EV): radiance is multiplied by 2^exposure.
+    pub exposure: f32,
+    pub tonemap: ToneMap,
+}
+
+impl Display {
+    /// The 8-bit sRGB code of one linear channel.
+    pub fn encode(&self, c: f32) -> u8 {
+        // × 2⁰ = × 1 exactly: the default leaves radiance as it is.
+        let x = c * self.exposure.exp2();
+        (linear_to_srgb(self.tonemap.apply(x)) * 255.0 + 0.5) as u8
+    }
+}
+
 /// Linear RGB radiance per pixel, row-major, row 0 at the top.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RadianceImage {
@@ -75,21 +131,32 @@ impl RadianceImage {
 
     /// 8-bit sRGB, clamped to [0, 1].
     pub fn to_srgb8(&self) -> Vec<u8> {
+        self.to_srgb8_with(&Display::default())
+    }
+
+    /// 8-bit sRGB after the exposure and tone curve of `display`.
+    pub fn to_srgb8_with(&self, display: &Display) -> Vec<u8> {
         self.pixels
             .iter()
             .flat_map(|p| p.to_array())
-            .map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8)
+            .map(|c| display.encode(c))
             .collect()
     }
 
     /// Writes PNG or EXR by the file's extension, through a temporary file renamed into place,
     /// so a failed write never leaves a partial file and never clobbers an existing one.
     pub fn save(&self, path: &Path) -> Result<()> {
+        self.save_with(path, &Display::default())
+    }
+
+    /// [`save`](RadianceImage::save) with the exposure and tone curve of `display` for PNG
+    /// (EXR stays linear and unscaled).
+    pub fn save_with(&self, path: &Path, display: &Display) -> Result<()> {
         let format = OutputFormat::from_path(path)?;
         let mut bytes = std::io::Cursor::new(Vec::new());
         let (w, h) = (self.width, self.height);
         let encoded = match format {
-            OutputFormat::Png => image::RgbImage::from_raw(w, h, self.to_srgb8())
+            OutputFormat::Png => image::RgbImage::from_raw(w, h, self.to_srgb8_with(display))
                 .expect("buffer matches size")
                 .write_to(&mut bytes, image::ImageFormat::Png),
             OutputFormat::Exr => {

@@ -34,6 +34,37 @@ pub struct BvhNode {
 }
 const _: () = assert!(std::mem::size_of::<BvhNode>() == 64);
 
+/// One child slot of a [`BvhNode`]: its box, and the node or leaf it holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChildSlot {
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+    /// Node index (`count == 0`), first leaf triangle (`count > 0`), or [`INVALID_INDEX`].
+    pub child: u32,
+    pub count: u32,
+}
+
+impl BvhNode {
+    /// The two child slots, left first: the one reading of a node every walk shares.
+    #[inline(always)]
+    pub fn children(&self) -> [ChildSlot; 2] {
+        [
+            ChildSlot {
+                min: self.left_min,
+                max: self.left_max,
+                child: self.left_child,
+                count: self.left_count,
+            },
+            ChildSlot {
+                min: self.right_min,
+                max: self.right_max,
+                child: self.right_child,
+                count: self.right_count,
+            },
+        ]
+    }
+}
+
 /// Triangle vertices for intersection (48 bytes): three 16-byte rows.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
@@ -112,6 +143,7 @@ const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 64);
 pub const LIGHT_POINT: u32 = 0;
 pub const LIGHT_HARD_SPOT: u32 = 1;
 pub const LIGHT_SMOOTH_SPOT: u32 = 2;
+pub const LIGHT_DIRECTIONAL: u32 = 3;
 
 /// A punctual light (48 bytes).
 #[repr(C)]

@@ -4,7 +4,7 @@
 
 use glam::{Vec3, Vec4};
 
-use crate::accel::bvh::{self, BvhPreset, FlatBvh, MAX_DEPTH};
+use crate::accel::bvh::{self, BvhBuild, FlatBvh, MAX_DEPTH};
 use crate::accel::{Geometry, Hit};
 use crate::camera::Ray;
 use crate::layout::{
@@ -36,9 +36,9 @@ pub struct PackedScene {
 
 impl PackedScene {
     /// Builds the BVH and the leaf-ordered arrays for `scene`.
-    pub fn new(scene: &Scene, preset: BvhPreset) -> PackedScene {
+    pub fn new(scene: &Scene, how: impl Into<BvhBuild>) -> PackedScene {
         let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
-        let bvh: FlatBvh = bvh::build(&verts, preset);
+        let bvh: FlatBvh = bvh::build(&verts, how);
         debug_assert_eq!(bvh.validate(&verts), Ok(()));
         let mut uvs = Vec::new();
         let triangles = bvh

@@ -10,6 +10,7 @@
 use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;
 
+use crate::accel::{walk, Visit};
 use crate::camera::Camera;
 use crate::image::RadianceImage;
 use crate::layout::{GpuTriangle, ALPHA_MASK, INVALID_INDEX};
@@ -127,44 +128,38 @@ pub fn closest_hit(geom: &PackedScene, o: DVec3, d: DVec3) -> Option<Hit64> {
             1.0 / c
         }
     });
-    let mut best: Option<Hit64> = None;
-    let mut stack = vec![0u32];
-    while let Some(n) = stack.pop() {
-        let node = &geom.nodes[n as usize];
-        for (min, max, child, count) in [
-            (
-                node.left_min,
-                node.left_max,
-                node.left_child,
-                node.left_count,
-            ),
-            (
-                node.right_min,
-                node.right_max,
-                node.right_child,
-                node.right_count,
-            ),
-        ] {
-            if child == INVALID_INDEX {
-                continue;
-            }
-            let t0 = (DVec3::from(min.map(f64::from)) - o) * inv;
-            let t1 = (DVec3::from(max.map(f64::from)) - o) * inv;
+    struct Query<'q> {
+        geom: &'q PackedScene,
+        r: Sheared,
+        o: DVec3,
+        inv: DVec3,
+        best: Option<Hit64>,
+    }
+    impl Visit for Query<'_> {
+        type Dist = f64;
+        fn enter(&mut self, min: [f32; 3], max: [f32; 3]) -> Option<f64> {
+            let t0 = (DVec3::from(min.map(f64::from)) - self.o) * self.inv;
+            let t1 = (DVec3::from(max.map(f64::from)) - self.o) * self.inv;
             let near = t0.min(t1).max_element().max(0.0);
             let far = t0.max(t1).min_element() * (1.0 + 1e-9);
-            if near > far || near > best.map_or(f64::MAX, |b| b.t) * (1.0 + 1e-9) {
-                continue;
-            }
-            if count > 0 {
-                for slot in child..child + count {
-                    consider(geom, &r, slot as usize, &mut best);
-                }
-            } else {
-                stack.push(child);
+            let beyond = self.best.map_or(f64::MAX, |b| b.t) * (1.0 + 1e-9);
+            (near <= far && near <= beyond).then_some(near)
+        }
+        fn leaf(&mut self, first: u32, count: u32) {
+            for slot in first..first + count {
+                consider(self.geom, &self.r, slot as usize, &mut self.best);
             }
         }
     }
-    best
+    let mut q = Query {
+        geom,
+        r,
+        o,
+        inv,
+        best: None,
+    };
+    walk(&geom.nodes, &mut q);
+    q.best
 }
 
 fn texel(geom: &PackedScene, image: u32, x: i32, y: i32) -> DVec4 {

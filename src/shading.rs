@@ -18,7 +18,7 @@ use glam::Vec3;
 
 use crate::accel::Hit;
 use crate::camera::Ray;
-use crate::layout::{self, GpuLight, LIGHT_HARD_SPOT, LIGHT_SMOOTH_SPOT};
+use crate::layout::{self, GpuLight, LIGHT_DIRECTIONAL, LIGHT_HARD_SPOT, LIGHT_SMOOTH_SPOT};
 use crate::packed::PackedScene;
 use crate::scene::{Light, LightKind};
 
@@ -103,6 +103,9 @@ pub fn pack_light(l: &Light) -> GpuLight {
             outer.cos(),
             inner.cos(),
         ),
+        LightKind::Directional { direction } => {
+            (LIGHT_DIRECTIONAL, direction.normalize_or_zero(), -1.0, -1.0)
+        }
     };
     GpuLight {
         position: l.position.into(),
@@ -165,11 +168,19 @@ impl<R: Real> LightModel<R> {
     }
 
     /// The radiance this light sends back from a point at `position` with unit `normal`
-    /// (facing the viewer) and reflectance `albedo`: Φ / (4π d²) · cone · max(0, ω_i·n) · k/π.
+    /// (facing the viewer) and reflectance `albedo`: Φ / (4π d²) · cone · max(0, ω_i·n) · k/π,
+    /// or E · max(0, ω_i·n) · k/π for a directional light.
     /// Zero where it does not reach (behind the surface, or a light at the point or at
     /// infinity, which would give NaN). Branch-free but for the light kind, so lanes vectorise.
     #[inline(always)]
     pub fn term(&self, position: [R; 3], normal: [R; 3], albedo: [R; 3]) -> [R; 3] {
+        if self.kind == LIGHT_DIRECTIONAL {
+            // E · max(0, ω_i·n) · k/π, ω_i = −direction: no distance, no cone.
+            let d = self.direction;
+            let cos = dot([-d[0], -d[1], -d[2]], normal).max(R::ZERO);
+            let term = |c: usize| (self.power[c] * cos) * (albedo[c] * R::FRAC_1_PI);
+            return [0, 1, 2].map(|c| if cos > R::ZERO { term(c) } else { R::ZERO });
+        }
         let p = self.position;
         let l = [p[0] - position[0], p[1] - position[1], p[2] - position[2]];
         let d2 = dot(l, l);

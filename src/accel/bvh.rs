@@ -11,10 +11,27 @@ use crate::layout::{BvhNode, INVALID_INDEX};
 /// Deepest tree either engine can walk: the fixed traversal stack of the CPU and GPU engines.
 pub const MAX_DEPTH: usize = 64;
 
-/// Most triangles in a leaf (obvhs's presets allow 8): the same speed on the CPU engine and
-/// about 5 % faster on lavapipe, whose lanes each run a leaf loop as long as the longest lane's
-/// (Crytek Sponza, docs/design.md).
+/// Most triangles in a leaf by default (obvhs's presets allow 8): the same speed on the CPU
+/// engine and about 5 % faster on lavapipe, whose lanes each run a leaf loop as long as the
+/// longest lane's (Crytek Sponza, docs/design.md). [`BvhBuild::max_leaf`] chooses another.
 pub const MAX_LEAF: u32 = 4;
+
+/// How to build a BVH: an obvhs preset and the most triangles a leaf may hold.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct BvhBuild {
+    pub preset: BvhPreset,
+    /// 1 to 255 (obvhs's limit); default [`MAX_LEAF`].
+    pub max_leaf: u32,
+}
+
+impl From<BvhPreset> for BvhBuild {
+    fn from(preset: BvhPreset) -> BvhBuild {
+        BvhBuild {
+            preset,
+            max_leaf: MAX_LEAF,
+        }
+    }
+}
 
 /// obvhs build presets, fastest build first.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -45,8 +62,8 @@ impl BvhPreset {
         }
     }
 
-    /// obvhs's parameters of the preset, with leaves of at most [`MAX_LEAF`] triangles.
-    fn params(self) -> BvhBuildParams {
+    /// obvhs's parameters of the preset, with leaves of at most `max_leaf` triangles.
+    fn params(self, max_leaf: u32) -> BvhBuildParams {
         let mut p = match self {
             BvhPreset::Fastest => BvhBuildParams::fastest_build(),
             BvhPreset::VeryFast => BvhBuildParams::very_fast_build(),
@@ -54,7 +71,7 @@ impl BvhPreset {
             BvhPreset::Medium => BvhBuildParams::medium_build(),
             BvhPreset::Slow => BvhBuildParams::slow_build(),
         };
-        p.max_prims_per_leaf = p.max_prims_per_leaf.min(MAX_LEAF);
+        p.max_prims_per_leaf = p.max_prims_per_leaf.min(max_leaf.clamp(1, 255));
         p
     }
 }
@@ -148,9 +165,9 @@ fn break_ties(aabbs: &mut [Aabb]) {
 }
 
 /// A BVH2 of object-median splits along the longest centroid axis: depth at most
-/// ⌈log₂(n / [`MAX_LEAF`])⌉ + 1, whatever the triangles. The fallback when a preset's tree would
+/// ⌈log₂(n / `max_leaf`)⌉ + 1, whatever the triangles. The fallback when a preset's tree would
 /// be deeper than [`MAX_DEPTH`] (PLOC on exponentially spaced triangles builds a chain).
-fn build_median_bvh2(tris: &[obvhs::triangle::Triangle]) -> Bvh2 {
+fn build_median_bvh2(tris: &[obvhs::triangle::Triangle], max_leaf: u32) -> Bvh2 {
     let aabbs: Vec<Aabb> = tris.iter().map(|t| t.aabb()).collect();
     let mut bvh = Bvh2 {
         primitive_indices: (0..tris.len() as u32).collect(),
@@ -168,7 +185,7 @@ fn build_median_bvh2(tris: &[obvhs::triangle::Triangle]) -> Bvh2 {
             bounds = bounds.union(&aabbs[p as usize]);
             centroids.extend(aabbs[p as usize].center());
         }
-        if count <= MAX_LEAF as usize {
+        if count <= max_leaf.max(1) as usize {
             bvh.nodes[node] = obvhs::bvh2::node::Bvh2Node::new(bounds, count as u32, first as u32);
             continue;
         }
@@ -192,11 +209,12 @@ fn build_median_bvh2(tris: &[obvhs::triangle::Triangle]) -> Bvh2 {
 
 /// Builds a BVH over triangles given by their vertices. Its depth is at most [`MAX_DEPTH`]:
 /// a preset's tree that is deeper is replaced by an object-median tree.
-pub fn build(tris: &[[glam::Vec3; 3]], preset: BvhPreset) -> FlatBvh {
+pub fn build(tris: &[[glam::Vec3; 3]], how: impl Into<BvhBuild>) -> FlatBvh {
+    let how = how.into();
     let start = Instant::now();
-    let mut flat = build_with(tris, |t| build_bvh2(t, preset.params()));
+    let mut flat = build_with(tris, |t| build_bvh2(t, how.preset.params(how.max_leaf)));
     if flat.depth > MAX_DEPTH {
-        flat = build_with(tris, build_median_bvh2);
+        flat = build_with(tris, |t| build_median_bvh2(t, how.max_leaf));
         flat.median_fallback = true;
     }
     assert!(

@@ -57,6 +57,64 @@ pub struct Geometry<'a> {
     pub nodes: &'a [BvhNode],
 }
 
+/// What a walk asks of its query: the entry distance of a child box (`None`: the ray misses it,
+/// or it starts beyond the best hit so far) and the test of a leaf's triangles.
+pub trait Visit {
+    type Dist: Copy + PartialOrd;
+    fn enter(&mut self, min: [f32; 3], max: [f32; 3]) -> Option<Self::Dist>;
+    fn leaf(&mut self, first: u32, count: u32);
+}
+
+/// The BVH2 walk of every single-ray query (the f32 engines' and the f64 reference's): each
+/// child box of a node is entered, a leaf is tested as soon as it is entered, and of two inner
+/// children the nearer is visited next and the farther pushed. The stack holds at most
+/// depth − 1 entries, and [`bvh::build`] guarantees depth ≤ [`MAX_DEPTH`]. The packet walk
+/// (`cpu/packet.rs`) is the same order with a lane mask per box, written out for speed.
+#[inline(always)]
+pub fn walk<V: Visit>(nodes: &[BvhNode], v: &mut V) {
+    let mut stack = [0u32; MAX_DEPTH];
+    let mut sp = 0usize;
+    let mut node = 0u32;
+    loop {
+        let mut next: [(u32, Option<V::Dist>); 2] = [(INVALID_INDEX, None); 2];
+        let mut count = 0;
+        for c in nodes[node as usize].children() {
+            if c.child == INVALID_INDEX {
+                continue;
+            }
+            let Some(t) = v.enter(c.min, c.max) else {
+                continue;
+            };
+            if c.count > 0 {
+                v.leaf(c.child, c.count);
+            } else {
+                next[count] = (c.child, Some(t));
+                count += 1;
+            }
+        }
+        match count {
+            2 => {
+                let (near, far) = if next[1].1 < next[0].1 {
+                    (next[1].0, next[0].0)
+                } else {
+                    (next[0].0, next[1].0)
+                };
+                stack[sp] = far;
+                sp += 1;
+                node = near;
+            }
+            1 => node = next[0].0,
+            _ => {
+                if sp == 0 {
+                    break;
+                }
+                sp -= 1;
+                node = stack[sp];
+            }
+        }
+    }
+}
+
 /// Ize's conservative slab factor 1 + 2γ(3), γ(n) = nε/(1 − nε), ε = 2⁻²⁴
 /// (Ize, "Robust BVH Ray Traversal", JCGT 2(2), 2013).
 pub const SLAB_FAR_SCALE: f32 =
@@ -90,64 +148,44 @@ impl<'a> Geometry<'a> {
         best
     }
 
-    /// Closest hit by walking the BVH (nearer child first). The stack holds at most depth − 1
-    /// entries, and [`bvh::build`] guarantees depth ≤ [`MAX_DEPTH`].
+    /// Closest hit by walking the BVH (nearer child first).
     pub fn closest_hit_bvh(&self, ray: &Ray, filter: &impl HitFilter) -> Option<Hit> {
-        let sr = ShearedRay::new(ray);
-        let o = Vec3A::from(ray.origin);
-        let inv = Vec3A::from(safe_inverse(ray.dir));
-        let mut best: Option<Hit> = None;
-        let mut t_max = f32::MAX;
-        let mut stack = [0u32; MAX_DEPTH];
-        let mut sp = 0usize;
-        let mut node = 0u32;
-        loop {
-            let n = &self.nodes[node as usize];
-            let tl = slab(o, inv, n.left_min, n.left_max, t_max);
-            let tr = slab(o, inv, n.right_min, n.right_max, t_max);
-            let mut next = [INVALID_INDEX; 2];
-            let mut next_t = [0.0f32; 2];
-            let mut count = 0;
-            for (tn, child, cnt) in [
-                (tl, n.left_child, n.left_count),
-                (tr, n.right_child, n.right_count),
-            ] {
-                if tn > t_max || child == INVALID_INDEX {
-                    continue;
-                }
-                if cnt > 0 {
-                    for slot in child..child + cnt {
-                        let tri = &self.triangles[slot as usize];
-                        test_triangle(&sr, tri, slot as usize, &mut t_max, &mut best, filter);
-                    }
-                } else {
-                    next[count] = child;
-                    next_t[count] = tn;
-                    count += 1;
-                }
+        struct Query<'q, F> {
+            triangles: &'q [GpuTriangle],
+            sr: ShearedRay,
+            o: Vec3A,
+            inv: Vec3A,
+            best: Option<Hit>,
+            t_max: f32,
+            filter: &'q F,
+        }
+        impl<F: HitFilter> Visit for Query<'_, F> {
+            type Dist = f32;
+            #[inline(always)]
+            fn enter(&mut self, min: [f32; 3], max: [f32; 3]) -> Option<f32> {
+                let t = slab(self.o, self.inv, min, max, self.t_max);
+                (t <= self.t_max).then_some(t)
             }
-            match count {
-                2 => {
-                    let (near, far) = if next_t[1] < next_t[0] {
-                        (next[1], next[0])
-                    } else {
-                        (next[0], next[1])
-                    };
-                    stack[sp] = far;
-                    sp += 1;
-                    node = near;
-                }
-                1 => node = next[0],
-                _ => {
-                    if sp == 0 {
-                        break;
-                    }
-                    sp -= 1;
-                    node = stack[sp];
+            #[inline(always)]
+            fn leaf(&mut self, first: u32, count: u32) {
+                for slot in first..first + count {
+                    let tri = &self.triangles[slot as usize];
+                    let (t_max, best) = (&mut self.t_max, &mut self.best);
+                    test_triangle(&self.sr, tri, slot as usize, t_max, best, self.filter);
                 }
             }
         }
-        best
+        let mut q = Query {
+            triangles: self.triangles,
+            sr: ShearedRay::new(ray),
+            o: Vec3A::from(ray.origin),
+            inv: Vec3A::from(safe_inverse(ray.dir)),
+            best: None,
+            t_max: f32::MAX,
+            filter,
+        };
+        walk(self.nodes, &mut q);
+        q.best
     }
 
     /// Closest hit with the given acceleration.

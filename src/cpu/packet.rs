@@ -373,10 +373,10 @@ fn scalar_lane(geom: &PackedScene, l: &mut Lanes, s: &ShearedRay, slot: usize, i
     }
 }
 
-/// The walk of [`crate::accel::Geometry::closest_hit_bvh`] with a lane mask per box. The descend-or-pop
-/// step is written out in both walks on purpose: a shared helper taking the stack by reference
-/// was 3–8 % slower in three alternating runs (likely the stack pointer leaving its register;
-/// within this machine's run-to-run noise, so not certain).
+/// The walk of [`crate::accel::walk`] with a lane mask per box and the packet's farthest hit
+/// kept with each stack entry. It is its own loop on purpose: a shared descend-or-pop helper
+/// taking the stack by reference was 3–8 % slower in three alternating runs (likely the stack
+/// pointer leaving its register; within this machine's run-to-run noise, so not certain).
 #[inline(always)]
 fn traverse(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
     // Each entry keeps the packet's nearest entry distance into it, so a popped subtree that
@@ -392,10 +392,8 @@ fn traverse(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
         let mut next = [INVALID_INDEX; 2];
         let mut next_t = [0.0f32; 2];
         let mut count = 0;
-        for (min, max, child, cnt) in [
-            (n.left_min, n.left_max, n.left_child, n.left_count),
-            (n.right_min, n.right_max, n.right_child, n.right_count),
-        ] {
+        for c in n.children() {
+            let (min, max, child, cnt) = (c.min, c.max, c.child, c.count);
             if child == INVALID_INDEX || packet_misses(l, min, max, farthest) {
                 continue;
             }

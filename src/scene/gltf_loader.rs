@@ -533,9 +533,17 @@ impl Loader<'_> {
                 outer: outer_cone_angle,
             },
             gltf::khr_lights_punctual::Kind::Directional => {
-                self.scene.warnings.push(format!(
-                    "nodes[{node}]: directional light skipped (only point and spot lights are supported)"
-                ));
+                if direction == Vec3::ZERO {
+                    self.scene.warnings.push(format!(
+                        "nodes[{node}]: directional light skipped (its node transform has no direction)"
+                    ));
+                    return;
+                }
+                // Illuminance in lux: E = intensity · colour.
+                let irradiance = Vec3::from(light.color()) * light.intensity();
+                self.scene
+                    .lights
+                    .push(Light::directional(direction, irradiance));
                 return;
             }
         };

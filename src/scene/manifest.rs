@@ -52,8 +52,15 @@ struct ManifestCamera {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ManifestLight {
-    position: [f32; 3],
-    power: [f32; 3],
+    #[serde(default)]
+    position: Option<[f32; 3]>,
+    #[serde(default)]
+    power: Option<[f32; 3]>,
+    /// A directional light: the direction it travels, and its irradiance (W/m²).
+    #[serde(default)]
+    direction: Option<[f32; 3]>,
+    #[serde(default)]
+    irradiance: Option<[f32; 3]>,
     #[serde(default)]
     spot_target: Option<[f32; 3]>,
     #[serde(default)]
@@ -101,8 +108,19 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
 
 fn light(path: &Path, i: usize, l: &ManifestLight) -> Result<Light> {
     let element = format!("lights[{i}]");
-    let position = Vec3::from(l.position);
-    let power = Vec3::from(l.power);
+    let (position, power) = match (l.position, l.power, l.direction, l.irradiance) {
+        (None, None, Some(d), Some(e)) if l.spot_target.is_none() && l.spot_half_angle.is_none() => {
+            return directional(path, element, d, e)
+        }
+        (Some(p), Some(w), None, None) => (Vec3::from(p), Vec3::from(w)),
+        _ => {
+            return Err(Error::manifest(
+                path,
+                element,
+                "a light has position and power (point or spot), or direction and irradiance (directional)",
+            ))
+        }
+    };
     if !position.is_finite() || !power.is_finite() {
         return Err(Error::manifest(
             path,
@@ -149,6 +167,25 @@ fn light(path: &Path, i: usize, l: &ManifestLight) -> Result<Light> {
         power,
         kind,
     })
+}
+
+fn directional(path: &Path, element: String, d: [f32; 3], e: [f32; 3]) -> Result<Light> {
+    let (d, e) = (Vec3::from(d), Vec3::from(e));
+    if !d.is_finite() || !e.is_finite() || d == Vec3::ZERO {
+        return Err(Error::manifest(
+            path,
+            element,
+            "direction must be finite and non-zero, irradiance finite",
+        ));
+    }
+    if e.min_element() < 0.0 {
+        return Err(Error::manifest(
+            path,
+            element,
+            "irradiance must not be negative",
+        ));
+    }
+    Ok(Light::directional(d, e))
 }
 
 /// The model path: relative to the manifest if it exists there, else the first hit in the

@@ -139,10 +139,15 @@ pub enum LightKind {
         inner: f32,
         outer: f32,
     },
+    /// Parallel light from infinitely far, travelling along unit `direction`; its
+    /// [`Light::power`] is the irradiance E (W/m² per channel) on a surface facing it, and
+    /// L = E · max(0, n·ω_i) · k/π with ω_i = −direction. `position` is unused.
+    Directional { direction: Vec3 },
 }
 
 /// A punctual light of total power `power` watts per channel, as if it radiated in all
-/// directions (a spot light masks that isotropic emission; it does not concentrate it).
+/// directions (a spot light masks that isotropic emission; it does not concentrate it). For a
+/// directional light `power` is its irradiance instead.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Light {
     pub position: Vec3,
@@ -157,6 +162,28 @@ impl Light {
             power,
             kind: LightKind::Point,
         }
+    }
+
+    /// A directional light travelling along `direction` (normalised here) with `irradiance`.
+    pub fn directional(direction: Vec3, irradiance: Vec3) -> Self {
+        Light {
+            position: Vec3::ZERO,
+            power: irradiance,
+            kind: LightKind::Directional {
+                direction: direction.normalize_or_zero(),
+            },
+        }
+    }
+
+    /// The default light of a scene that has none: a point light at the camera's eye whose
+    /// power Φ = 4π² D² gives a white surface facing it at distance D radiance 1
+    /// (L = Φ / (4π D²) · 1 · 1/π), where D is the distance from the eye to the centre of the
+    /// scene's bounds (1 when that is 0 or not finite).
+    pub fn headlight(eye: Vec3, scene_centre: Vec3) -> Self {
+        let d = eye.distance(scene_centre);
+        let d = if d > 0.0 && d.is_finite() { d } else { 1.0 };
+        let power = 4.0 * std::f32::consts::PI * std::f32::consts::PI * d * d;
+        Light::point(eye, Vec3::splat(power))
     }
 }
 

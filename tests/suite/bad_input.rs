@@ -271,3 +271,83 @@ fn accessor_past_its_view_nan_positions_and_zero_triangles() {
     .unwrap();
     expect_failure(&p, &["scenes[0]", "no triangles"], &tmp);
 }
+
+/// `bench --json` and `devices --json` follow the documented schema (README, "JSON output").
+#[test]
+fn bench_and_devices_json_follow_the_schema() {
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args([
+            "bench",
+            "--size",
+            "16x10",
+            "--repeats",
+            "2",
+            "--warmup",
+            "0",
+        ])
+        .args([
+            "--threads",
+            "1,2",
+            "--engine",
+            "cpu,vulkan",
+            "--device",
+            "llvmpipe",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let records: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let runs: Vec<_> = records.iter().filter(|r| r["record"] == "run").collect();
+    let ratios: Vec<_> = records.iter().filter(|r| r["record"] == "ratio").collect();
+    assert_eq!(runs.len(), 3, "cpu × 2 thread counts + vulkan: {records:?}");
+    for r in &runs {
+        for k in [
+            "scene",
+            "triangles",
+            "width",
+            "height",
+            "spp",
+            "engine",
+            "accel",
+            "threads",
+            "device",
+            "load_seconds",
+            "build_seconds",
+            "rays_per_second",
+        ] {
+            assert!(r.get(k).is_some(), "run lacks {k}: {r}");
+        }
+        assert_eq!(r["check"]["ok"], true, "{r}");
+        let t = &r["render_seconds"];
+        assert!(
+            t["min"].as_f64().unwrap() <= t["median"].as_f64().unwrap(),
+            "{r}"
+        );
+    }
+    let kinds: Vec<&str> = ratios
+        .iter()
+        .map(|r| r["ratio"].as_str().unwrap())
+        .collect();
+    assert!(
+        kinds.contains(&"speedup_over_1_thread") && kinds.contains(&"vulkan_over_cpu_throughput"),
+        "{kinds:?}"
+    );
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(["devices", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let devices: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let lvp = devices
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|d| d["name"].as_str().unwrap().contains("llvmpipe"))
+        .expect("lavapipe is listed");
+    assert_eq!(lvp["driver_id"], 13, "VK_DRIVER_ID_MESA_LLVMPIPE");
+    assert!(lvp["max_image_dimension_2d"].as_u64().unwrap() >= 4096);
+}

@@ -6,7 +6,7 @@ use crate::common;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
-use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::bvh::{BvhBuild, BvhPreset};
 use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
 use eyerays::gpu::{DeviceSelector, GpuEngine, GpuOptions, GpuRender};
@@ -124,7 +124,7 @@ fn gpu_matches_cpu_on_dabrovic_sponza() {
     );
 }
 
-/// The GPU BVH walk against the GPU's exhaustive loop for every build preset, on a random
+/// The GPU BVH walk against the GPU's exhaustive loop for every build preset and leaf size, on a random
 /// triangle soup (small overlapping triangles, so leaves of two node visits are often tested
 /// together) and on the Dabrovic Sponza: the same triangle at every pixel and the same image.
 #[test]
@@ -162,11 +162,29 @@ fn gpu_bvh_matches_the_array_loop_for_every_preset() {
             hits > (w * h) as usize / 4,
             "{name}: the view sees the scene"
         );
-        for preset in BvhPreset::ALL {
-            gpu.set_scene(&PackedScene::new(scene, preset)).unwrap();
+        // Every preset, and leaf sizes from 1 to 16 (the `--bvh-max-leaf` knob): the same image
+        // on both engines.
+        let builds = BvhPreset::ALL
+            .map(BvhBuild::from)
+            .into_iter()
+            .chain([1, 2, 8, 16].map(|max_leaf| BvhBuild {
+                preset: BvhPreset::Fast,
+                max_leaf,
+            }));
+        let mut cpu = RayTracer::new();
+        cpu.set_geometry(PackedScene::new(scene, BvhPreset::Fast));
+        let array = cpu.render(&s, cam, None).unwrap();
+        for build in builds {
+            let geom = PackedScene::new(scene, build);
+            gpu.set_scene(&geom).unwrap();
             let r = gpu.render(&s.with_accel(Accel::Bvh), cam).unwrap();
-            assert_eq!(r.hit_ids, brute.hit_ids, "{name} {preset:?}: hit triangles");
-            assert!(r.image == brute.image, "{name} {preset:?}: images differ");
+            assert_eq!(r.hit_ids, brute.hit_ids, "{name} {build:?}: hit triangles");
+            assert!(r.image == brute.image, "{name} {build:?}: images differ");
+            let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(w, h), Accel::Bvh, 1);
+            cpu.set_geometry(geom);
+            let c = cpu.render(&s.with_accel(Accel::Bvh), cam, None).unwrap();
+            assert!(c == array, "{name} {build:?}: CPU BVH vs array");
+            assert_eq!(ids, brute.hit_ids, "{name} {build:?}: CPU hit triangles");
         }
     }
 }

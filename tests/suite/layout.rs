@@ -104,6 +104,7 @@ fn wgsl_constants_match_rust_constants() {
         ("INVALID_INDEX", layout::INVALID_INDEX),
         ("LIGHT_HARD_SPOT", layout::LIGHT_HARD_SPOT),
         ("LIGHT_SMOOTH_SPOT", layout::LIGHT_SMOOTH_SPOT),
+        ("LIGHT_DIRECTIONAL", layout::LIGHT_DIRECTIONAL),
         ("ALPHA_MASK", layout::ALPHA_MASK),
         ("MAX_DEPTH", eyerays::accel::bvh::MAX_DEPTH as u32),
         ("WRAP_CLAMP", eyerays::texture::WRAP_CLAMP),

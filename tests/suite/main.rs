@@ -6,6 +6,7 @@ mod cpu_engine;
 mod fuzz_loading;
 mod gpu_engine;
 mod layout;
+mod lights_and_display;
 mod loading;
 mod reference;
 mod robustness;

@@ -74,6 +74,9 @@ pub struct SceneArgs {
     /// Radiance of rays that hit nothing, r,g,b.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub background: Option<Vec3>,
+    /// Keep a scene without lights unlit (default: a headlight at the camera, with a notice).
+    #[arg(long)]
+    pub no_default_light: bool,
     #[command(flatten)]
     pub load: LoadArgs,
 }
@@ -128,6 +131,22 @@ impl SceneArgs {
             scene.background = bg;
         }
         Ok(scene)
+    }
+
+    /// The scene and its camera; a scene left without lights gets the headlight of
+    /// [`Light::headlight`] (with a notice on stderr) unless `--no-default-light`.
+    pub fn load_lit(&self) -> Result<(Scene, Camera)> {
+        let mut scene = self.load()?;
+        let camera = self.camera(&scene)?;
+        if scene.lights.is_empty() && !self.no_default_light {
+            let l = Light::headlight(camera.eye, scene.bounds().center());
+            eprintln!(
+                "eyerays: notice: the scene has no lights; added a headlight at the camera ({:.4e} W, white at the scene centre ≈ 1; --no-default-light keeps it dark)",
+                l.power.x
+            );
+            scene.lights.push(l);
+        }
+        Ok((scene, camera))
     }
 
     /// The chosen camera with the command-line overrides applied.

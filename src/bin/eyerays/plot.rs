@@ -151,6 +151,15 @@ pub fn scatter_panels(
             esc(name)
         );
     }
+    // The Pareto marks' key, after the series.
+    let x = left + series.len() as f64 * 170.0;
+    let _ = write!(
+        s,
+        r##"<circle cx="{x}" cy="34" r="6" fill="white" stroke="black" stroke-width="1.5"/><line x1="{}" x2="{}" y1="34" y2="34" stroke="#888" stroke-dasharray="4 3"/><text x="{}" y="38">Pareto-best (no point faster and more accurate)</text>"##,
+        x + 8.0,
+        x + 28.0,
+        x + 32.0
+    );
     for (p, (name, pts)) in panels.iter().enumerate() {
         let y0 = top + 20.0 + p as f64 * (ph + 30.0);
         let pw = W - left - 30.0;

@@ -52,9 +52,10 @@ impl Spread {
     }
 }
 
-/// `render --json`: one object.
+/// What identifies a render: the scene, the image and the engine that made it (the first keys
+/// of every `render` and `bench` run record).
 #[derive(Serialize)]
-pub struct RenderReport {
+pub struct RunIdentity {
     pub scene: String,
     pub triangles: usize,
     pub width: u32,
@@ -68,6 +69,13 @@ pub struct RenderReport {
     pub threads: Option<usize>,
     /// Vulkan device name; null on the CPU.
     pub device: Option<String>,
+}
+
+/// `render --json`: one object.
+#[derive(Serialize)]
+pub struct RenderReport {
+    #[serde(flatten)]
+    pub run: RunIdentity,
     pub load_seconds: f64,
     pub decode_seconds: f64,
     pub build_seconds: f64,
@@ -106,16 +114,8 @@ pub enum BenchRecord {
 
 #[derive(Serialize)]
 pub struct BenchRun {
-    pub scene: String,
-    pub triangles: usize,
-    pub width: u32,
-    pub height: u32,
-    pub spp: u32,
-    pub engine: &'static str,
-    pub accel: &'static str,
-    pub bvh_preset: &'static str,
-    pub threads: Option<usize>,
-    pub device: Option<String>,
+    #[serde(flatten)]
+    pub run: RunIdentity,
     pub load_seconds: f64,
     pub build_seconds: f64,
     pub upload_seconds: Option<f64>,

@@ -7,13 +7,15 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 
-use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::bvh::{BvhBuild, BvhPreset};
 use eyerays::cpu::{self, RayTracer};
 use eyerays::packed::PackedScene;
 use eyerays::settings::{parse_size, Accel, RenderSettings};
 
 use crate::args::{default_threads, Engine, GpuArgs, SceneArgs};
-use crate::report::{print_json, BenchCheck, BenchRatio, BenchRecord, BenchRun, Spread};
+use crate::report::{
+    print_json, BenchCheck, BenchRatio, BenchRecord, BenchRun, RunIdentity, Spread,
+};
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -48,6 +50,9 @@ struct OneSceneArgs {
     /// BVH build preset.
     #[arg(long, default_value = "fast")]
     bvh_preset: BvhPreset,
+    /// Most triangles in a BVH leaf (the same image for any value).
+    #[arg(long, default_value_t = eyerays::accel::bvh::MAX_LEAF, value_parser = clap::value_parser!(u32).range(1..=255))]
+    bvh_max_leaf: u32,
     /// Untimed renders before timing.
     #[arg(long, default_value_t = 1)]
     warmup: usize,
@@ -88,16 +93,21 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         bail!("--repeats must be at least 1");
     }
     let t0 = Instant::now();
-    let scene = args.scene.load()?;
+    let (scene, camera) = args.scene.load_lit()?;
     let load_seconds = t0.elapsed().as_secs_f64();
-    let camera = args.scene.camera(&scene)?;
     let (w, h) = args.size;
 
     // Build timing: median of the repeats (the build is part of time to first image).
     let mut builds = Vec::new();
     let mut geom = None;
     for _ in 0..args.repeats.max(1) {
-        let g = PackedScene::new(&scene, args.bvh_preset);
+        let g = PackedScene::new(
+            &scene,
+            BvhBuild {
+                preset: args.bvh_preset,
+                max_leaf: args.bvh_max_leaf,
+            },
+        );
         builds.push(g.build_seconds);
         geom = Some(g);
     }
@@ -211,16 +221,18 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             };
             if args.json {
                 print_json(&BenchRecord::Run(BenchRun {
-                    scene: scene.source.display().to_string(),
-                    triangles,
-                    width: w,
-                    height: h,
-                    spp: settings.spp,
-                    engine: "cpu",
-                    accel: accel.name(),
-                    bvh_preset: args.bvh_preset.name(),
-                    threads: Some(t),
-                    device: None,
+                    run: RunIdentity {
+                        scene: scene.source.display().to_string(),
+                        triangles,
+                        width: w,
+                        height: h,
+                        spp: settings.spp,
+                        engine: "cpu",
+                        accel: accel.name(),
+                        bvh_preset: args.bvh_preset.name(),
+                        threads: Some(t),
+                        device: None,
+                    },
                     load_seconds,
                     build_seconds,
                     upload_seconds: None,
@@ -273,12 +285,38 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     Ok(())
 }
 
-/// (median, min, max, count) of the per-repeat ratios `num[i] / den[i]` of back-to-back runs.
-fn paired_ratios(num: &[f64], den: &[f64]) -> (f64, f64, f64, usize) {
+/// The paired ratio `num[i] / den[i]` of back-to-back runs: its median, min and max.
+fn paired_ratio(
+    ratio: &'static str,
+    accel: Accel,
+    threads: usize,
+    num: &[f64],
+    den: &[f64],
+) -> BenchRatio {
     let mut ratios: Vec<f64> = num.iter().zip(den).map(|(a, b)| a / b).collect();
-    let lo = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
-    let hi = ratios.iter().cloned().fold(0.0, f64::max);
-    (median(&mut ratios), lo, hi, ratios.len())
+    let min = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+    let max = ratios.iter().cloned().fold(0.0, f64::max);
+    BenchRatio {
+        ratio,
+        accel: accel.name(),
+        threads,
+        median: median(&mut ratios),
+        min,
+        max,
+        pairs: ratios.len(),
+    }
+}
+
+/// Prints a ratio as a JSON record or as a line of text after `what`.
+fn print_ratio(json: bool, r: BenchRatio, what: &str) -> Result<()> {
+    if json {
+        return print_json(&BenchRecord::Ratio(r));
+    }
+    println!(
+        "{what} ({}): {:.2}× (median of {} interleaved pairs; {:.2}–{:.2}×)",
+        r.accel, r.median, r.pairs, r.min, r.max
+    );
+    Ok(())
 }
 
 /// Speed-up of each thread count over one thread: the median of the per-repeat ratios of
@@ -288,23 +326,8 @@ fn print_speedups(json: bool, accel: Accel, threads: &[usize], times: &[Vec<f64>
         return Ok(());
     };
     for (k, &t) in threads.iter().enumerate().filter(|&(_, &t)| t != 1) {
-        let (med, lo, hi, pairs) = paired_ratios(&times[one], &times[k]);
-        if json {
-            print_json(&BenchRecord::Ratio(BenchRatio {
-                ratio: "speedup_over_1_thread",
-                accel: accel.name(),
-                threads: t,
-                median: med,
-                min: lo,
-                max: hi,
-                pairs,
-            }))?;
-        } else {
-            println!(
-                "{t}-thread speed-up over 1 thread ({}): {med:.2}× (median of {pairs} interleaved pairs; {lo:.2}–{hi:.2}×)",
-                accel.name(),
-            );
-        }
+        let r = paired_ratio("speedup_over_1_thread", accel, t, &times[one], &times[k]);
+        print_ratio(json, r, &format!("{t}-thread speed-up over 1 thread"))?;
     }
     Ok(())
 }
@@ -320,24 +343,19 @@ fn print_engine_ratios(
 ) -> Result<()> {
     for (k, &t) in threads.iter().enumerate() {
         // Equal work per render: throughput ratio = CPU time / GPU time.
-        let (med, lo, hi, pairs) = paired_ratios(&cpu_times[k], gpu_times);
-        if json {
-            print_json(&BenchRecord::Ratio(BenchRatio {
-                ratio: "vulkan_over_cpu_throughput",
-                accel: accel.name(),
-                threads: t,
-                median: med,
-                min: lo,
-                max: hi,
-                pairs,
-            }))?;
-        } else {
-            println!(
-                "vulkan / cpu on {t} thread{} ({}): {med:.2}× the throughput (median of {pairs} interleaved pairs; {lo:.2}–{hi:.2}×)",
-                if t == 1 { "" } else { "s" },
-                accel.name(),
-            );
-        }
+        let r = paired_ratio(
+            "vulkan_over_cpu_throughput",
+            accel,
+            t,
+            &cpu_times[k],
+            gpu_times,
+        );
+        let s = if t == 1 { "" } else { "s" };
+        print_ratio(
+            json,
+            r,
+            &format!("vulkan / cpu throughput on {t} thread{s}"),
+        )?;
     }
     Ok(())
 }
@@ -440,16 +458,18 @@ impl GpuBench {
         let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
         if args.json {
             print_json(&BenchRecord::Run(BenchRun {
-                scene: scene.source.display().to_string(),
-                triangles,
-                width: w,
-                height: h,
-                spp: run.settings.spp,
-                engine: "vulkan",
-                accel: accel.name(),
-                bvh_preset: args.bvh_preset.name(),
-                threads: None,
-                device: Some(device.clone()),
+                run: RunIdentity {
+                    scene: scene.source.display().to_string(),
+                    triangles,
+                    width: w,
+                    height: h,
+                    spp: run.settings.spp,
+                    engine: "vulkan",
+                    accel: accel.name(),
+                    bvh_preset: args.bvh_preset.name(),
+                    threads: None,
+                    device: Some(device.clone()),
+                },
                 load_seconds,
                 build_seconds,
                 upload_seconds: Some(self.upload.upload_seconds),

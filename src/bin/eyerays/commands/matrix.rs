@@ -419,33 +419,58 @@ fn write_outputs(
         o.out.join("matrix.json"),
         serde_json::to_string_pretty(&serde_json::json!({"rows": rows, "speed_error": points}))?,
     )?;
-    let mut csv = String::from("scene,width,height,engine,accel,threads,load_s,build_s,upload_s,render_s,render_min_s,render_max_s,time_to_image_s,mrays_per_s,peak_rss_mib,rel_rmse,max_abs,hit_mismatch,non_finite,check\n");
-    for r in rows {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.scene,
-            r.width,
-            r.height,
-            r.engine.replace(',', ";"),
-            r.accel,
-            r.threads.map_or(String::new(), |t| t.to_string()),
-            r.load_s,
-            r.build_s,
-            r.upload_s.map_or(String::new(), |u| u.to_string()),
-            r.render_s,
-            r.render_min_s,
-            r.render_max_s,
-            r.time_to_image_s,
-            r.mrays_per_s,
-            r.peak_rss_mib.map_or(String::new(), |m| m.to_string()),
-            r.rel_rmse,
-            r.max_abs,
-            r.hit_mismatch,
-            r.non_finite,
-            r.check.replace(',', ";")
-        );
+    /// One line of matrix.csv: a row's scalar columns (empty: not measured).
+    #[derive(serde::Serialize)]
+    struct CsvRow<'a> {
+        scene: &'a str,
+        width: u32,
+        height: u32,
+        engine: &'a str,
+        accel: &'a str,
+        threads: Option<usize>,
+        load_s: f64,
+        build_s: f64,
+        upload_s: Option<f64>,
+        render_s: f64,
+        render_min_s: f64,
+        render_max_s: f64,
+        time_to_image_s: f64,
+        mrays_per_s: f64,
+        peak_rss_mib: Option<f64>,
+        rel_rmse: f64,
+        max_abs: f64,
+        hit_mismatch: f64,
+        non_finite: usize,
+        check: &'a str,
     }
+    let mut csv = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        csv.serialize(CsvRow {
+            scene: &r.scene,
+            width: r.width,
+            height: r.height,
+            engine: &r.engine,
+            accel: r.accel,
+            threads: r.threads,
+            load_s: r.load_s,
+            build_s: r.build_s,
+            upload_s: r.upload_s,
+            render_s: r.render_s,
+            render_min_s: r.render_min_s,
+            render_max_s: r.render_max_s,
+            time_to_image_s: r.time_to_image_s,
+            mrays_per_s: r.mrays_per_s,
+            peak_rss_mib: r.peak_rss_mib,
+            rel_rmse: r.rel_rmse,
+            max_abs: r.max_abs,
+            hit_mismatch: r.hit_mismatch,
+            non_finite: r.non_finite,
+            check: &r.check,
+        })?;
+    }
+    let csv = csv
+        .into_inner()
+        .map_err(|e| anyhow::anyhow!("matrix.csv: {e}"))?;
     std::fs::write(o.out.join("matrix.csv"), csv)?;
     // Throughput at the largest size, BVH, by scene and engine.
     let &(w, h) = o.sizes.last().expect("a size");

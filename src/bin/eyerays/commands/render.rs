@@ -7,16 +7,16 @@ use anyhow::{bail, Result};
 use clap::Args;
 use glam::Vec3;
 
-use eyerays::accel::bvh::BvhPreset;
+use eyerays::accel::bvh::{BvhBuild, BvhPreset};
 use eyerays::cpu::RayTracer;
-use eyerays::image::{OutputFormat, RadianceImage};
+use eyerays::image::{Display, OutputFormat, RadianceImage, ToneMap};
 use eyerays::packed::PackedScene;
-use eyerays::scene::Scene;
+use eyerays::scene::{LightKind, Scene};
 use eyerays::settings::{parse_size, Accel, RenderSettings};
 
 use crate::args::{default_threads, parse_pixel, Engine, GpuArgs, SceneArgs};
 use crate::progress::Progress;
-use crate::report::{peak_memory_bytes, print_json, RenderReport, SceneBytes};
+use crate::report::{peak_memory_bytes, print_json, RenderReport, RunIdentity, SceneBytes};
 
 #[derive(Args)]
 pub struct RenderArgs {
@@ -37,6 +37,9 @@ pub struct RenderArgs {
     /// BVH build preset: fastest, very-fast, fast, medium, slow.
     #[arg(long, default_value = "fast")]
     bvh_preset: BvhPreset,
+    /// Most triangles in a BVH leaf (the same image for any value).
+    #[arg(long, default_value_t = eyerays::accel::bvh::MAX_LEAF, value_parser = clap::value_parser!(u32).range(1..=255))]
+    bvh_max_leaf: u32,
     /// Samples per pixel, a square (1, 4, 9, 16, …): the centres of a k×k grid of strata.
     #[arg(long, default_value_t = 1)]
     spp: u32,
@@ -49,11 +52,28 @@ pub struct RenderArgs {
     /// Print one JSON object with the figures of the run.
     #[arg(long)]
     json: bool,
+    /// Exposure of 8-bit outputs in stops: radiance × 2^EV (EXR stays linear).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    exposure: f32,
+    /// Tone curve of 8-bit outputs.
+    #[arg(long, value_enum, default_value = "clamp")]
+    tonemap: ToneMapArg,
     /// Rendering engine.
     #[arg(long, value_enum, default_value = "cpu")]
     engine: Engine,
     #[command(flatten)]
     gpu: GpuArgs,
+}
+
+/// `--tonemap`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ToneMapArg {
+    /// Clamp to [0, 1].
+    Clamp,
+    /// x / (1 + x) (Reinhard et al. 2002).
+    Reinhard,
+    /// The ACES fit of Narkowicz 2015.
+    Aces,
 }
 
 /// What the engine part of a render measured beyond the image.
@@ -70,9 +90,8 @@ struct EngineFigures {
 
 pub fn run(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
-    let scene = args.scene.load()?;
+    let (scene, camera) = args.scene.load_lit()?;
     let load_seconds = t0.elapsed().as_secs_f64();
-    let camera = args.scene.camera(&scene)?;
     let (width, height) = args.size;
     let threads = args.threads.unwrap_or_else(default_threads);
     let settings = RenderSettings::new(width, height, threads, args.accel).with_spp(args.spp);
@@ -85,11 +104,28 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if let Some(o) = &output {
         check_output_path(o)?;
     }
+    if !args.exposure.is_finite() {
+        bail!("--exposure must be a finite number of stops");
+    }
+    let display = Display {
+        exposure: args.exposure,
+        tonemap: match args.tonemap {
+            ToneMapArg::Clamp => ToneMap::Clamp,
+            ToneMapArg::Reinhard => ToneMap::Reinhard,
+            ToneMapArg::Aces => ToneMap::AcesFitted,
+        },
+    };
     if args.reference && (args.engine != Engine::Cpu || args.pixel.is_some()) {
         bail!("--reference renders on the CPU, without --pixel");
     }
 
-    let geom = PackedScene::new(&scene, args.bvh_preset);
+    let geom = PackedScene::new(
+        &scene,
+        BvhBuild {
+            preset: args.bvh_preset,
+            max_leaf: args.bvh_max_leaf,
+        },
+    );
     let build_seconds = geom.build_seconds;
     let scene_bytes = SceneBytes::of(&geom);
 
@@ -160,20 +196,22 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let rays_per_second = (settings.spp as u64 * pixels) as f64 / render_seconds.max(1e-12);
     if let Some(o) = &output {
-        image.save(o)?;
+        image.save_with(o, &display)?;
     }
     if args.json {
         print_json(&RenderReport {
-            scene: scene.source.display().to_string(),
-            triangles: scene.triangles.len(),
-            width,
-            height,
-            spp: settings.spp,
-            engine,
-            accel: settings.accel.name(),
-            bvh_preset: args.bvh_preset.name(),
-            threads: (engine != "vulkan").then_some(threads),
-            device: fig.device,
+            run: RunIdentity {
+                scene: scene.source.display().to_string(),
+                triangles: scene.triangles.len(),
+                width,
+                height,
+                spp: settings.spp,
+                engine,
+                accel: settings.accel.name(),
+                bvh_preset: args.bvh_preset.name(),
+                threads: (engine != "vulkan").then_some(threads),
+                device: fig.device,
+            },
             load_seconds,
             decode_seconds: scene.decode_seconds,
             build_seconds,
@@ -244,12 +282,20 @@ fn print_trace(t: &eyerays::cpu::PixelTrace, scene: &Scene) {
             println!("  reflectance k {:?}", s.albedo.to_array());
             for (i, term) in t.light_terms.iter().enumerate() {
                 let l = &scene.lights[i];
-                println!(
-                    "  light {i} at {:?} power {:?}: {:?}",
-                    l.position.to_array(),
-                    l.power.to_array(),
-                    term.to_array()
-                );
+                match l.kind {
+                    LightKind::Directional { direction } => println!(
+                        "  light {i} directional along {:?} irradiance {:?}: {:?}",
+                        direction.to_array(),
+                        l.power.to_array(),
+                        term.to_array()
+                    ),
+                    _ => println!(
+                        "  light {i} at {:?} power {:?}: {:?}",
+                        l.position.to_array(),
+                        l.power.to_array(),
+                        term.to_array()
+                    ),
+                }
             }
         }
         _ => println!("  miss: background"),
