@@ -18,3 +18,5 @@ cargo clippy --locked --all-targets -- -D warnings
 RUSTDOCFLAGS="-D warnings" cargo doc --locked --no-deps
 # The Vulkan tests pick lavapipe by name (EYERAYS_TEST_DEVICE overrides) and fail without it.
 cargo test --release --locked -- --test-threads=2
+# The farm recipe on a one-node Slurm cluster (needs root; fails without Slurm).
+bash ci/farm/test-slurm.sh

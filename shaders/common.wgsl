@@ -87,6 +87,11 @@ struct Params {
     row_step: u32,
     // The stratum this dispatch traces, 0..k² (raycast.wgsl).
     sample: u32,
+    // The output buffers hold the region from (out_x, out_y), out_w pixels a row.
+    out_x: u32,
+    out_y: u32,
+    out_w: u32,
+    _pad: u32,
 }
 
 // Width in texels of the row images: the smallest maxImageDimension2D Vulkan allows.

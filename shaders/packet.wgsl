@@ -364,7 +364,7 @@ fn store_sample(q: PacketRay, lit: vec3<f32>, samples: u32) {
         return;
     }
     let l = select(params.background, lit, q.result.found);
-    let i = q.pixel.y * params.width + q.pixel.x;
+    let i = (q.pixel.y - params.out_y) * params.out_w + (q.pixel.x - params.out_x);
     var sum = vec3<f32>(0.0);
     if params.sample > 0u {
         sum = radiance[i].xyz;

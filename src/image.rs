@@ -152,25 +152,24 @@ impl RadianceImage {
     /// [`save`](RadianceImage::save) with the exposure and tone curve of `display` for PNG
     /// (EXR stays linear and unscaled).
     pub fn save_with(&self, path: &Path, display: &Display) -> Result<()> {
-        let format = OutputFormat::from_path(path)?;
-        let mut bytes = std::io::Cursor::new(Vec::new());
         let (w, h) = (self.width, self.height);
-        let encoded = match format {
-            OutputFormat::Png => image::RgbImage::from_raw(w, h, self.to_srgb8_with(display))
-                .expect("buffer matches size")
-                .write_to(&mut bytes, image::ImageFormat::Png),
+        match OutputFormat::from_path(path)? {
             OutputFormat::Exr => {
-                let data = self.pixels.iter().flat_map(|p| p.to_array()).collect();
-                image::Rgb32FImage::from_raw(w, h, data)
-                    .expect("buffer matches size")
-                    .write_to(&mut bytes, image::ImageFormat::OpenExr)
+                let frame = crate::settings::Region::full(w, h);
+                crate::tiles::write_exr(path, self, frame, (w, h), &Default::default())
             }
-        };
-        encoded.map_err(|e| Error::Image {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        write_atomic(path, bytes.get_ref())
+            OutputFormat::Png => {
+                let mut bytes = std::io::Cursor::new(Vec::new());
+                image::RgbImage::from_raw(w, h, self.to_srgb8_with(display))
+                    .expect("buffer matches size")
+                    .write_to(&mut bytes, image::ImageFormat::Png)
+                    .map_err(|e| Error::Image {
+                        path: path.to_path_buf(),
+                        message: e.to_string(),
+                    })?;
+                write_atomic(path, bytes.get_ref())
+            }
+        }
     }
 
     /// Reads a PNG (sRGB-encoded, decoded to linear) or an EXR (linear) written by [`save`]
@@ -179,6 +178,10 @@ impl RadianceImage {
     /// [`save`]: RadianceImage::save
     pub fn read(path: &Path) -> Result<RadianceImage> {
         let format = OutputFormat::from_path(path)?;
+        if format == OutputFormat::Exr {
+            // Its data window's pixels (the whole frame unless it is a tile).
+            return Ok(crate::tiles::read_exr(path)?.image);
+        }
         let img = image::open(path).map_err(|e| Error::Image {
             path: path.to_path_buf(),
             message: format!("cannot read image: {e}"),

@@ -174,7 +174,7 @@ pub struct GpuRay {
 }
 const _: () = assert!(std::mem::size_of::<GpuRay>() == 32);
 
-/// The kernel's push constants (112 bytes); twin of `Params` in `shaders/common.wgsl`.
+/// The kernel's push constants (128 bytes, the least maxPushConstantsSize Vulkan allows); twin of `Params` in `shaders/common.wgsl`.
 /// `row_step` is [`crate::gpu::dispatch::row_step`] of the dispatch's workgroup rows.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
@@ -201,5 +201,11 @@ pub struct Params {
     /// The stratum this dispatch traces, 0..k² (row-major); the image kernel traces one
     /// sample per dispatch and accumulates the samples in the radiance buffer.
     pub sample: u32,
+    /// The output buffers hold the region whose top-left pixel is (out_x, out_y), `out_w`
+    /// pixels a row: pixel (x, y) goes to index (y − out_y) · out_w + (x − out_x).
+    pub out_x: u32,
+    pub out_y: u32,
+    pub out_w: u32,
+    pub _pad: u32,
 }
-const _: () = assert!(std::mem::size_of::<Params>() == 112);
+const _: () = assert!(std::mem::size_of::<Params>() == 128);

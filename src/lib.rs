@@ -30,5 +30,6 @@ pub mod scene;
 pub mod settings;
 pub mod shading;
 pub mod texture;
+pub mod tiles;
 
 pub use error::{Error, Result};

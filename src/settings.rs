@@ -50,6 +50,71 @@ pub struct RenderSettings {
     pub accel: Accel,
     /// Samples per pixel, a square k² (1: the pixel centre; else a k×k grid of stratum centres).
     pub spp: u32,
+    /// Render only these pixels of the `width`×`height` frame (`None`: all of them). The image
+    /// then has the region's size, and its pixels are bit-identical to the same pixels of a full
+    /// render.
+    pub region: Option<Region>,
+}
+
+/// A rectangle of pixels `[x0, x1) × [y0, y1)` of a frame (y = 0 the top row).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Region {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+impl Region {
+    /// The whole `width`×`height` frame.
+    pub fn full(width: u32, height: u32) -> Region {
+        Region {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
+    }
+
+    /// Tile `i` of `n` equal horizontal bands of a `width`×`height` frame: rows
+    /// ⌊i·H/n⌋ .. ⌊(i+1)·H/n⌋, so the bands cover the frame without gap or overlap.
+    pub fn band(i: u32, n: u32, width: u32, height: u32) -> Result<Region> {
+        if n == 0 || i >= n || n > height {
+            return Err(Error::Invalid(format!(
+                "tile {i}/{n}: need 0 ≤ I < N ≤ the image height ({height})"
+            )));
+        }
+        let row = |k: u32| (k as u64 * height as u64 / n as u64) as u32;
+        Ok(Region {
+            x0: 0,
+            y0: row(i),
+            x1: width,
+            y1: row(i + 1),
+        })
+    }
+
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+
+    pub fn pixel_count(&self) -> u64 {
+        self.width() as u64 * self.height() as u64
+    }
+
+    /// Whether the region is non-empty and inside a `width`×`height` frame.
+    pub fn fits(&self, width: u32, height: u32) -> bool {
+        self.x0 < self.x1 && self.y0 < self.y1 && self.x1 <= width && self.y1 <= height
+    }
+}
+
+impl std::fmt::Display for Region {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{},{},{}", self.x0, self.y0, self.x1, self.y1)
+    }
 }
 
 impl Default for RenderSettings {
@@ -60,6 +125,7 @@ impl Default for RenderSettings {
             threads: 1,
             accel: Accel::Bvh,
             spp: 1,
+            region: None,
         }
     }
 }
@@ -72,6 +138,7 @@ impl RenderSettings {
             threads,
             accel,
             spp: 1,
+            region: None,
         }
     }
 
@@ -83,6 +150,19 @@ impl RenderSettings {
     /// The same settings with `spp` samples per pixel.
     pub fn with_spp(self, spp: u32) -> Self {
         RenderSettings { spp, ..self }
+    }
+
+    /// The same settings rendering only `region` of the frame.
+    pub fn with_region(self, region: Region) -> Self {
+        RenderSettings {
+            region: Some(region),
+            ..self
+        }
+    }
+
+    /// The pixels rendered: the region, or the whole frame.
+    pub fn region(&self) -> Region {
+        self.region.unwrap_or(Region::full(self.width, self.height))
     }
 
     /// k for k² samples per pixel.
@@ -107,6 +187,14 @@ impl RenderSettings {
         if self.threads == 0 {
             return Err(Error::Invalid("thread count must be at least 1".into()));
         }
+        if let Some(r) = self.region {
+            if !r.fits(self.width, self.height) {
+                return Err(Error::Invalid(format!(
+                    "region {r} is empty or outside the {}x{} image",
+                    self.width, self.height
+                )));
+            }
+        }
         let k = self.spp_side();
         if self.spp == 0 || k * k != self.spp || self.spp > MAX_SPP {
             return Err(Error::Invalid(format!(
@@ -117,8 +205,9 @@ impl RenderSettings {
         Ok(())
     }
 
+    /// Pixels rendered (the region's).
     pub fn pixel_count(&self) -> u64 {
-        self.width as u64 * self.height as u64
+        self.region().pixel_count()
     }
 }
 

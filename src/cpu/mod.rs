@@ -112,19 +112,21 @@ impl RayTracer {
         camera.validate().map_err(Error::Invalid)?;
         let geom = self.geom()?;
         let frame = camera.frame(settings.width, settings.height);
-        let mut image = RadianceImage::new(settings.width, settings.height);
         if let Some((x, y)) = pixel {
             check_pixel(settings, x, y)?;
+            let mut image = RadianceImage::new(settings.width, settings.height);
             let i = (y * settings.width + x) as usize;
             image.pixels[i] = trace_pixel(geom, &frame, settings.accel, settings.spp_side(), x, y);
             return Ok(image);
         }
-        let (w, h) = (settings.width, settings.height);
-        let band_len = (w * BAND) as usize;
+        // Bands of BAND rows of the region (the whole frame by default).
+        let r = settings.region();
+        let mut image = RadianceImage::new(r.width(), r.height());
+        let band_len = (r.width() * BAND) as usize;
         let trace_band = |(i, out): (usize, &mut [Vec3])| {
-            let y0 = i as u32 * BAND;
-            let y1 = (y0 + BAND).min(h);
-            let region = (0, y0, w, y1);
+            let y0 = r.y0 + i as u32 * BAND;
+            let y1 = (y0 + BAND).min(r.y1);
+            let region = (r.x0, y0, r.x1, y1);
             trace_region(
                 geom,
                 &frame,

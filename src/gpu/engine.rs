@@ -324,7 +324,8 @@ impl GpuEngine {
             )));
         }
         let (w, h) = (settings.width, settings.height);
-        let pixels = w as u64 * h as u64;
+        let region = settings.region();
+        let pixels = region.pixel_count();
         let name = &self.ctx.info.name;
         self.limits
             .check_buffer(name, "radiance", pixels * Outputs::RADIANCE_BYTES)?;
@@ -351,6 +352,9 @@ impl GpuEngine {
             light_count,
             spp_side: settings.spp_side(),
             row_step: 1,
+            out_x: region.x0,
+            out_y: region.y0,
+            out_w: region.width(),
             ..Params::zeroed()
         };
         // One submission per tile and sample: each invocation traces one sample of a packet.
@@ -368,13 +372,13 @@ impl GpuEngine {
         let (side_w, side_h) = tile_size(tile_pixels, (block_w, block_h));
         let mut gpu_ns = 0f64;
         let mut submissions = 0;
-        for ty in (0..h).step_by(side_h as usize) {
-            for tx in (0..w).step_by(side_w as usize) {
+        for ty in (region.y0..region.y1).step_by(side_h as usize) {
+            for tx in (region.x0..region.x1).step_by(side_w as usize) {
                 let p = Params {
                     tile_x: tx,
                     tile_y: ty,
-                    tile_w: side_w.min(w - tx),
-                    tile_h: side_h.min(h - ty),
+                    tile_w: side_w.min(region.x1 - tx),
+                    tile_h: side_h.min(region.y1 - ty),
                     ..base
                 };
                 let groups = (p.tile_w.div_ceil(block_w), p.tile_h.div_ceil(block_h));
@@ -391,12 +395,15 @@ impl GpuEngine {
         }
         let ids = output.hit_ids(&self.ctx, pixels as usize)?;
         if let Some(i) = ids.iter().position(|&id| id == shader::cut_short()) {
-            let (x, y) = (i as u32 % w, i as u32 / w);
+            let (x, y) = (
+                region.x0 + i as u32 % region.width(),
+                region.y0 + i as u32 / region.width(),
+            );
             return Err(self.cut_short_error(&format!("pixel ({x}, {y})")));
         }
         let image = RadianceImage {
-            width: w,
-            height: h,
+            width: region.width(),
+            height: region.height(),
             pixels: output.radiance(&self.ctx, pixels as usize)?,
         };
         Ok(GpuRender {

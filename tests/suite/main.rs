@@ -11,3 +11,4 @@ mod loading;
 mod reference;
 mod robustness;
 mod textures;
+mod tiles;

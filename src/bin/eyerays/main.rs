@@ -46,6 +46,8 @@ enum Command {
     Diff(commands::diff::DiffArgs),
     /// List Vulkan devices with the limits that matter to eyerays.
     Devices(commands::devices::DevicesArgs),
+    /// Join the EXR tiles of one render (`render --tile` / `--region`) into its frame.
+    Merge(commands::merge::MergeArgs),
 }
 
 fn main() {
@@ -68,6 +70,7 @@ fn main() {
         Command::Stress(a) => commands::stress::run(a),
         Command::Devices(a) => commands::devices::run(a),
         Command::Diff(a) => commands::diff::run(a),
+        Command::Merge(a) => commands::merge::run(a),
     };
     if let Err(e) = result {
         eprintln!("eyerays: error: {e:#}");

@@ -5,5 +5,6 @@ pub mod devices;
 pub mod diff;
 pub mod info;
 pub mod matrix;
+pub mod merge;
 pub mod render;
 pub mod stress;

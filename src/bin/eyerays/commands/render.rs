@@ -8,11 +8,13 @@ use clap::Args;
 use glam::Vec3;
 
 use eyerays::accel::bvh::{BvhBuild, BvhPreset};
+use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
 use eyerays::image::{Display, OutputFormat, RadianceImage, ToneMap};
 use eyerays::packed::PackedScene;
 use eyerays::scene::{LightKind, Scene};
-use eyerays::settings::{parse_size, Accel, RenderSettings};
+use eyerays::settings::{parse_size, Accel, Region, RenderSettings};
+use eyerays::tiles::{fnv1a64, Identity};
 
 use crate::args::{default_threads, parse_pixel, Engine, GpuArgs, SceneArgs};
 use crate::progress::Progress;
@@ -58,6 +60,8 @@ pub struct RenderArgs {
     /// Tone curve of 8-bit outputs.
     #[arg(long, value_enum, default_value = "clamp")]
     tonemap: ToneMapArg,
+    #[command(flatten)]
+    farm: FarmArgs,
     /// Rendering engine.
     #[arg(long, value_enum, default_value = "cpu")]
     engine: Engine,
@@ -76,6 +80,106 @@ enum ToneMapArg {
     Aces,
 }
 
+/// Parts of a frame and frames of an orbit, for renders split over jobs (README, "Farms").
+#[derive(Args)]
+struct FarmArgs {
+    /// Trace only pixels [x0, x1) × [y0, y1), written as an EXR tile of the full frame.
+    #[arg(long, value_parser = parse_region, conflicts_with = "tile")]
+    region: Option<Region>,
+    /// Tile I of N equal horizontal bands (rows ⌊I·H/N⌋ .. ⌊(I+1)·H/N⌋), written as an EXR tile.
+    #[arg(long, value_parser = parse_tile)]
+    tile: Option<(u32, u32)>,
+    /// Orbit the camera around its target in N frames about the up axis (with --frame).
+    #[arg(long, requires = "frame")]
+    turntable: Option<u32>,
+    /// Frame K (0-based) of --turntable N.
+    #[arg(long, requires = "turntable")]
+    frame: Option<u32>,
+    /// Leave an output that is already a complete EXR of this same render (and region) alone.
+    #[arg(long)]
+    skip_existing: bool,
+}
+
+fn parse_region(s: &str) -> std::result::Result<Region, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|c| {
+            c.trim()
+                .parse()
+                .map_err(|_| format!("'{c}' is not a pixel coordinate"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    match v[..] {
+        [x0, y0, x1, y1] => Ok(Region { x0, y0, x1, y1 }),
+        _ => Err("a region is x0,y0,x1,y1".into()),
+    }
+}
+
+fn parse_tile(s: &str) -> std::result::Result<(u32, u32), String> {
+    let (i, n) = s.split_once('/').ok_or("a tile is I/N (e.g. 3/16)")?;
+    let p = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("bad tile '{s}'"))
+    };
+    Ok((p(i)?, p(n)?))
+}
+
+/// What identifies this render in an EXR's attributes (tiles of one render share it).
+fn identity(args: &RenderArgs, scene: &Scene, camera: &Camera, engine: &str) -> Result<Identity> {
+    let file = match &args.scene.scene {
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            format!("{} fnv1a64:{}", p.display(), fnv1a64(&bytes))
+        }
+        None => "built-in Cornell box".into(),
+    };
+    let lights: Vec<String> = scene.lights.iter().map(|l| format!("{l:?}")).collect();
+    Ok(Identity::default()
+        .with("scene", file)
+        .with(
+            "camera",
+            format!(
+                "eye {:?} target {:?} up {:?} vfov {}",
+                camera.eye.to_array(),
+                camera.target.to_array(),
+                camera.up.to_array(),
+                camera.vfov
+            ),
+        )
+        .with("size", format!("{}x{}", args.size.0, args.size.1))
+        .with("spp", args.spp)
+        .with("engine", engine)
+        .with("accel", args.accel.name())
+        .with("lights", lights.join("; "))
+        .with("background", format!("{:?}", scene.background.to_array()))
+        .with(
+            "textures",
+            match (
+                args.scene.load.no_textures,
+                args.scene.load.texture_placeholder,
+            ) {
+                (true, _) => "off",
+                (false, true) => "placeholder",
+                (false, false) => "on",
+            },
+        )
+        .with("version", env!("CARGO_PKG_VERSION")))
+}
+
+/// The turntable camera: `camera` turned by 2π·k/n about the axis through its target along up.
+fn turntable(camera: Camera, k: u32, n: u32) -> Result<Camera> {
+    if n == 0 || k >= n {
+        bail!("--frame {k} of --turntable {n}: need 0 ≤ K < N");
+    }
+    let angle = std::f32::consts::TAU * k as f32 / n as f32;
+    let rot = glam::Quat::from_axis_angle(camera.up.normalize(), angle);
+    Ok(Camera {
+        eye: camera.target + rot * (camera.eye - camera.target),
+        ..camera
+    })
+}
+
 /// What the engine part of a render measured beyond the image.
 #[derive(Default)]
 struct EngineFigures {
@@ -91,10 +195,25 @@ struct EngineFigures {
 pub fn run(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let (scene, camera) = args.scene.load_lit()?;
+    let camera = match (args.farm.turntable, args.farm.frame) {
+        (Some(n), Some(k)) => turntable(camera, k, n)?,
+        _ => camera,
+    };
     let load_seconds = t0.elapsed().as_secs_f64();
     let (width, height) = args.size;
     let threads = args.threads.unwrap_or_else(default_threads);
-    let settings = RenderSettings::new(width, height, threads, args.accel).with_spp(args.spp);
+    let mut settings = RenderSettings::new(width, height, threads, args.accel).with_spp(args.spp);
+    let region = match (args.farm.region, args.farm.tile) {
+        (Some(r), _) => Some(r),
+        (None, Some((i, n))) => Some(Region::band(i, n, width, height)?),
+        (None, None) => None,
+    };
+    if let Some(r) = region {
+        if args.pixel.is_some() || args.reference {
+            bail!("--region and --tile render with an engine, without --pixel or --reference");
+        }
+        settings = settings.with_region(r);
+    }
     settings.validate()?;
     let output = match (&args.output, args.pixel) {
         (Some(o), _) => Some(o.clone()),
@@ -103,6 +222,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     if let Some(o) = &output {
         check_output_path(o)?;
+        if region.is_some() && OutputFormat::from_path(o)? != OutputFormat::Exr {
+            bail!(
+                "{}: a region or tile is written as an EXR tile of the full frame (use .exr; `eyerays merge` joins tiles)",
+                o.display()
+            );
+        }
     }
     if !args.exposure.is_finite() {
         bail!("--exposure must be a finite number of stops");
@@ -119,16 +244,6 @@ pub fn run(args: RenderArgs) -> Result<()> {
         bail!("--reference renders on the CPU, without --pixel");
     }
 
-    let geom = PackedScene::new(
-        &scene,
-        BvhBuild {
-            preset: args.bvh_preset,
-            max_leaf: args.bvh_max_leaf,
-        },
-    );
-    let build_seconds = geom.build_seconds;
-    let scene_bytes = SceneBytes::of(&geom);
-
     let mut gpu = None;
     if args.engine != Engine::Cpu {
         match eyerays::gpu::GpuEngine::new(&args.gpu.options()) {
@@ -142,6 +257,32 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if args.pixel.is_some() && gpu.is_some() {
         bail!("--pixel traces on the CPU engine only; use --engine cpu");
     }
+    let engine_name = match (args.reference, gpu.is_some()) {
+        (true, _) => "reference-f64",
+        (false, true) => "vulkan",
+        (false, false) => "cpu",
+    };
+    let id = identity(&args, &scene, &camera, engine_name)?;
+    if let (true, Some(o)) = (args.farm.skip_existing, &output) {
+        if let Ok(t) = eyerays::tiles::read_exr(o) {
+            if t.identity == id && t.region == settings.region() && t.frame == (width, height) {
+                eprintln!(
+                    "eyerays: {} is already this render's tile; skipped",
+                    o.display()
+                );
+                return Ok(());
+            }
+        }
+    }
+    let geom = PackedScene::new(
+        &scene,
+        BvhBuild {
+            preset: args.bvh_preset,
+            max_leaf: args.bvh_max_leaf,
+        },
+    );
+    let build_seconds = geom.build_seconds;
+    let scene_bytes = SceneBytes::of(&geom);
     let mut fig = EngineFigures::default();
     let t1;
     let image: RadianceImage;
@@ -196,7 +337,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let rays_per_second = (settings.spp as u64 * pixels) as f64 / render_seconds.max(1e-12);
     if let Some(o) = &output {
-        image.save_with(o, &display)?;
+        match OutputFormat::from_path(o)? {
+            OutputFormat::Exr => {
+                eyerays::tiles::write_exr(o, &image, settings.region(), (width, height), &id)?
+            }
+            OutputFormat::Png => image.save_with(o, &display)?,
+        }
     }
     if args.json {
         print_json(&RenderReport {
