@@ -91,7 +91,8 @@ struct Params {
     out_x: u32,
     out_y: u32,
     out_w: u32,
-    _pad: u32,
+    // The orthographic half-height of the camera, 0 for perspective (src/camera.rs).
+    ortho_half_height: f32,
 }
 
 // Width in texels of the row images: the smallest maxImageDimension2D Vulkan allows.

@@ -60,6 +60,9 @@ fn pixel_ray(base: vec2<u32>, offset: vec2<u32>) -> PacketRay {
 
 // The ray aimed through point `o` ([0, 1)²) of its pixel, ready to trace.
 fn aim(q: PacketRay, o: vec2<f32>) -> PacketRay {
+    if params.ortho_half_height > 0.0 {
+        return ready(q, ortho_origin(q.pixel, o), params.forward);
+    }
     return ready(q, params.eye, eye_dir(q.pixel, o));
 }
 
@@ -379,6 +382,15 @@ fn store_sample(q: PacketRay, lit: vec3<f32>, samples: u32) {
     } else if params.sample == 0u {
         hit_ids[i] = q.result.prim;
     }
+}
+
+// The orthographic camera's ray origin for point `o` ([0, 1)²) of pixel `px` (src/camera.rs);
+// the ray travels along params.forward.
+fn ortho_origin(px: vec2<u32>, o: vec2<f32>) -> vec3<f32> {
+    let h = params.ortho_half_height;
+    let u = (2.0 * (f32(px.x) + o.x) / f32(params.width) - 1.0) * h * params.aspect;
+    let v = (1.0 - 2.0 * (f32(px.y) + o.y) / f32(params.height)) * h;
+    return params.eye + u * params.right + v * params.true_up;
 }
 
 // The camera convention's eye ray through point `o` ([0, 1)²) of pixel `px`, normalised.

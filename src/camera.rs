@@ -1,9 +1,15 @@
-//! The pinhole camera and its exact pixel-to-ray convention (shared by every engine).
+//! The camera and its exact pixel-to-ray convention (shared by every engine).
 //!
 //! forward = normalize(target − eye); right = normalize(forward × up); true_up = right × forward.
-//! Pixel (x, y) with y = 0 the top row; the ray passes through the pixel centre:
+//! Pixel (x, y) with y = 0 the top row; the ray passes through the pixel centre.
+//!
+//! Perspective (a pinhole at the eye):
 //! u = (2(x+½)/W − 1)·tan(vfov/2)·(W/H), v = (1 − 2(y+½)/H)·tan(vfov/2),
 //! dir = normalize(forward + u·right + v·true_up), origin = eye.
+//!
+//! Orthographic (half-height h of the view in world units, glTF `ymag`):
+//! u = (2(x+½)/W − 1)·h·(W/H), v = (1 − 2(y+½)/H)·h,
+//! origin = eye + u·right + v·true_up, dir = forward.
 
 use glam::Vec3;
 
@@ -22,8 +28,11 @@ pub struct Camera {
     pub eye: Vec3,
     pub target: Vec3,
     pub up: Vec3,
-    /// Vertical field of view in radians.
+    /// Vertical field of view in radians (perspective).
     pub vfov: f32,
+    /// Orthographic projection with this half-height of the view in world units, instead of
+    /// the perspective one.
+    pub ortho_half_height: Option<f32>,
 }
 
 /// The camera's orthonormal frame and the per-image constants of the convention, computed once
@@ -38,6 +47,8 @@ pub struct CameraFrame {
     pub aspect: f32,
     pub width: u32,
     pub height: u32,
+    /// The orthographic half-height, 0 for a perspective camera.
+    pub ortho_half_height: f32,
 }
 
 impl Camera {
@@ -47,6 +58,15 @@ impl Camera {
             target,
             up,
             vfov: vfov_degrees.to_radians(),
+            ortho_half_height: None,
+        }
+    }
+
+    /// An orthographic camera whose view is `half_height` world units above and below its axis.
+    pub fn orthographic(eye: Vec3, target: Vec3, up: Vec3, half_height: f32) -> Self {
+        Camera {
+            ortho_half_height: Some(half_height),
+            ..Camera::new(eye, target, up, 45.0)
         }
     }
 
@@ -64,6 +84,7 @@ impl Camera {
             target: centre,
             up: Vec3::Y,
             vfov,
+            ortho_half_height: None,
         }
     }
 
@@ -79,7 +100,13 @@ impl Camera {
         if f.normalize().cross(self.up).length_squared() < 1e-12 {
             return Err("camera up is parallel to the view direction".into());
         }
-        if !(self.vfov > 0.0 && self.vfov < std::f32::consts::PI) {
+        if let Some(h) = self.ortho_half_height {
+            if !(h > 0.0 && h.is_finite()) {
+                return Err(format!(
+                    "orthographic half-height {h} must be positive and finite"
+                ));
+            }
+        } else if !(self.vfov > 0.0 && self.vfov < std::f32::consts::PI) {
             return Err(format!(
                 "vertical field of view {}° is not between 0° and 180°",
                 self.vfov.to_degrees()
@@ -102,6 +129,7 @@ impl Camera {
             aspect: width as f32 / height as f32,
             width,
             height,
+            ortho_half_height: self.ortho_half_height.unwrap_or(0.0),
         }
     }
 }
@@ -116,6 +144,15 @@ impl CameraFrame {
     /// The eye ray through point (x + ox, y + oy) of the image plane, 0 ≤ ox, oy < 1.
     #[inline]
     pub fn ray_at(&self, x: u32, y: u32, ox: f32, oy: f32) -> Ray {
+        if self.ortho_half_height > 0.0 {
+            let h = self.ortho_half_height;
+            let u = (2.0 * (x as f32 + ox) / self.width as f32 - 1.0) * h * self.aspect;
+            let v = (1.0 - 2.0 * (y as f32 + oy) / self.height as f32) * h;
+            return Ray {
+                origin: self.eye + u * self.right + v * self.true_up,
+                dir: self.forward,
+            };
+        }
         let u = (2.0 * (x as f32 + ox) / self.width as f32 - 1.0) * self.tan_half * self.aspect;
         let v = (1.0 - 2.0 * (y as f32 + oy) / self.height as f32) * self.tan_half;
         let d = self.forward + u * self.right + v * self.true_up;

@@ -206,6 +206,8 @@ pub struct Params {
     pub out_x: u32,
     pub out_y: u32,
     pub out_w: u32,
-    pub _pad: u32,
+    /// The orthographic half-height of the camera, 0 for perspective
+    /// ([`crate::camera::CameraFrame::ortho_half_height`]).
+    pub ortho_half_height: f32,
 }
 const _: () = assert!(std::mem::size_of::<Params>() == 128);

@@ -281,10 +281,20 @@ pub fn render(
         for sy in 0..k {
             for sx in 0..k {
                 let (ox, oy) = ((sx as f64 + 0.5) / k as f64, (sy as f64 + 0.5) / k as f64);
-                let u = (2.0 * (x + ox) / width as f64 - 1.0) * tan * aspect;
-                let v = (1.0 - 2.0 * (y + oy) / height as f64) * tan;
-                let d = (forward + u * right + v * up).normalize();
-                let hit = closest_hit(geom, eye, d);
+                let sx_ = 2.0 * (x + ox) / width as f64 - 1.0;
+                let sy_ = 1.0 - 2.0 * (y + oy) / height as f64;
+                // The camera convention of src/camera.rs, in f64.
+                let (o, d) = match camera.ortho_half_height {
+                    Some(h) => {
+                        let h = h as f64;
+                        (eye + sx_ * h * aspect * right + sy_ * h * up, forward)
+                    }
+                    None => {
+                        let d = forward + sx_ * tan * aspect * right + sy_ * tan * up;
+                        (eye, d.normalize())
+                    }
+                };
+                let hit = closest_hit(geom, o, d);
                 if sx == 0 && sy == 0 {
                     first = hit.map_or(u32::MAX, |h| h.prim);
                 }

@@ -355,6 +355,7 @@ impl GpuEngine {
             out_x: region.x0,
             out_y: region.y0,
             out_w: region.width(),
+            ortho_half_height: f.ortho_half_height,
             ..Params::zeroed()
         };
         // One submission per tile and sample: each invocation traces one sample of a packet.

@@ -4,6 +4,7 @@
 //! here with every offset, stride and count checked against the real bytes before anything is
 //! allocated from them, so a malformed file is an error naming the element, never a panic.
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 use base64::Engine as _;
@@ -18,8 +19,11 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 
 /// Extensions eyerays can honour when a file lists them as required.
-pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] =
-    &["KHR_lights_punctual", "KHR_texture_transform"];
+pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_texture_transform",
+    "KHR_mesh_quantization",
+];
 
 /// Deepest node hierarchy accepted (also bounds the loader's recursion).
 pub const MAX_NODE_DEPTH: usize = 256;
@@ -57,8 +61,11 @@ pub fn load_from_bytes(
     precheck(root, path)?;
     let mut first_error = None;
     root.validate(root, gltf::json::Path::new, &mut |p, e| {
-        if first_error.is_none() {
-            first_error = Some((p().to_string(), e.to_string()));
+        let element = p().to_string();
+        // Required extensions were checked against eyerays' own list above (the gltf crate
+        // knows none of KHR_mesh_quantization, which eyerays reads itself).
+        if first_error.is_none() && !element.starts_with("extensionsRequired") {
+            first_error = Some((element, e.to_string()));
         }
     });
     if let Some((element, message)) = first_error {
@@ -508,7 +515,7 @@ impl Loader<'_> {
             self.light(&light, &world_from_object, i);
         }
         if let Some(camera) = node.camera() {
-            self.camera(&camera, &world_from_object, i);
+            self.camera(&camera, &world_from_object);
         }
         for child in node.children() {
             self.visit(&child, world_from_object, on_path, depth + 1)?;
@@ -554,23 +561,26 @@ impl Loader<'_> {
         });
     }
 
-    fn camera(&mut self, camera: &gltf::Camera, m: &Mat4, node: usize) {
-        match camera.projection() {
-            gltf::camera::Projection::Perspective(p) => {
-                let eye = m.w_axis.xyz();
-                let forward = m.transform_vector3(-Vec3::Z).normalize_or_zero();
-                let up = m.transform_vector3(Vec3::Y).normalize_or_zero();
-                self.scene.cameras.push(Camera {
-                    eye,
-                    target: eye + forward,
-                    up,
-                    vfov: p.yfov(),
-                });
+    fn camera(&mut self, camera: &gltf::Camera, m: &Mat4) {
+        let eye = m.w_axis.xyz();
+        let forward = m.transform_vector3(-Vec3::Z).normalize_or_zero();
+        let up = m.transform_vector3(Vec3::Y).normalize_or_zero();
+        let target = eye + forward;
+        let c = match camera.projection() {
+            gltf::camera::Projection::Perspective(p) => Camera {
+                eye,
+                target,
+                up,
+                vfov: p.yfov(),
+                ortho_half_height: None,
+            },
+            // ymag is half the view's height (glTF 2.0 §5.13); the render size's aspect ratio
+            // decides the width, as for perspective cameras.
+            gltf::camera::Projection::Orthographic(o) => {
+                Camera::orthographic(eye, target, up, o.ymag())
             }
-            gltf::camera::Projection::Orthographic(_) => self.scene.warnings.push(format!(
-                "nodes[{node}]: orthographic camera skipped (only perspective cameras are supported)"
-            )),
-        }
+        };
+        self.scene.cameras.push(c);
     }
 
     fn material_index(&mut self, m: Option<usize>) -> u32 {
@@ -601,16 +611,10 @@ impl Loader<'_> {
             let pos_acc = prim
                 .get(&gltf::Semantic::Positions)
                 .ok_or_else(|| self.err(&element, "has no POSITION attribute"))?;
-            let positions = self.read_vec3(&pos_acc)?;
-            if let Some(bad) = positions.iter().position(|p| !p.is_finite()) {
-                return Err(self.err(
-                    format!("accessors[{}]", pos_acc.index()),
-                    format!("POSITION {bad} is not finite"),
-                ));
-            }
+            let positions = self.read_vec3(&pos_acc, "POSITION")?;
             let normals = match prim.get(&gltf::Semantic::Normals) {
                 Some(acc) => {
-                    let n = self.read_vec3(&acc)?;
+                    let n = self.read_vec3(&acc, "NORMAL")?;
                     if n.len() != positions.len() {
                         return Err(self.err(&element, "NORMAL and POSITION counts differ"));
                     }
@@ -675,64 +679,68 @@ impl Loader<'_> {
         Ok(())
     }
 
-    fn read_vec3(&self, acc: &gltf::Accessor) -> Result<Vec<Vec3>> {
-        use gltf::accessor::{DataType, Dimensions};
-        if acc.dimensions() != Dimensions::Vec3 || acc.data_type() != DataType::F32 {
-            return Err(self.err(
-                format!("accessors[{}]", acc.index()),
-                "expected a float VEC3 accessor",
-            ));
-        }
-        let bytes = self.accessor_bytes(acc)?;
-        Ok(bytes
-            .map(|b| {
-                Vec3::new(
-                    f32::from_le_bytes(b[0..4].try_into().unwrap()),
-                    f32::from_le_bytes(b[4..8].try_into().unwrap()),
-                    f32::from_le_bytes(b[8..12].try_into().unwrap()),
-                )
-            })
+    fn read_vec3(&self, acc: &gltf::Accessor, semantic: &str) -> Result<Vec<Vec3>> {
+        Ok(self
+            .read_floats::<3>(acc, semantic)?
+            .into_iter()
+            .map(Vec3::from)
             .collect())
     }
 
     fn read_vec2(&self, acc: &gltf::Accessor) -> Result<Vec<Vec2>> {
+        Ok(self
+            .read_floats::<2>(acc, "TEXCOORD")?
+            .into_iter()
+            .map(Vec2::from)
+            .collect())
+    }
+
+    /// An attribute of `N` components as f32: float, or the integer types of
+    /// KHR_mesh_quantization (normalized as glTF 2.0 §3.11 says, or plain integer values).
+    fn read_floats<const N: usize>(
+        &self,
+        acc: &gltf::Accessor,
+        semantic: &str,
+    ) -> Result<Vec<[f32; N]>> {
         use gltf::accessor::{DataType, Dimensions};
         let element = format!("accessors[{}]", acc.index());
-        if acc.dimensions() != Dimensions::Vec2 {
-            return Err(self.err(element, "expected a VEC2 accessor"));
-        }
-        let dt = acc.data_type();
-        let normalized = acc.normalized();
-        let bytes = self.accessor_bytes(acc)?;
-        let uv: Vec<Vec2> = match (dt, normalized) {
-            (DataType::F32, _) => bytes
-                .map(|b| {
-                    Vec2::new(
-                        f32::from_le_bytes(b[0..4].try_into().unwrap()),
-                        f32::from_le_bytes(b[4..8].try_into().unwrap()),
-                    )
-                })
-                .collect(),
-            (DataType::U8, true) => bytes
-                .map(|b| Vec2::new(b[0] as f32 / 255.0, b[1] as f32 / 255.0))
-                .collect(),
-            (DataType::U16, true) => bytes
-                .map(|b| {
-                    Vec2::new(
-                        u16::from_le_bytes([b[0], b[1]]) as f32 / 65535.0,
-                        u16::from_le_bytes([b[2], b[3]]) as f32 / 65535.0,
-                    )
-                })
-                .collect(),
-            _ => return Err(self.err(element, "TEXCOORD must be float or normalized u8/u16")),
+        let want = match N {
+            2 => Dimensions::Vec2,
+            _ => Dimensions::Vec3,
         };
-        if let Some(bad) = uv.iter().position(|p| !p.is_finite()) {
-            return Err(self.err(
-                format!("accessors[{}]", acc.index()),
-                format!("TEXCOORD {bad} is not finite"),
-            ));
+        if acc.dimensions() != want {
+            return Err(self.err(element, format!("{semantic} must be a VEC{N} accessor")));
         }
-        Ok(uv)
+        let norm = acc.normalized();
+        let component: fn(&[u8]) -> f32 = match (acc.data_type(), norm) {
+            (DataType::F32, _) => |b| f32::from_le_bytes(b[..4].try_into().unwrap()),
+            (DataType::I8, true) => |b| (b[0] as i8 as f32 / 127.0).max(-1.0),
+            (DataType::U8, true) => |b| b[0] as f32 / 255.0,
+            (DataType::I16, true) => {
+                |b| (i16::from_le_bytes([b[0], b[1]]) as f32 / 32767.0).max(-1.0)
+            }
+            (DataType::U16, true) => |b| u16::from_le_bytes([b[0], b[1]]) as f32 / 65535.0,
+            (DataType::I8, false) => |b| b[0] as i8 as f32,
+            (DataType::U8, false) => |b| b[0] as f32,
+            (DataType::I16, false) => |b| i16::from_le_bytes([b[0], b[1]]) as f32,
+            (DataType::U16, false) => |b| u16::from_le_bytes([b[0], b[1]]) as f32,
+            (dt, _) => {
+                return Err(self.err(
+                    element,
+                    format!("{semantic} cannot be {dt:?} (float, or KHR_mesh_quantization's 8/16-bit integers)"),
+                ))
+            }
+        };
+        let size = acc.data_type().size();
+        let data = self.accessor_data(acc)?;
+        let values: Vec<[f32; N]> = data
+            .chunks_exact(acc.size())
+            .map(|e| std::array::from_fn(|c| component(&e[c * size..])))
+            .collect();
+        if let Some(bad) = values.iter().position(|v| v.iter().any(|c| !c.is_finite())) {
+            return Err(self.err(element, format!("{semantic} {bad} is not finite")));
+        }
+        Ok(values)
     }
 
     fn read_indices(
@@ -743,7 +751,8 @@ impl Loader<'_> {
     ) -> Result<Vec<u32>> {
         use gltf::accessor::DataType;
         let dt = acc.data_type();
-        let bytes = self.accessor_bytes(acc)?;
+        let data = self.accessor_data(acc)?;
+        let bytes = data.chunks_exact(acc.size().max(1));
         let idx: Vec<u32> = match dt {
             DataType::U8 => bytes.map(|b| b[0] as u32).collect(),
             DataType::U16 => bytes
@@ -772,27 +781,110 @@ impl Loader<'_> {
         Ok(idx)
     }
 
-    /// The elements of an accessor as byte slices, after checking the whole range lies inside
-    /// its buffer view and buffer.
-    fn accessor_bytes<'b>(
-        &'b self,
-        acc: &gltf::Accessor,
-    ) -> Result<impl Iterator<Item = &'b [u8]> + 'b> {
+    /// The elements of an accessor packed tightly (`count × size` bytes), after checking that
+    /// every range read lies inside its buffer view and buffer: borrowed from the buffer when
+    /// the view is not interleaved, else copied; for a sparse accessor (glTF 2.0 §3.6.2.3) its
+    /// base (the bufferView, or zeros without one) with the sparse values written over it.
+    fn accessor_data<'b>(&'b self, acc: &gltf::Accessor) -> Result<Cow<'b, [u8]>> {
         let element = format!("accessors[{}]", acc.index());
-        if acc.sparse().is_some() {
-            return Err(self.err(&element, "sparse accessors are not supported"));
-        }
-        let view = acc
-            .view()
-            .ok_or_else(|| self.err(&element, "has no bufferView"))?;
-        let elem = acc.size();
-        let stride = view.stride().unwrap_or(elem);
-        if stride < elem {
+        let (count, elem) = (acc.count(), acc.size());
+        let mut data = match acc.view() {
+            Some(view) => {
+                let stride = view.stride().unwrap_or(elem);
+                if stride < elem {
+                    return Err(self.err(
+                        &element,
+                        format!("byteStride {stride} is smaller than the element ({elem} bytes)"),
+                    ));
+                }
+                let bytes = self.view_range(&view, acc.offset(), count, stride, elem, &element)?;
+                if stride == elem {
+                    Cow::Borrowed(bytes)
+                } else {
+                    Cow::Owned(
+                        (0..count)
+                            .flat_map(|i| &bytes[i * stride..i * stride + elem])
+                            .copied()
+                            .collect(),
+                    )
+                }
+            }
+            None if acc.sparse().is_some() => Cow::Owned(vec![0u8; count * elem]),
+            None => return Err(self.err(&element, "has no bufferView")),
+        };
+        let Some(sparse) = acc.sparse() else {
+            return Ok(data);
+        };
+        let element = format!("{element}.sparse");
+        let n = sparse.count();
+        if n > count {
             return Err(self.err(
                 &element,
-                format!("byteStride {stride} is smaller than the element ({elem} bytes)"),
+                format!("count {n} is larger than the accessor's {count} elements"),
             ));
         }
+        let ix = sparse.indices();
+        let isize = match ix.index_type() {
+            gltf::accessor::sparse::IndexType::U8 => 1,
+            gltf::accessor::sparse::IndexType::U16 => 2,
+            gltf::accessor::sparse::IndexType::U32 => 4,
+        };
+        let ix_bytes = self.view_range(
+            &ix.view(),
+            ix.offset(),
+            n,
+            isize,
+            isize,
+            &format!("{element}.indices"),
+        )?;
+        let values = sparse.values();
+        let val_bytes = self.view_range(
+            &values.view(),
+            values.offset(),
+            n,
+            elem,
+            elem,
+            &format!("{element}.values"),
+        )?;
+        let out = data.to_mut();
+        let mut previous: Option<usize> = None;
+        for k in 0..n {
+            let b = &ix_bytes[k * isize..(k + 1) * isize];
+            let i = match isize {
+                1 => b[0] as usize,
+                2 => u16::from_le_bytes([b[0], b[1]]) as usize,
+                _ => u32::from_le_bytes(b.try_into().unwrap()) as usize,
+            };
+            if i >= count {
+                return Err(self.err(
+                    format!("{element}.indices"),
+                    format!("index {i} at position {k} is out of range ({count} elements)"),
+                ));
+            }
+            if previous.is_some_and(|p| i <= p) {
+                return Err(self.err(
+                    format!("{element}.indices"),
+                    format!("index {i} at position {k} is not greater than the one before (they must increase)"),
+                ));
+            }
+            previous = Some(i);
+            out[i * elem..(i + 1) * elem].copy_from_slice(&val_bytes[k * elem..(k + 1) * elem]);
+        }
+        Ok(data)
+    }
+
+    /// The bytes of `count` elements of `elem` bytes, `stride` apart, from `offset` in `view`
+    /// (from the first element's start to the last one's end), checked against the view and
+    /// its buffer.
+    fn view_range<'b>(
+        &'b self,
+        view: &gltf::buffer::View,
+        offset: usize,
+        count: usize,
+        stride: usize,
+        elem: usize,
+        element: &str,
+    ) -> Result<&'b [u8]> {
         let buffer = &self.buffers[view.buffer().index()];
         let view_end = view
             .offset()
@@ -808,9 +900,8 @@ impl Loader<'_> {
                     ),
                 )
             })?;
-        let count = acc.count();
-        let start = view.offset() + acc.offset();
-        let needed = if count == 0 {
+        let start = view.offset() + offset;
+        let end = if count == 0 {
             Some(start)
         } else {
             (count - 1)
@@ -818,20 +909,16 @@ impl Loader<'_> {
                 .and_then(|s| s.checked_add(start))
                 .and_then(|s| s.checked_add(elem))
         };
-        match needed {
-            Some(end) if end <= view_end => {}
-            _ => {
-                return Err(self.err(
-                    &element,
-                    format!(
-                        "{count} elements do not fit in bufferViews[{}]",
-                        view.index()
-                    ),
-                ))
-            }
+        match end {
+            Some(end) if end <= view_end => Ok(&buffer[start.min(end)..end]),
+            _ => Err(self.err(
+                element,
+                format!(
+                    "{count} elements do not fit in bufferViews[{}]",
+                    view.index()
+                ),
+            )),
         }
-        let data = &buffer[..];
-        Ok((0..count).map(move |i| &data[start + i * stride..start + i * stride + elem]))
     }
 }
 

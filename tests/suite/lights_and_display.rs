@@ -283,3 +283,125 @@ fn exposure_and_tonemap_shape_the_png_and_leave_the_exr_linear() {
     let clipped = plain.to_srgb8().iter().filter(|&&c| c == 255).count();
     assert!(clipped > 0 && !expected.contains(&255), "{clipped}");
 }
+
+#[test]
+fn orthographic_rays_follow_the_convention() {
+    let cam = Camera::orthographic(
+        Vec3::new(1.0, 2.0, 3.0),
+        Vec3::new(1.0, 2.0, 0.0),
+        Vec3::Y,
+        2.0,
+    );
+    let f = cam.frame(4, 2);
+    // Top-left pixel centre: u = (2·½/4 − 1)·h·(W/H) = −3, v = (1 − 2·½/2)·h = 1.
+    let r = f.ray(0, 0);
+    assert_eq!(r.origin, Vec3::new(-2.0, 3.0, 3.0));
+    assert_eq!(r.dir, Vec3::new(0.0, 0.0, -1.0));
+    // Bottom-right: u = 3, v = −1; every ray is parallel.
+    let r = f.ray(3, 1);
+    assert_eq!(r.origin, Vec3::new(4.0, 1.0, 3.0));
+    assert_eq!(r.dir, Vec3::new(0.0, 0.0, -1.0));
+    assert!(Camera::orthographic(Vec3::Z, Vec3::ZERO, Vec3::Y, 0.0)
+        .validate()
+        .is_err());
+}
+
+/// A 2 × 2 quad under an orthographic view 4 units high covers exactly the middle 4 × 4 pixels
+/// of an 8 × 8 image, lit evenly by a directional light, on every engine.
+#[test]
+fn orthographic_renders_cover_exactly_their_pixels_on_every_engine() {
+    let (a, b, c, d) = (
+        Vec3::new(-1.0, -1.0, 0.0),
+        Vec3::new(1.0, -1.0, 0.0),
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(-1.0, 1.0, 0.0),
+    );
+    let mut scene = common::scene_from(&[[a, b, c], [a, c, d]]);
+    scene.lights = vec![Light::directional(-Vec3::Z, Vec3::splat(2.0))];
+    let cam = Camera::orthographic(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y, 2.0);
+    let expected = (2.0 / std::f32::consts::PI) * 1.0;
+    let check = |name: &str, img: &RadianceImage| {
+        for y in 0..8 {
+            for x in 0..8 {
+                let inside = (2..6).contains(&x) && (2..6).contains(&y);
+                let l = img.get(x, y).x;
+                if inside {
+                    assert!((l - expected).abs() < 1e-6, "{name} ({x}, {y}): {l}");
+                } else {
+                    assert_eq!(l, 0.0, "{name} ({x}, {y})");
+                }
+            }
+        }
+    };
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    let mut gpu = common::gpu();
+    gpu.set_scene(&geom).unwrap();
+    for accel in [Accel::Array, Accel::Bvh] {
+        let s = RenderSettings::new(8, 8, 2, accel);
+        check("cpu", &cpu.render(&s, &cam, None).unwrap());
+        check("vulkan", &gpu.render(&s, &cam).unwrap().image);
+    }
+    check(
+        "reference",
+        &eyerays::reference::render(&geom, &cam, 8, 8, 1, 1).image,
+    );
+    // glTF orthographic cameras load with ymag as the half-height; --ortho sets one.
+    let tmp = common::TempDir::new("ortho");
+    let gltf = tmp.path("o.gltf");
+    let nodes = json!([{"mesh": 0}, {"translation": [0.0, 0.0, 5.0], "camera": 0}]);
+    let extra = json!({"cameras": [{"type": "orthographic", "orthographic": {"xmag": 3.0, "ymag": 2.0, "znear": 0.1, "zfar": 100.0}}]});
+    let q = [
+        [-1.0, -1.0, 0.0],
+        [1.0, -1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [-1.0, 1.0, 0.0],
+    ];
+    std::fs::write(
+        &gltf,
+        common::gltf_json(&q, Some(&[0, 1, 2, 0, 2, 3]), nodes, &[0, 1], extra),
+    )
+    .unwrap();
+    let s = Scene::load(&gltf).unwrap();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    assert_eq!(s.cameras[0].ortho_half_height, Some(2.0));
+    let out = tmp.path("o.exr");
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args([
+            "render",
+            gltf.to_str().unwrap(),
+            "--size",
+            "8x8",
+            "--light",
+            "0,0,9,1,1,1",
+        ])
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = RadianceImage::read(&out).unwrap();
+    let lit = img.pixels.iter().filter(|p| p.x > 0.0).count();
+    assert_eq!(lit, 16, "the glTF camera is orthographic");
+    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args([
+            "render",
+            gltf.to_str().unwrap(),
+            "--size",
+            "8x8",
+            "--light",
+            "0,0,9,1,1,1",
+        ])
+        .args(["--ortho", "1"])
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let img = RadianceImage::read(&out).unwrap();
+    assert!(
+        img.pixels.iter().all(|p| p.x > 0.0),
+        "--ortho 1: the quad fills the view"
+    );
+}

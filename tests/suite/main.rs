@@ -4,6 +4,7 @@ mod bad_input;
 mod common;
 mod cpu_engine;
 mod fuzz_loading;
+mod gltf_variants;
 mod gpu_engine;
 mod layout;
 mod lights_and_display;

@@ -202,6 +202,7 @@ fn rendered_orientation_and_texel_values_on_both_engines() {
         target: Vec3::ZERO,
         up: Vec3::Y,
         vfov: 2.0 * 0.5f32.atan(),
+        ortho_half_height: None,
     };
     let (w, h) = (6u32, 6u32);
     let geom = PackedScene::new(&scene, BvhPreset::Fast);
@@ -741,6 +742,7 @@ fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
         target: Vec3::ZERO,
         up: Vec3::Y,
         vfov: 2.0 * 0.5f32.atan(),
+        ortho_half_height: None,
     };
     let geom = PackedScene::new(&s, BvhPreset::Fast);
     let mut cpu = RayTracer::new();

@@ -65,9 +65,12 @@ pub struct SceneArgs {
     /// Override the camera's up vector.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub up: Option<Vec3>,
-    /// Override the vertical field of view, degrees.
-    #[arg(long)]
+    /// Override the vertical field of view, degrees (a perspective camera).
+    #[arg(long, conflicts_with = "ortho")]
     pub vfov: Option<f32>,
+    /// An orthographic camera whose view is HALF_HEIGHT world units above and below its axis.
+    #[arg(long, value_name = "HALF_HEIGHT")]
+    pub ortho: Option<f32>,
     /// Replace the scene's lights by point lights x,y,z,r,g,b (power in watts); repeatable.
     #[arg(long = "light", value_parser = parse_light, allow_hyphen_values = true)]
     pub lights: Vec<Light>,
@@ -163,6 +166,10 @@ impl SceneArgs {
         }
         if let Some(f) = self.vfov {
             c.vfov = f.to_radians();
+            c.ortho_half_height = None;
+        }
+        if let Some(h) = self.ortho {
+            c.ortho_half_height = Some(h);
         }
         c.validate().map_err(anyhow::Error::msg)?;
         Ok(c)

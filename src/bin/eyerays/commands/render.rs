@@ -140,11 +140,12 @@ fn identity(args: &RenderArgs, scene: &Scene, camera: &Camera, engine: &str) -> 
         .with(
             "camera",
             format!(
-                "eye {:?} target {:?} up {:?} vfov {}",
+                "eye {:?} target {:?} up {:?} vfov {} ortho {:?}",
                 camera.eye.to_array(),
                 camera.target.to_array(),
                 camera.up.to_array(),
-                camera.vfov
+                camera.vfov,
+                camera.ortho_half_height
             ),
         )
         .with("size", format!("{}x{}", args.size.0, args.size.1))
