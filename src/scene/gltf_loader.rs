@@ -23,6 +23,7 @@ pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] = &[
     "KHR_lights_punctual",
     "KHR_texture_transform",
     "KHR_mesh_quantization",
+    "EXT_texture_webp",
 ];
 
 /// Deepest node hierarchy accepted (also bounds the loader's recursion).
@@ -158,12 +159,21 @@ fn decode_used_images(
             m.base_color_texture = None;
             continue;
         }
+        // The core `source` is validated by the gltf crate, an EXT_texture_webp source is not.
+        if tex.image as usize >= doc.images().len() {
+            return Err(Error::gltf(
+                path,
+                format!("materials[{mi}]"),
+                format!(
+                    "base colour texture refers to image {} of {}",
+                    tex.image,
+                    doc.images().len()
+                ),
+            ));
+        }
         let next = remap.len() as u32;
         let new = *remap.entry(tex.image).or_insert_with(|| {
-            let gi = doc
-                .images()
-                .nth(tex.image as usize)
-                .expect("validated index");
+            let gi = doc.images().nth(tex.image as usize).expect("checked above");
             let element = format!(
                 "images[{}]{} (base colour of material '{}')",
                 gi.index(),
@@ -241,7 +251,7 @@ fn read_image_bytes(
     }
 }
 
-/// Decodes PNG or JPEG into RGBA8; the header's size is checked against the limits first.
+/// Decodes PNG, JPEG or WebP into RGBA8; the header's size is checked against the limits first.
 pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<Image> {
     let err = |m: String| Error::gltf(path, element, m);
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
@@ -409,10 +419,22 @@ fn percent_decode(s: &str) -> String {
     String::from_utf8_lossy(&out).into_owned()
 }
 
+/// The image a texture samples: its `EXT_texture_webp` source where it has one (eyerays
+/// decodes WebP), else its core `source`; `None` for a texture with neither.
+fn texture_image(tex: &gltf::Texture) -> Option<u32> {
+    let webp = tex
+        .extension_value("EXT_texture_webp")
+        .and_then(|v| v.get("source"))
+        .and_then(|v| v.as_u64())
+        .map(|i| i.min(u32::MAX as u64) as u32);
+    webp.or_else(|| tex.source().map(|img| img.index() as u32))
+}
+
 fn material(m: gltf::Material) -> Material {
     let pbr = m.pbr_metallic_roughness();
-    let base_color_texture = pbr.base_color_texture().map(|info| {
+    let base_color_texture = pbr.base_color_texture().and_then(|info| {
         let tex = info.texture();
+        let image = texture_image(&tex)?;
         let smp = tex.sampler();
         let wrap = |w: gltf::texture::WrappingMode| match w {
             gltf::texture::WrappingMode::ClampToEdge => Wrap::ClampToEdge,
@@ -446,8 +468,8 @@ fn material(m: gltf::Material) -> Material {
             }
             None => (info.tex_coord(), super::IDENTITY_UV_TRANSFORM),
         };
-        TextureRef {
-            image: tex.source().index() as u32,
+        Some(TextureRef {
+            image,
             sampler: Sampler {
                 wrap_s: wrap(smp.wrap_s()),
                 wrap_t: wrap(smp.wrap_t()),
@@ -455,7 +477,7 @@ fn material(m: gltf::Material) -> Material {
             },
             tex_coord,
             transform,
-        }
+        })
     });
     Material {
         base_color_texture,

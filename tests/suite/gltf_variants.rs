@@ -198,3 +198,50 @@ fn integer_attributes_outside_the_quantization_extension_are_refused_by_name() {
     let e = Scene::load(&p).unwrap_err().to_string();
     assert!(e.contains("EXT_meshopt_compression"), "{e}");
 }
+
+/// The texture showcase with its PNG images re-encoded as lossless WebP and referenced through
+/// `EXT_texture_webp` only (no core `source`, the extension required) renders exactly as the
+/// original.
+#[test]
+fn webp_textures_through_ext_texture_webp_render_exactly_as_png() {
+    use base64::Engine as _;
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let original = common::repo().join("scenes/texture-showcase.gltf");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&original).unwrap()).unwrap();
+    for img in v["images"].as_array_mut().unwrap() {
+        let uri = img["uri"].as_str().unwrap();
+        let png = b64.decode(uri.split_once(',').unwrap().1).unwrap();
+        let rgba = image::load_from_memory(&png).unwrap().to_rgba8();
+        let mut webp = Vec::new();
+        image::codecs::webp::WebPEncoder::new_lossless(&mut webp)
+            .encode(
+                rgba.as_raw(),
+                rgba.width(),
+                rgba.height(),
+                image::ExtendedColorType::Rgba8,
+            )
+            .unwrap();
+        img["uri"] = format!("data:image/webp;base64,{}", b64.encode(&webp)).into();
+    }
+    for tex in v["textures"].as_array_mut().unwrap() {
+        let source = tex.as_object_mut().unwrap().remove("source").unwrap();
+        tex["extensions"] = json!({"EXT_texture_webp": {"source": source}});
+    }
+    v["extensionsUsed"] = json!(["KHR_lights_punctual", "EXT_texture_webp"]);
+    v["extensionsRequired"] = json!(["EXT_texture_webp"]);
+    let tmp = common::TempDir::new("webp");
+    let p = tmp.path("showcase-webp.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let (a, b) = (Scene::load(&original).unwrap(), Scene::load(&p).unwrap());
+    assert_eq!(a.images.len(), b.images.len());
+    for (x, y) in a.images.iter().zip(&b.images) {
+        assert!(x.texels == y.texels, "{}: texels differ", x.name);
+    }
+    assert!(render(&a).0 == render(&b).0);
+    // A WebP source that is not an image of the file is an error naming the material.
+    v["textures"][0]["extensions"]["EXT_texture_webp"]["source"] = 99.into();
+    std::fs::write(&p, v.to_string()).unwrap();
+    let e = Scene::load(&p).unwrap_err().to_string();
+    assert!(e.contains("materials[") && e.contains("image 99"), "{e}");
+}
