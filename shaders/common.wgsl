@@ -53,6 +53,12 @@ struct GpuMaterial {
     sampler_bits: u32,
     uv_row0: vec4<f32>,
     uv_row1: vec4<f32>,
+    emissive: vec3<f32>,
+    emissive_texture: u32,
+    emissive_uv_row0: vec3<f32>,
+    emissive_sampler_bits: u32,
+    emissive_uv_row1: vec3<f32>,
+    _pad: u32,
 }
 
 struct GpuLight {
@@ -103,7 +109,7 @@ const ROW_IMAGE_WIDTH: u32 = 4096u;
 const NODE_ROWS: u32 = 4u;
 const TRIANGLE_ROWS: u32 = 3u;
 const SHADING_ROWS: u32 = 3u;
-const MATERIAL_ROWS: u32 = 4u;
+const MATERIAL_ROWS: u32 = 7u;
 const LIGHT_ROWS: u32 = 3u;
 
 fn row_texel(img: texture_storage_2d<rgba32uint, read>, record: u32, rows: u32, row: u32) -> vec4<u32> {
@@ -152,11 +158,17 @@ fn load_material(i: u32) -> GpuMaterial {
     let r1 = row_texel(material_rows, i, MATERIAL_ROWS, 1u);
     let r2 = row_texel(material_rows, i, MATERIAL_ROWS, 2u);
     let r3 = row_texel(material_rows, i, MATERIAL_ROWS, 3u);
+    let r4 = row_texel(material_rows, i, MATERIAL_ROWS, 4u);
+    let r5 = row_texel(material_rows, i, MATERIAL_ROWS, 5u);
+    let r6 = row_texel(material_rows, i, MATERIAL_ROWS, 6u);
     return GpuMaterial(
         bitcast<vec4<f32>>(r0),
         bitcast<f32>(r1.x), r1.y, r1.z, r1.w,
         bitcast<vec4<f32>>(r2),
         bitcast<vec4<f32>>(r3),
+        bitcast<vec3<f32>>(r4.xyz), r4.w,
+        bitcast<vec3<f32>>(r5.xyz), r5.w,
+        bitcast<vec3<f32>>(r6.xyz), r6.w,
     );
 }
 

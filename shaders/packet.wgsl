@@ -334,16 +334,16 @@ fn settle(q: PacketRay) -> PacketRay {
 
 // Shades the packet's visible hits and adds each ray's sample to its pixel. The light loop runs
 // once for the packet, so each light is fetched once for its four rays; each ray still sums its
-// lights in the CPU engine's order (0 + L_0 + L_1 + ...).
+// lights in the CPU engine's order (L_e + L_0 + L_1 + ...).
 fn store_packet(p: ptr<function, Packet>, samples: u32) {
     let sa = surface_point((*p).a.result, (*p).a.dir, (*p).a.albedo);
     let sb = surface_point((*p).b.result, (*p).b.dir, (*p).b.albedo);
     let sc = surface_point((*p).c.result, (*p).c.dir, (*p).c.albedo);
     let sd = surface_point((*p).d.result, (*p).d.dir, (*p).d.albedo);
-    var la = vec3<f32>(0.0);
-    var lb = vec3<f32>(0.0);
-    var lc = vec3<f32>(0.0);
-    var ld = vec3<f32>(0.0);
+    var la = sa.emission;
+    var lb = sb.emission;
+    var lc = sc.emission;
+    var ld = sd.emission;
     var i = 0u;
     for (; i < params.light_count; i++) {
         let l = load_light(i);

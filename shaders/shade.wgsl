@@ -2,6 +2,10 @@
 // L = sum_j Phi_j / (4 pi d^2) * max(0, w_i . n) * k / pi, n flipped to face the ray origin;
 // a directional light adds E * max(0, w_i . n) * k / pi.
 
+// Whether some material of the scene emits (the host's PackedScene::emits); without, the
+// emission is compiled out.
+override EMISSION: bool = true;
+
 const PI: f32 = 3.14159265358979;
 const FRAC_1_PI: f32 = 0.318309886183791;
 
@@ -37,6 +41,8 @@ struct SurfacePoint {
     normal: vec3<f32>,
     // Linear reflectance k.
     albedo: vec3<f32>,
+    // Linear emitted radiance L_e.
+    emission: vec3<f32>,
 }
 
 // `albedo`: the hit's base colour as the alpha test found it (ALPHA_CUTOUTS), else unused.
@@ -61,7 +67,11 @@ fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
     if !ALPHA_CUTOUTS {
         k = base_color(tri, b).xyz;
     }
-    return SurfacePoint(p, n, k);
+    var e = vec3<f32>(0.0);
+    if EMISSION {
+        e = emission(tri, b);
+    }
+    return SurfacePoint(p, n, k, e);
 }
 
 // The radiance light `l` sends back along the ray from surface point `s`.

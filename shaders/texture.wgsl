@@ -108,3 +108,18 @@ fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
     );
     return m.base_color * sample_texture(m.texture, m.sampler_bits, uv);
 }
+
+// Linear emitted radiance (factor x emissive texture RGB), as `emission` in src/texture.rs.
+fn emission(tri: GpuTriangle, b: vec3<f32>) -> vec3<f32> {
+    let m = load_material(tri.material);
+    if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+        return m.emissive;
+    }
+    let t = load_uv(tri.uv_index);
+    let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
+    let uv = vec2<f32>(
+        m.emissive_uv_row0.x * p.x + m.emissive_uv_row0.y * p.y + m.emissive_uv_row0.z,
+        m.emissive_uv_row1.x * p.x + m.emissive_uv_row1.y * p.y + m.emissive_uv_row1.z,
+    );
+    return m.emissive * sample_texture(m.emissive_texture, m.emissive_sampler_bits, uv).xyz;
+}

@@ -4,3 +4,7 @@
 fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
     return load_material(tri.material).base_color;
 }
+
+fn emission(tri: GpuTriangle, b: vec3<f32>) -> vec3<f32> {
+    return load_material(tri.material).emissive;
+}

@@ -120,7 +120,7 @@ pub const ALPHA_OPAQUE: u32 = 0;
 pub const ALPHA_MASK: u32 = 1;
 pub const ALPHA_BLEND: u32 = 2;
 
-/// A material (64 bytes).
+/// A material (112 bytes: seven 16-byte rows).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct GpuMaterial {
@@ -136,8 +136,16 @@ pub struct GpuMaterial {
     /// Rows of the 2×3 texture transform: uv' = (row0·(u, v, 1), row1·(u, v, 1)); w unused.
     pub uv_row0: [f32; 4],
     pub uv_row1: [f32; 4],
+    /// Row 4: linear emitted radiance factor, and the emissive image or [`INVALID_INDEX`].
+    pub emissive: [f32; 3],
+    pub emissive_texture: u32,
+    /// Rows 5–6: the emissive texture's transform rows (as `uv_row0/1`) and sampler bits.
+    pub emissive_uv_row0: [f32; 3],
+    pub emissive_sampler_bits: u32,
+    pub emissive_uv_row1: [f32; 3],
+    pub _pad: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 64);
+const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 112);
 
 /// Light kinds as stored in [`GpuLight::kind`].
 pub const LIGHT_POINT: u32 = 0;

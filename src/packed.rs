@@ -46,9 +46,8 @@ impl PackedScene {
             .iter()
             .map(|&p| {
                 let t = &scene.triangles[p as usize];
-                let textured = scene.materials[t.material as usize]
-                    .base_color_texture
-                    .is_some();
+                let m = &scene.materials[t.material as usize];
+                let textured = m.base_color_texture.is_some() || m.emissive_texture.is_some();
                 let uv_index = match t.uvs {
                     Some(uv) if textured => {
                         uvs.push(GpuUv {
@@ -129,6 +128,14 @@ impl PackedScene {
         texture::base_color(&self.textures, m, uv, b)
     }
 
+    /// Linear emitted radiance of triangle `tri` at barycentrics `b` (factor × texture).
+    #[inline]
+    pub fn emission(&self, tri: &GpuTriangle, b: [f32; 3]) -> Vec3 {
+        let m = &self.materials[tri.material as usize];
+        let uv = (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize]);
+        texture::emission(&self.textures, m, uv, b)
+    }
+
     /// False when an alpha-masked material is cut out at this point: the ray passes through.
     #[inline]
     pub fn alpha_passes(&self, tri: &GpuTriangle, b: [f32; 3]) -> bool {
@@ -151,6 +158,11 @@ impl PackedScene {
                 && (m.base_color[3].partial_cmp(&m.alpha_cutoff).is_none_or(|o| o.is_lt())
                     || m.texture != INVALID_INDEX)
         })
+    }
+
+    /// Whether some material emits light (a non-zero emissive factor).
+    pub fn emits(&self) -> bool {
+        self.materials.iter().any(|m| m.emissive != [0.0; 3])
     }
 
     /// Bytes of each uploaded array, for reports.
@@ -193,8 +205,9 @@ impl PackedBytes {
     }
 }
 
-fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
-    let (texture, sampler, t) = match &m.base_color_texture {
+/// A texture's image, sampler bits and transform rows (`INVALID_INDEX` and identity without).
+fn texture_bits(t: Option<&crate::scene::TextureRef>) -> (u32, u32, [[f32; 3]; 2]) {
+    match t {
         Some(t) => (
             t.image,
             t.sampler.wrap_s as u32
@@ -203,7 +216,12 @@ fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
             t.transform,
         ),
         None => (INVALID_INDEX, 0, crate::scene::IDENTITY_UV_TRANSFORM),
-    };
+    }
+}
+
+fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
+    let (texture, sampler, t) = texture_bits(m.base_color_texture.as_ref());
+    let (emissive_texture, emissive_sampler_bits, e) = texture_bits(m.emissive_texture.as_ref());
     GpuMaterial {
         base_color: m.base_color,
         alpha_cutoff: m.alpha_cutoff,
@@ -216,6 +234,12 @@ fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
         sampler_bits: sampler,
         uv_row0: [t[0][0], t[0][1], t[0][2], 0.0],
         uv_row1: [t[1][0], t[1][1], t[1][2], 0.0],
+        emissive: m.emissive,
+        emissive_texture,
+        emissive_uv_row0: e[0],
+        emissive_sampler_bits,
+        emissive_uv_row1: e[1],
+        _pad: 0,
     }
 }
 

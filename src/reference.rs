@@ -223,6 +223,28 @@ fn base_color(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
     factor * sample(geom, m.texture, m.sampler_bits, uv)
 }
 
+/// Emitted radiance (factor × emissive texture), in f64.
+fn emission(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec3 {
+    let m = &geom.materials[tri.material as usize];
+    let factor = DVec3::from(m.emissive.map(f64::from));
+    if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+        return factor;
+    }
+    let t = &geom.uvs[tri.uv_index as usize];
+    let p = b[0] * DVec2::from(t.uv0.map(f64::from))
+        + b[1] * DVec2::from(t.uv1.map(f64::from))
+        + b[2] * DVec2::from(t.uv2.map(f64::from));
+    let (r0, r1) = (
+        m.emissive_uv_row0.map(f64::from),
+        m.emissive_uv_row1.map(f64::from),
+    );
+    let uv = DVec2::new(
+        r0[0] * p.x + r0[1] * p.y + r0[2],
+        r1[0] * p.x + r1[1] * p.y + r1[2],
+    );
+    factor * sample(geom, m.emissive_texture, m.emissive_sampler_bits, uv).truncate()
+}
+
 fn alpha_passes(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> bool {
     let m = &geom.materials[tri.material as usize];
     m.alpha_mode != ALPHA_MASK || base_color(geom, tri, b).w >= m.alpha_cutoff as f64
@@ -251,11 +273,13 @@ pub fn shade(geom: &PackedScene, h: &Hit64, dir: DVec3) -> DVec3 {
         n = -n;
     }
     let k = base_color(geom, tri, h.bary).truncate();
-    // The engines' light model, in f64.
-    geom.lights.iter().fold(DVec3::ZERO, |sum, l| {
-        let term = LightModel::<f64>::new(l).term(p.to_array(), n.to_array(), k.to_array());
-        sum + DVec3::from(term)
-    })
+    // The engines' light model, in f64, after the emission.
+    geom.lights
+        .iter()
+        .fold(emission(geom, tri, h.bary), |sum, l| {
+            let term = LightModel::<f64>::new(l).term(p.to_array(), n.to_array(), k.to_array());
+            sum + DVec3::from(term)
+        })
 }
 
 /// Renders `spp_side`² stratified samples per pixel (1: the pixel centre) in f64 on `threads`.

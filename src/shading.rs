@@ -1,5 +1,6 @@
 //! Direct Lambertian shading from punctual lights, exactly the course equation:
-//! L = Σ_j Φ_j / (4π d²) · max(0, ω_i·n) · k/π, with no shadows and no bounces.
+//! L = Σ_j Φ_j / (4π d²) · max(0, ω_i·n) · k/π, with no shadows and no bounces, plus the
+//! surface's own emission L_e (glTF emissive materials).
 //!
 //! n is the interpolated shading normal, flipped to face the ray origin when it faces away, so
 //! both sides of a surface are lit alike (eyerays does not cull back faces). Spot lights multiply
@@ -203,6 +204,8 @@ pub struct SurfacePoint {
     pub normal: Vec3,
     /// Linear reflectance k.
     pub albedo: Vec3,
+    /// Linear emitted radiance L_e (the material's emission; 0 for most).
+    pub emission: Vec3,
 }
 
 /// Interpolates position, normal and reflectance at a hit.
@@ -234,6 +237,7 @@ pub fn surface_point(geom: &PackedScene, hit: &Hit, ray: &Ray) -> SurfacePoint {
         position,
         normal: n,
         albedo: geom.base_color(tri, hit.bary).truncate(),
+        emission: geom.emission(tri, hit.bary),
     }
 }
 
@@ -248,10 +252,10 @@ pub fn light_term(light: &GpuLight, s: &SurfacePoint) -> Vec3 {
     Vec3::from(t)
 }
 
-/// Total direct radiance at `s`.
+/// Total outgoing radiance at `s`: L = L_e + Σ lights, summed in that order by every engine.
 #[inline]
 pub fn shade(geom: &PackedScene, s: &SurfacePoint) -> Vec3 {
     geom.lights
         .iter()
-        .fold(Vec3::ZERO, |acc, l| acc + light_term(l, s))
+        .fold(s.emission, |acc, l| acc + light_term(l, s))
 }

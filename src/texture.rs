@@ -2,7 +2,7 @@
 //! through one 256-entry table (built here, uploaded to the GPU), wrap modes, nearest and
 //! bilinear filtering, the texture transform, and the alpha-mask test.
 
-use glam::{Vec2, Vec4};
+use glam::{Vec2, Vec3, Vec4};
 
 use crate::layout::{GpuImage, GpuMaterial, GpuUv, INVALID_INDEX};
 use crate::scene::Image;
@@ -155,6 +155,27 @@ pub fn base_color(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 
     match uv {
         Some(uv) if m.texture != INVALID_INDEX => {
             factor * sample(tex, m.texture, m.sampler_bits, interpolate_uv(m, uv, b))
+        }
+        _ => factor,
+    }
+}
+
+/// Linear emitted radiance of material `m` (factor × emissive texture RGB) at barycentrics `b`
+/// of a triangle with texture coordinates `uv` (the emissive texture shares the base colour's
+/// coordinate set; the loader sees to it).
+#[inline]
+pub fn emission(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]) -> Vec3 {
+    let factor = Vec3::from(m.emissive);
+    match uv {
+        Some(uv) if m.emissive_texture != INVALID_INDEX => {
+            let (r0, r1) = (m.emissive_uv_row0, m.emissive_uv_row1);
+            let p =
+                b[0] * Vec2::from(uv.uv0) + b[1] * Vec2::from(uv.uv1) + b[2] * Vec2::from(uv.uv2);
+            let st = Vec2::new(
+                r0[0] * p.x + r0[1] * p.y + r0[2],
+                r1[0] * p.x + r1[1] * p.y + r1[2],
+            );
+            factor * sample(tex, m.emissive_texture, m.emissive_sampler_bits, st).truncate()
         }
         _ => factor,
     }

@@ -63,6 +63,8 @@ fn shade_lanes(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut
     let mut b = [[0.0f32; N]; 3];
     let mut dir: Lanes3 = [[0.0; N]; 3];
     let mut albedo: Lanes3 = [[0.0; N]; 3];
+    // Each lane's sum starts from its emission (L = L_e + Σ lights, as shading::shade).
+    let mut acc: Lanes3 = [[0.0; N]; 3];
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         let Some(h) = hit else { continue };
         let tri = &geom.triangles[h.slot as usize];
@@ -81,8 +83,10 @@ fn shade_lanes(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut
             dir[c][i] = ray.dir[c];
         }
         let a = geom.base_color(tri, h.bary);
+        let e = geom.emission(tri, h.bary);
         for c in 0..3 {
             albedo[c][i] = a[c];
+            acc[c][i] = e[c];
         }
     }
     // Position and normal: b0·x0 + b1·x1 + b2·x2, then normalise and face the ray.
@@ -103,7 +107,6 @@ fn shade_lanes(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut
             nrm[c][i] = if away { -n[c] } else { n[c] };
         }
     }
-    let mut acc: Lanes3 = [[0.0; N]; 3];
     for light in &geom.lights {
         let model = LightModel::<f32>::new(light);
         for i in 0..N {

@@ -156,6 +156,7 @@ impl GpuEngine {
             shader::Specialization {
                 use_bvh: accel == Accel::Bvh,
                 cutouts: s.cutouts,
+                emission: s.emits,
             },
         ))
     }

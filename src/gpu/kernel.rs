@@ -47,6 +47,7 @@ impl Kernel {
         let spec = shader::Specialization {
             use_bvh: true,
             cutouts: true,
+            emission: true,
         };
         let (_, bindings) = shader::compile(spec, variant, entry, workgroup)?;
         let mut k = Kernel {

@@ -71,8 +71,12 @@ mod tests {
                     robust_images,
                 };
                 for use_bvh in [false, true] {
-                    for cutouts in [false, true] {
-                        let spec = Specialization { use_bvh, cutouts };
+                    for (cutouts, emission) in [(false, false), (true, false), (true, true)] {
+                        let spec = Specialization {
+                            use_bvh,
+                            cutouts,
+                            emission,
+                        };
                         let (spirv, b) = compile(spec, v, Entry::Image, 8).unwrap();
                         assert!(spirv.len() > 100);
                         // Scene arrays + radiance and hit ids (+ the 4 texture arrays), for

@@ -184,6 +184,9 @@ pub struct Specialization {
     /// `ALPHA_CUTOUTS`: some surface may be cut out by its alpha mask
     /// ([`crate::packed::PackedScene::may_cut_out`]); false compiles the alpha test out.
     pub cutouts: bool,
+    /// `EMISSION`: some material emits ([`crate::packed::PackedScene::emits`]); false compiles
+    /// the emission out.
+    pub emission: bool,
 }
 
 /// SPIR-V for one entry point of a variant with the overrides of `spec` and image workgroups
@@ -200,6 +203,7 @@ pub fn compile(
     let mut constants = naga::back::PipelineConstants::default();
     constants.insert("USE_BVH".into(), if spec.use_bvh { 1.0 } else { 0.0 });
     constants.insert("ALPHA_CUTOUTS".into(), if spec.cutouts { 1.0 } else { 0.0 });
+    constants.insert("EMISSION".into(), if spec.emission { 1.0 } else { 0.0 });
     constants.insert("WORKGROUP_SIDE".into(), workgroup as f64);
     let (module, info) = naga::back::pipeline_constants::process_overrides(
         &module,

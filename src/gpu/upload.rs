@@ -50,6 +50,8 @@ pub(crate) struct SceneImages {
     pub textured: bool,
     /// [`PackedScene::may_cut_out`]: which pipelines its renders use.
     pub cutouts: bool,
+    /// [`PackedScene::emits`]: whether its renders add emission.
+    pub emits: bool,
 }
 
 /// A row image's name, its records as words and the rows per record (the layouts are whole
@@ -121,6 +123,7 @@ impl SceneImages {
             background: geom.background,
             textured,
             cutouts: geom.may_cut_out(),
+            emits: geom.emits(),
         };
         let stats = UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),

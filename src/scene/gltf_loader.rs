@@ -138,6 +138,7 @@ fn decode_used_images(
     if options.no_textures {
         for m in &mut scene.materials {
             m.base_color_texture = None;
+            m.emissive_texture = None;
         }
         for t in &mut scene.triangles {
             t.uvs = None;
@@ -152,38 +153,48 @@ fn decode_used_images(
     let mut order: Vec<(u32, String)> = Vec::new();
     let mut remap: std::collections::BTreeMap<u32, u32> = Default::default();
     for (mi, m) in scene.materials.iter_mut().enumerate() {
-        let Some(tex) = &mut m.base_color_texture else {
-            continue;
-        };
+        // Emissive images only where the emission factor is not zero (else they add nothing).
+        if m.emissive == [0.0; 3] {
+            m.emissive_texture = None;
+        }
         if !used[mi] {
             m.base_color_texture = None;
+            m.emissive_texture = None;
             continue;
         }
-        // The core `source` is validated by the gltf crate, an EXT_texture_webp source is not.
-        if tex.image as usize >= doc.images().len() {
-            return Err(Error::gltf(
-                path,
-                format!("materials[{mi}]"),
-                format!(
-                    "base colour texture refers to image {} of {}",
-                    tex.image,
-                    doc.images().len()
-                ),
-            ));
+        let name = m.name.clone();
+        for (role, slot) in [
+            ("base colour", &mut m.base_color_texture),
+            ("emission", &mut m.emissive_texture),
+        ] {
+            let Some(tex) = slot else {
+                continue;
+            };
+            // The core `source` is validated by the gltf crate, an EXT_texture_webp one is not.
+            if tex.image as usize >= doc.images().len() {
+                return Err(Error::gltf(
+                    path,
+                    format!("materials[{mi}]"),
+                    format!(
+                        "{role} texture refers to image {} of {}",
+                        tex.image,
+                        doc.images().len()
+                    ),
+                ));
+            }
+            let next = remap.len() as u32;
+            let new = *remap.entry(tex.image).or_insert_with(|| {
+                let gi = doc.images().nth(tex.image as usize).expect("checked above");
+                let element = format!(
+                    "images[{}]{} ({role} of material '{name}')",
+                    gi.index(),
+                    gi.name().map(|n| format!(" '{n}'")).unwrap_or_default(),
+                );
+                order.push((tex.image, element));
+                next
+            });
+            tex.image = new;
         }
-        let next = remap.len() as u32;
-        let new = *remap.entry(tex.image).or_insert_with(|| {
-            let gi = doc.images().nth(tex.image as usize).expect("checked above");
-            let element = format!(
-                "images[{}]{} (base colour of material '{}')",
-                gi.index(),
-                gi.name().map(|n| format!(" '{n}'")).unwrap_or_default(),
-                m.name
-            );
-            order.push((tex.image, element));
-            next
-        });
-        tex.image = new;
     }
     use rayon::prelude::*;
     let decoded: Vec<Result<Image>> = order
@@ -432,7 +443,32 @@ fn texture_image(tex: &gltf::Texture) -> Option<u32> {
 
 fn material(m: gltf::Material) -> Material {
     let pbr = m.pbr_metallic_roughness();
-    let base_color_texture = pbr.base_color_texture().and_then(|info| {
+    let base_color_texture = pbr.base_color_texture().and_then(texture_ref);
+    let strength = m.emissive_strength().unwrap_or(1.0);
+    let emissive = m.emissive_factor().map(|c| c * strength);
+    let emissive_texture = m.emissive_texture().and_then(texture_ref);
+    Material {
+        base_color_texture,
+        name: m
+            .name()
+            .map(str::to_owned)
+            .unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0))),
+        base_color: pbr.base_color_factor(),
+        alpha_mode: match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => AlphaMode::Mask,
+            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+        },
+        alpha_cutoff: m.alpha_cutoff().unwrap_or(0.5),
+        double_sided: m.double_sided(),
+        emissive,
+        emissive_texture,
+    }
+}
+
+/// A texture reference of a material: image, sampler, coordinate set and transform.
+fn texture_ref(info: gltf::texture::Info) -> Option<TextureRef> {
+    {
         let tex = info.texture();
         let image = texture_image(&tex)?;
         let smp = tex.sampler();
@@ -478,21 +514,6 @@ fn material(m: gltf::Material) -> Material {
             tex_coord,
             transform,
         })
-    });
-    Material {
-        base_color_texture,
-        name: m
-            .name()
-            .map(str::to_owned)
-            .unwrap_or_else(|| format!("material {}", m.index().unwrap_or(0))),
-        base_color: pbr.base_color_factor(),
-        alpha_mode: match m.alpha_mode() {
-            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
-            gltf::material::AlphaMode::Mask => AlphaMode::Mask,
-            gltf::material::AlphaMode::Blend => AlphaMode::Blend,
-        },
-        alpha_cutoff: m.alpha_cutoff().unwrap_or(0.5),
-        double_sided: m.double_sided(),
     }
 }
 
@@ -656,7 +677,34 @@ impl Loader<'_> {
                 ));
             }
             let material = self.material_index(prim.material().index());
-            let uvs = match self.scene.materials[material as usize].base_color_texture {
+            // One coordinate set per triangle: the base colour's, else the emission's (an
+            // emissive texture on another set than the base colour's is left out, with a warning).
+            let mat = &self.scene.materials[material as usize];
+            let emits = mat.emissive != [0.0; 3];
+            let uv_set = match (
+                mat.base_color_texture,
+                mat.emissive_texture.filter(|_| emits),
+            ) {
+                (Some(b), Some(e)) if b.tex_coord != e.tex_coord => {
+                    self.scene.warnings.push(format!(
+                        "materials[{material}]: emissive texture on TEXCOORD_{} left out (the base colour uses TEXCOORD_{})",
+                        e.tex_coord, b.tex_coord
+                    ));
+                    self.scene.materials[material as usize].emissive_texture = None;
+                    Some(b)
+                }
+                (Some(b), _) => Some(b),
+                (None, Some(e)) if prim.get(&gltf::Semantic::TexCoords(e.tex_coord)).is_none() => {
+                    self.scene.warnings.push(format!(
+                        "{element}: emissive texture left out (no TEXCOORD_{})",
+                        e.tex_coord
+                    ));
+                    self.scene.materials[material as usize].emissive_texture = None;
+                    None
+                }
+                (None, e) => e,
+            };
+            let uvs = match uv_set {
                 Some(tex) => {
                     let acc = prim
                         .get(&gltf::Semantic::TexCoords(tex.tex_coord))

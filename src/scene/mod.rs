@@ -110,6 +110,10 @@ pub struct Material {
     pub alpha_mode: AlphaMode,
     pub alpha_cutoff: f32,
     pub double_sided: bool,
+    /// Linear emitted radiance factor: glTF `emissiveFactor` × `KHR_materials_emissive_strength`.
+    pub emissive: [f32; 3],
+    /// Multiplies `emissive` (sRGB-encoded RGB); decoded only where `emissive` is not zero.
+    pub emissive_texture: Option<TextureRef>,
 }
 
 impl Default for Material {
@@ -121,6 +125,8 @@ impl Default for Material {
             alpha_mode: AlphaMode::Opaque,
             alpha_cutoff: 0.5,
             double_sided: false,
+            emissive: [0.0; 3],
+            emissive_texture: None,
         }
     }
 }

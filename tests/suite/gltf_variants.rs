@@ -245,3 +245,46 @@ fn webp_textures_through_ext_texture_webp_render_exactly_as_png() {
     let e = Scene::load(&p).unwrap_err().to_string();
     assert!(e.contains("materials[") && e.contains("image 99"), "{e}");
 }
+
+#[test]
+fn emissive_factor_strength_and_texture_load_from_gltf() {
+    let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
+        &tri,
+        None,
+        json!([{"mesh": 0}]),
+        &[0],
+        json!({}),
+    ))
+    .unwrap();
+    v["meshes"][0]["primitives"][0]["material"] = 0.into();
+    v["extensionsUsed"] = json!(["KHR_materials_emissive_strength"]);
+    v["materials"] = json!([{
+        "emissiveFactor": [1.0, 0.5, 0.0],
+        "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 3.0}}
+    }]);
+    let tmp = common::TempDir::new("emissive");
+    let p = tmp.path("e.gltf");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let s = Scene::load(&p).unwrap();
+    assert_eq!(s.materials[0].emissive, [3.0, 1.5, 0.0]);
+    // An emissive texture on a primitive without texture coordinates is left out, with a
+    // warning; the factor stays.
+    v["textures"] = json!([{"source": 0}]);
+    v["images"] = json!([{"uri": "missing.png"}]);
+    v["materials"][0]["emissiveTexture"] = json!({"index": 0});
+    std::fs::write(&p, v.to_string()).unwrap();
+    let s = Scene::load(&p).unwrap();
+    assert!(s.materials[0].emissive_texture.is_none() && s.images.is_empty());
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("emissive texture left out")),
+        "{:?}",
+        s.warnings
+    );
+    // With a zero factor the texture is never read (the image file does not exist).
+    v["materials"][0]["emissiveFactor"] = json!([0.0, 0.0, 0.0]);
+    std::fs::write(&p, v.to_string()).unwrap();
+    assert!(Scene::load(&p).unwrap().images.is_empty());
+}

@@ -572,12 +572,19 @@ fn many_samples_per_pixel_on_the_textured_crytek_sponza_match_the_cpu() {
     assert!(e.hit_mismatch == 0.0 && e.rel_rmse <= 1e-5, "64 spp: {e:?}");
 }
 
-/// Distinct images that base colours sample, counted from the glTF JSON itself.
-fn distinct_base_colour_images(path: &std::path::Path) -> usize {
+/// Distinct images that base colours sample, and emissive textures of materials whose
+/// emissive factor is not zero, counted from the glTF JSON itself.
+fn distinct_shaded_images(path: &std::path::Path) -> usize {
     let j: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
     let mut set = std::collections::BTreeSet::new();
     for m in j["materials"].as_array().unwrap() {
         if let Some(t) = m["pbrMetallicRoughness"]["baseColorTexture"]["index"].as_u64() {
+            set.insert(j["textures"][t as usize]["source"].as_u64().unwrap());
+        }
+        let emits = m["emissiveFactor"]
+            .as_array()
+            .is_some_and(|f| f.iter().any(|c| c.as_f64() != Some(0.0)));
+        if let (true, Some(t)) = (emits, m["emissiveTexture"]["index"].as_u64()) {
             set.insert(j["textures"][t as usize]["source"].as_u64().unwrap());
         }
     }
@@ -585,16 +592,18 @@ fn distinct_base_colour_images(path: &std::path::Path) -> usize {
 }
 
 #[test]
-fn only_base_colour_images_are_decoded() {
+fn only_the_images_shading_samples_are_decoded() {
     let d = common::shared_scenes();
+    // DamagedHelmet: its base colour and its emission; never its normal, metallic-roughness
+    // or occlusion images.
     for (file, expect) in [
         ("sponza-crytek-capsaicin/Sponza.gltf", 24),
         ("sponza-dabrovic/sponza.gltf", 11),
-        ("DamagedHelmet/glTF/DamagedHelmet.gltf", 1),
+        ("DamagedHelmet/glTF/DamagedHelmet.gltf", 2),
     ] {
         let path = d.join(file);
         let s = Scene::load(&path).unwrap();
-        assert_eq!(s.images.len(), distinct_base_colour_images(&path), "{file}");
+        assert_eq!(s.images.len(), distinct_shaded_images(&path), "{file}");
         assert_eq!(s.images.len(), expect, "{file}");
     }
     // An untextured scene prepares no texel, UV or table data.
@@ -758,4 +767,98 @@ fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
     let k = geom.base_color(&geom.triangles[hit.slot as usize], hit.bary);
     assert_eq!(k.x, lut(50));
     assert_eq!(k.y, lut(20));
+}
+
+/// Emission: L = L_e + Σ lights with L_e = factor × emissive texel, on the CPU (scalar and
+/// packet paths), the GPU and the f64 reference; the emissive texture has its own sampler and
+/// transform, on the base colour's coordinates.
+#[test]
+fn emission_adds_factor_times_texture_on_every_engine() {
+    // The quad spans the frame exactly: 3 × 3 pixels on the 3 × 3 texels (nearest).
+    let cam = Camera::new(
+        Vec3::new(0.0, 0.0, 2.0),
+        Vec3::ZERO,
+        Vec3::Y,
+        2.0 * 0.5f32.atan().to_degrees(),
+    );
+    let factor = [0.5, 0.25, 2.0];
+    let emissive = |texture: bool| {
+        let mut s = common::scene_from(&[]);
+        s.triangles = quad(0.0, 0, true).to_vec();
+        s.images = vec![image3()];
+        s.materials = vec![Material {
+            base_color: [0.0, 0.0, 0.0, 1.0],
+            emissive: factor,
+            emissive_texture: texture.then_some(TextureRef {
+                image: 0,
+                sampler: NEAREST_REPEAT,
+                tex_coord: 0,
+                transform: IDENTITY_UV_TRANSFORM,
+            }),
+            ..Material::default()
+        }];
+        s
+    };
+    let engines = |scene: &Scene| {
+        let geom = PackedScene::new(scene, BvhPreset::Fast);
+        let mut cpu = RayTracer::new();
+        cpu.set_geometry(geom.clone());
+        let mut gpu = common::gpu();
+        gpu.set_scene(&geom).unwrap();
+        let s = RenderSettings::new(3, 3, 2, Accel::Bvh);
+        vec![
+            (
+                "cpu array",
+                cpu.render(&s.with_accel(Accel::Array), &cam, None).unwrap(),
+            ),
+            ("cpu bvh", cpu.render(&s, &cam, None).unwrap()),
+            ("vulkan", gpu.render(&s, &cam).unwrap().image),
+            (
+                "reference",
+                eyerays::reference::render(&geom, &cam, 3, 3, 1, 1).image,
+            ),
+        ]
+    };
+    // Factor only: every pixel is the factor, on a black, unlit surface.
+    for (name, img) in engines(&emissive(false)) {
+        assert!(
+            img.pixels.iter().all(|p| *p == Vec3::from(factor)),
+            "{name}: {:?}",
+            img.pixels
+        );
+    }
+    // Factor × texel (sRGB-decoded), pixel (x, y) on texel (x, y).
+    for (name, img) in engines(&emissive(true)) {
+        for y in 0..3 {
+            for x in 0..3 {
+                let b = if x == 0 && y == 0 { 200 } else { 5 };
+                let want = Vec3::new(
+                    lut(40 * x + 10) * factor[0],
+                    lut(40 * y + 20) * factor[1],
+                    lut(b) * factor[2],
+                );
+                let got = img.get(x, y);
+                assert!(
+                    (got - want).abs().max_element() <= 1e-6 * want.max_element(),
+                    "{name} ({x}, {y}): {got} vs {want}"
+                );
+            }
+        }
+    }
+    // With a light, emission comes first in the sum, then each light (the same bits as the
+    // lit image plus L_e where the emission is exactly representable).
+    let mut lit = emissive(false);
+    lit.materials[0].base_color = [0.8, 0.8, 0.8, 1.0];
+    lit.lights = vec![Light::point(Vec3::new(0.0, 0.0, 1.0), Vec3::splat(10.0))];
+    let mut dark = lit.clone();
+    dark.materials[0].emissive = [0.0; 3];
+    for ((name, a), (_, b)) in engines(&lit).into_iter().zip(engines(&dark)) {
+        for (p, q) in a.pixels.iter().zip(&b.pixels) {
+            let want = Vec3::from(factor) + *q;
+            assert!(
+                (*p - want).abs().max_element() <= 1e-6 * want.max_element(),
+                "{name}: {p} vs {want}"
+            );
+        }
+    }
 }
