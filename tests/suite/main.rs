@@ -9,6 +9,7 @@ mod gpu_engine;
 mod layout;
 mod lights_and_display;
 mod loading;
+mod pictures;
 mod reference;
 mod robustness;
 mod textures;
