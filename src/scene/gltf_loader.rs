@@ -24,6 +24,7 @@ pub const SUPPORTED_REQUIRED_EXTENSIONS: &[&str] = &[
     "KHR_texture_transform",
     "KHR_mesh_quantization",
     "EXT_texture_webp",
+    "EXT_meshopt_compression",
 ];
 
 /// Deepest node hierarchy accepted (also bounds the loader's recursion).
@@ -72,7 +73,8 @@ pub fn load_from_bytes(
     if let Some((element, message)) = first_error {
         return Err(Error::gltf(path, element, message));
     }
-    let buffers = load_buffers(&gltf, path, base_dir)?;
+    let mut buffers = load_buffers(&gltf, path, base_dir)?;
+    decode_meshopt(root, &mut buffers, path)?;
     let mut loader = Loader {
         path,
         buffers: &buffers,
@@ -346,11 +348,135 @@ fn precheck(root: &gltf::json::Root, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// EXT_meshopt_compression: decodes every compressed bufferView (meshoptimizer's vertex and
+/// index codecs and filters) into the bytes of its (fallback) buffer, after checking each range
+/// against the buffers, so accessors then read them as any view.
+fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path) -> Result<()> {
+    for (i, view) in root.buffer_views.iter().enumerate() {
+        let Some(ext) = view
+            .extensions
+            .as_ref()
+            .and_then(|e| e.others.get("EXT_meshopt_compression"))
+        else {
+            continue;
+        };
+        let element = format!("bufferViews[{i}].extensions.EXT_meshopt_compression");
+        let err = |m: String| Error::gltf(path, &element, m);
+        let num = |k: &str| ext.get(k).and_then(|v| v.as_u64()).map(|v| v as usize);
+        let (Some(src_buffer), Some(len), Some(stride), Some(count)) = (
+            num("buffer"),
+            num("byteLength"),
+            num("byteStride"),
+            num("count"),
+        ) else {
+            return Err(err("needs buffer, byteLength, byteStride and count".into()));
+        };
+        let src_offset = num("byteOffset").unwrap_or(0);
+        let mode = ext.get("mode").and_then(|v| v.as_str()).unwrap_or("");
+        let filter = ext.get("filter").and_then(|v| v.as_str()).unwrap_or("NONE");
+        let src = buffers
+            .get(src_buffer)
+            .and_then(|b| b.get(src_offset..src_offset.checked_add(len)?))
+            .ok_or_else(|| {
+                err(format!(
+                    "source range {src_offset}+{len} is outside buffers[{src_buffer}]"
+                ))
+            })?
+            .to_vec();
+        let size = count
+            .checked_mul(stride)
+            .filter(|&n| n <= view.byte_length.0 as usize && stride > 0 && stride <= 256)
+            .ok_or_else(|| {
+                err(format!(
+                    "{count} elements of {stride} bytes do not fit the view's {} bytes",
+                    view.byte_length.0
+                ))
+            })?;
+        let mut out = vec![0u8; size];
+        // SAFETY: `out` holds count × stride bytes, the element size meshoptimizer writes; `src`
+        // is a live slice of its stated length. The decoders check their input and return
+        // non-zero for malformed data.
+        let rc = unsafe {
+            match mode {
+                "ATTRIBUTES" if stride % 4 == 0 => meshopt::ffi::meshopt_decodeVertexBuffer(
+                    out.as_mut_ptr().cast(),
+                    count,
+                    stride,
+                    src.as_ptr(),
+                    src.len(),
+                ),
+                "TRIANGLES" if stride == 2 || stride == 4 => {
+                    meshopt::ffi::meshopt_decodeIndexBuffer(
+                        out.as_mut_ptr().cast(),
+                        count,
+                        stride,
+                        src.as_ptr(),
+                        src.len(),
+                    )
+                }
+                "INDICES" if stride == 2 || stride == 4 => {
+                    meshopt::ffi::meshopt_decodeIndexSequence(
+                        out.as_mut_ptr().cast(),
+                        count,
+                        stride,
+                        src.as_ptr(),
+                        src.len(),
+                    )
+                }
+                _ => {
+                    return Err(err(format!(
+                        "mode '{mode}' with byteStride {stride} is not valid"
+                    )))
+                }
+            }
+        };
+        if rc != 0 {
+            return Err(err(format!(
+                "the {mode} data do not decode (meshoptimizer error {rc})"
+            )));
+        }
+        // SAFETY: as above; the filters rewrite the count × stride bytes in place.
+        unsafe {
+            let p = out.as_mut_ptr().cast();
+            match (filter, stride) {
+                ("NONE", _) => {}
+                ("OCTAHEDRAL", 4 | 8) => meshopt::ffi::meshopt_decodeFilterOct(p, count, stride),
+                ("QUATERNION", 8) => meshopt::ffi::meshopt_decodeFilterQuat(p, count, stride),
+                ("EXPONENTIAL", _) if stride % 4 == 0 => {
+                    meshopt::ffi::meshopt_decodeFilterExp(p, count, stride)
+                }
+                _ => {
+                    return Err(err(format!(
+                        "filter '{filter}' with byteStride {stride} is not valid"
+                    )))
+                }
+            }
+        }
+        let target = view.buffer.value();
+        let start = view.byte_offset.map_or(0, |o| o.0 as usize);
+        let dst = buffers
+            .get_mut(target)
+            .and_then(|b| b.get_mut(start..start.checked_add(size)?))
+            .ok_or_else(|| err(format!("the view's range is outside buffers[{target}]")))?;
+        dst.copy_from_slice(&out);
+    }
+    Ok(())
+}
+
 fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Result<Vec<Vec<u8>>> {
     let mut out = Vec::new();
     for buffer in gltf.document.buffers() {
         let element = format!("buffers[{}]", buffer.index());
+        let meshopt_fallback = buffer
+            .extension_value("EXT_meshopt_compression")
+            .and_then(|v| v.get("fallback"))
+            .and_then(|v| v.as_bool())
+            == Some(true);
         let data = match buffer.source() {
+            // EXT_meshopt_compression: a buffer that only compressed views decode into.
+            gltf::buffer::Source::Bin if meshopt_fallback && gltf.blob.is_none() => {
+                vec![0u8; buffer.length()]
+            }
             gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| {
                 Error::gltf(
                     path,

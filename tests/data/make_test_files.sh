@@ -8,3 +8,4 @@ python3 make_fan.py > fan.gltf
 gltf-transform sparse --vertex-layout separate fan.gltf fan-sparse.gltf
 gltf-transform quantize ../../scenes/cornell-box.gltf cornell-quantized.gltf
 gltf-transform quantize ../../scenes/texture-showcase.gltf showcase-quantized.gltf
+gltf-transform meshopt ../../scenes/cornell-box.gltf cornell-meshopt.gltf

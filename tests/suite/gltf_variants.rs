@@ -1,7 +1,7 @@
 //! glTF files as real tools write them (tests/data, made by `make_test_files.sh` with
-//! @gltf-transform/cli): sparse accessors load to exactly the dense data, quantized files
-//! (KHR_mesh_quantization) render like their originals within the quantisation step; and the
-//! new accessor paths refuse bad input by name.
+//! @gltf-transform/cli): sparse accessors load to exactly the dense data, quantized
+//! (KHR_mesh_quantization) and meshopt-compressed (EXT_meshopt_compression) files render like
+//! their originals within the quantisation step; and the new paths refuse bad input by name.
 
 use crate::common;
 
@@ -115,9 +115,16 @@ fn render(scene: &Scene) -> (eyerays::image::RadianceImage, Vec<u32>) {
 
 #[test]
 fn quantized_files_render_like_their_originals_within_the_step() {
-    for (original, quantized) in [
-        ("scenes/cornell-box.gltf", "cornell-quantized.gltf"),
-        ("scenes/texture-showcase.gltf", "showcase-quantized.gltf"),
+    // (original, transformed file, the bits its normals keep: gltf-transform quantize's 10,
+    // meshopt's 8 in an octahedral encoding)
+    for (original, quantized, normal_bits) in [
+        ("scenes/cornell-box.gltf", "cornell-quantized.gltf", 10),
+        (
+            "scenes/texture-showcase.gltf",
+            "showcase-quantized.gltf",
+            10,
+        ),
+        ("scenes/cornell-box.gltf", "cornell-meshopt.gltf", 8),
     ] {
         let text = std::fs::read_to_string(data(quantized)).unwrap();
         assert!(text.contains("KHR_mesh_quantization") && text.contains("\"normalized\": true"));
@@ -129,7 +136,8 @@ fn quantized_files_render_like_their_originals_within_the_step() {
         // signed bits): every vertex within a step of the original, every normal (renormalised
         // here) within two.
         let extent = a.bounds().diagonal().max_element();
-        let (pos_step, normal_step) = (extent / 16383.0, 1.0 / 511.0);
+        let normal_step = 1.0 / ((1 << (normal_bits - 1)) - 1) as f32;
+        let pos_step = extent / 16383.0;
         let (mut worst_p, mut worst_n) = (0.0f32, 0.0f32);
         for (ta, tb) in a.triangles.iter().zip(&b.triangles) {
             for k in 0..3 {
@@ -190,13 +198,13 @@ fn integer_attributes_outside_the_quantization_extension_are_refused_by_name() {
         e.contains("q.gltf") && e.contains("accessors[0]") && e.contains("POSITION"),
         "{e}"
     );
-    // Meshopt compression is still refused by its name when required.
+    // Draco compression (no maintained Rust decoder) is refused by its name when required.
     v["accessors"][0]["componentType"] = 5126.into();
-    v["extensionsUsed"] = json!(["EXT_meshopt_compression"]);
-    v["extensionsRequired"] = json!(["EXT_meshopt_compression"]);
+    v["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    v["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
     std::fs::write(&p, v.to_string()).unwrap();
     let e = Scene::load(&p).unwrap_err().to_string();
-    assert!(e.contains("EXT_meshopt_compression"), "{e}");
+    assert!(e.contains("KHR_draco_mesh_compression"), "{e}");
 }
 
 /// The texture showcase with its PNG images re-encoded as lossless WebP and referenced through
@@ -287,4 +295,40 @@ fn emissive_factor_strength_and_texture_load_from_gltf() {
     v["materials"][0]["emissiveFactor"] = json!([0.0, 0.0, 0.0]);
     std::fs::write(&p, v.to_string()).unwrap();
     assert!(Scene::load(&p).unwrap().images.is_empty());
+}
+
+#[test]
+fn corrupt_meshopt_data_is_an_error_naming_the_view() {
+    let tmp = common::TempDir::new("meshopt");
+    for f in ["cornell-meshopt.gltf", "cornell-meshopt.bin"] {
+        std::fs::copy(data(f), tmp.path(f)).unwrap();
+    }
+    // Scramble the compressed bytes of the index view (bufferViews[0]: bytes 0..46).
+    let bin = tmp.path("cornell-meshopt.bin");
+    let mut bytes = std::fs::read(&bin).unwrap();
+    for b in &mut bytes[..46] {
+        *b = 0xff;
+    }
+    std::fs::write(&bin, &bytes).unwrap();
+    let e = Scene::load(&tmp.path("cornell-meshopt.gltf"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bufferViews[0].extensions.EXT_meshopt_compression") && e.contains("decode"),
+        "{e}"
+    );
+    // A source range past the end of its buffer.
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data("cornell-meshopt.gltf")).unwrap())
+            .unwrap();
+    v["bufferViews"][1]["extensions"]["EXT_meshopt_compression"]["byteLength"] = 100000.into();
+    std::fs::write(tmp.path("cornell-meshopt.gltf"), v.to_string()).unwrap();
+    std::fs::copy(data("cornell-meshopt.bin"), &bin).unwrap();
+    let e = Scene::load(&tmp.path("cornell-meshopt.gltf"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bufferViews[1]") && e.contains("outside buffers[0]"),
+        "{e}"
+    );
 }

@@ -13,7 +13,11 @@ fn committed_pictures_equal_fresh_renders() {
         .env("EYERAYS_SCENE_PATH", common::shared_scenes())
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let committed = common::repo().join("docs/images");
     let mut names: Vec<_> = std::fs::read_dir(&committed)
         .unwrap()
