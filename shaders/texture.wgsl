@@ -95,17 +95,19 @@ fn sample_texture(image: u32, smp: u32, uv: vec2<f32>) -> vec4<f32> {
     return top * (1.0 - ty) + bottom * ty;
 }
 
+// The texture coordinate at barycentrics `b` through the 2x3 transform of rows r0, r1.
+fn uv_at(uv_index: u32, b: vec3<f32>, r0: vec3<f32>, r1: vec3<f32>) -> vec2<f32> {
+    let t = load_uv(uv_index);
+    let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
+    return vec2<f32>(r0.x * p.x + r0.y * p.y + r0.z, r1.x * p.x + r1.y * p.y + r1.z);
+}
+
 fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
     let m = load_material(tri.material);
     if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return m.base_color;
     }
-    let t = load_uv(tri.uv_index);
-    let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
-    let uv = vec2<f32>(
-        m.uv_row0.x * p.x + m.uv_row0.y * p.y + m.uv_row0.z,
-        m.uv_row1.x * p.x + m.uv_row1.y * p.y + m.uv_row1.z,
-    );
+    let uv = uv_at(tri.uv_index, b, m.uv_row0.xyz, m.uv_row1.xyz);
     return m.base_color * sample_texture(m.texture, m.sampler_bits, uv);
 }
 
@@ -115,11 +117,6 @@ fn emission(tri: GpuTriangle, b: vec3<f32>) -> vec3<f32> {
     if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return m.emissive;
     }
-    let t = load_uv(tri.uv_index);
-    let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
-    let uv = vec2<f32>(
-        m.emissive_uv_row0.x * p.x + m.emissive_uv_row0.y * p.y + m.emissive_uv_row0.z,
-        m.emissive_uv_row1.x * p.x + m.emissive_uv_row1.y * p.y + m.emissive_uv_row1.z,
-    );
+    let uv = uv_at(tri.uv_index, b, m.emissive_uv_row0, m.emissive_uv_row1);
     return m.emissive * sample_texture(m.emissive_texture, m.emissive_sampler_bits, uv).xyz;
 }

@@ -211,16 +211,22 @@ fn base_color(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
     if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return factor;
     }
+    let uv = uv_at(geom, tri, b, &m.uv_row0, &m.uv_row1);
+    factor * sample(geom, m.texture, m.sampler_bits, uv)
+}
+
+/// The texture coordinate of a textured triangle at barycentrics `b` through the 2×3 transform
+/// of rows `r0`, `r1`, in f64.
+fn uv_at(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3], r0: &[f32], r1: &[f32]) -> DVec2 {
     let t = &geom.uvs[tri.uv_index as usize];
     let p = b[0] * DVec2::from(t.uv0.map(f64::from))
         + b[1] * DVec2::from(t.uv1.map(f64::from))
         + b[2] * DVec2::from(t.uv2.map(f64::from));
-    let (r0, r1) = (m.uv_row0.map(f64::from), m.uv_row1.map(f64::from));
-    let uv = DVec2::new(
-        r0[0] * p.x + r0[1] * p.y + r0[2],
-        r1[0] * p.x + r1[1] * p.y + r1[2],
-    );
-    factor * sample(geom, m.texture, m.sampler_bits, uv)
+    let (r, s) = (|i: usize| r0[i] as f64, |i: usize| r1[i] as f64);
+    DVec2::new(
+        r(0) * p.x + r(1) * p.y + r(2),
+        s(0) * p.x + s(1) * p.y + s(2),
+    )
 }
 
 /// Emitted radiance (factor × emissive texture), in f64.
@@ -230,18 +236,7 @@ fn emission(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec3 {
     if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return factor;
     }
-    let t = &geom.uvs[tri.uv_index as usize];
-    let p = b[0] * DVec2::from(t.uv0.map(f64::from))
-        + b[1] * DVec2::from(t.uv1.map(f64::from))
-        + b[2] * DVec2::from(t.uv2.map(f64::from));
-    let (r0, r1) = (
-        m.emissive_uv_row0.map(f64::from),
-        m.emissive_uv_row1.map(f64::from),
-    );
-    let uv = DVec2::new(
-        r0[0] * p.x + r0[1] * p.y + r0[2],
-        r1[0] * p.x + r1[1] * p.y + r1[2],
-    );
+    let uv = uv_at(geom, tri, b, &m.emissive_uv_row0, &m.emissive_uv_row1);
     factor * sample(geom, m.emissive_texture, m.emissive_sampler_bits, uv).truncate()
 }
 

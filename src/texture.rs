@@ -139,9 +139,13 @@ pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2) -> Vec4 {
 /// The transformed texture coordinate of a textured triangle at barycentrics `b`.
 #[inline]
 pub fn interpolate_uv(m: &GpuMaterial, uv: &GpuUv, b: [f32; 3]) -> Vec2 {
+    uv_at(uv, b, &m.uv_row0[..3], &m.uv_row1[..3])
+}
+
+/// The texture coordinate at barycentrics `b` through the 2×3 transform of rows `r0`, `r1`.
+#[inline]
+fn uv_at(uv: &GpuUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
     let p = b[0] * Vec2::from(uv.uv0) + b[1] * Vec2::from(uv.uv1) + b[2] * Vec2::from(uv.uv2);
-    let r0 = m.uv_row0;
-    let r1 = m.uv_row1;
     Vec2::new(
         r0[0] * p.x + r0[1] * p.y + r0[2],
         r1[0] * p.x + r1[1] * p.y + r1[2],
