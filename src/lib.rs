@@ -23,6 +23,7 @@ pub mod gpu;
 pub mod hardcases;
 pub mod image;
 pub mod layout;
+pub mod lights;
 pub mod metrics;
 pub mod packed;
 pub mod reference;

@@ -90,11 +90,7 @@ impl PackedScene {
             shading,
             nodes: bvh.nodes,
             materials: scene.materials.iter().map(gpu_material).collect(),
-            lights: scene
-                .lights
-                .iter()
-                .map(crate::shading::pack_light)
-                .collect(),
+            lights: scene.lights.iter().map(crate::lights::pack_light).collect(),
             uvs,
             textures: Textures::new(&scene.images),
             background: scene.background,

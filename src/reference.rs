@@ -14,8 +14,8 @@ use crate::accel::{walk, Visit};
 use crate::camera::Camera;
 use crate::image::RadianceImage;
 use crate::layout::{GpuTriangle, ALPHA_MASK, INVALID_INDEX};
+use crate::lights::LightModel;
 use crate::packed::PackedScene;
-use crate::shading::LightModel;
 
 /// A hit in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]

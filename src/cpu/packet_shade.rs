@@ -12,8 +12,9 @@ use glam::Vec3;
 use super::packet::N;
 use crate::accel::Hit;
 use crate::camera::Ray;
+use crate::lights::LightModel;
 use crate::packed::PackedScene;
-use crate::shading::{self, LightModel};
+use crate::shading;
 
 /// Radiance of each ray of a packet: direct light at its hit, or the background for a miss.
 pub fn shade(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut [Vec3]) {

@@ -473,8 +473,9 @@ fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Resu
             .and_then(|v| v.as_bool())
             == Some(true);
         let data = match buffer.source() {
-            // EXT_meshopt_compression: a buffer that only compressed views decode into.
-            gltf::buffer::Source::Bin if meshopt_fallback && gltf.blob.is_none() => {
+            // EXT_meshopt_compression: a buffer without data of its own (not the GLB BIN chunk)
+            // that only compressed views decode into.
+            gltf::buffer::Source::Bin if meshopt_fallback => {
                 vec![0u8; buffer.length()]
             }
             gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| {

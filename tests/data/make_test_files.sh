@@ -9,3 +9,6 @@ gltf-transform sparse --vertex-layout separate fan.gltf fan-sparse.gltf
 gltf-transform quantize ../../scenes/cornell-box.gltf cornell-quantized.gltf
 gltf-transform quantize ../../scenes/texture-showcase.gltf showcase-quantized.gltf
 gltf-transform meshopt ../../scenes/cornell-box.gltf cornell-meshopt.gltf
+# Binary seeds for the loader fuzzer (tests/suite/fuzz_loading.rs): data the mutations reach.
+gltf-transform meshopt ../../scenes/cornell-box.gltf cornell-meshopt.glb
+gltf-transform sparse --vertex-layout separate fan.gltf fan-sparse.glb

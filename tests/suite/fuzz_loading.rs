@@ -32,6 +32,14 @@ fn seeds() -> Vec<(&'static str, Vec<u8>)> {
             std::fs::read(d.join("Duck/glTF-Binary/Duck.glb")).unwrap(),
         ),
         (
+            "meshopt.glb",
+            std::fs::read(r.join("tests/data/cornell-meshopt.glb")).unwrap(),
+        ),
+        (
+            "sparse.glb",
+            std::fs::read(r.join("tests/data/fan-sparse.glb")).unwrap(),
+        ),
+        (
             "scene.toml",
             std::fs::read(r.join("scenes/damaged-helmet.toml")).unwrap(),
         ),

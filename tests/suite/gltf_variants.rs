@@ -297,6 +297,21 @@ fn emissive_factor_strength_and_texture_load_from_gltf() {
     assert!(Scene::load(&p).unwrap().images.is_empty());
 }
 
+/// The same transforms written as GLB (the fuzzer's seeds) load to the same triangles.
+#[test]
+fn glb_variants_load_like_their_gltf_twins() {
+    for (glb, gltf) in [
+        ("cornell-meshopt.glb", "cornell-meshopt.gltf"),
+        ("fan-sparse.glb", "fan-sparse.gltf"),
+    ] {
+        let (a, b) = (
+            Scene::load(&data(glb)).unwrap(),
+            Scene::load(&data(gltf)).unwrap(),
+        );
+        assert_eq!(a.triangles, b.triangles, "{glb}");
+    }
+}
+
 #[test]
 fn corrupt_meshopt_data_is_an_error_naming_the_view() {
     let tmp = common::TempDir::new("meshopt");

@@ -221,18 +221,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             };
             if args.json {
                 print_json(&BenchRecord::Run(BenchRun {
-                    run: RunIdentity {
-                        scene: scene.source.display().to_string(),
-                        triangles,
-                        width: w,
-                        height: h,
-                        spp: settings.spp,
-                        engine: "cpu",
-                        accel: accel.name(),
-                        bvh_preset: args.bvh_preset.name(),
-                        threads: Some(t),
-                        device: None,
-                    },
+                    run: run_identity(&args, &scene, &settings, "cpu", (Some(t), None)),
                     load_seconds,
                     build_seconds,
                     upload_seconds: None,
@@ -283,6 +272,28 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The identity of a bench run: scene, image, engine, acceleration, threads or device.
+fn run_identity(
+    args: &OneSceneArgs,
+    scene: &eyerays::scene::Scene,
+    settings: &RenderSettings,
+    engine: &'static str,
+    (threads, device): (Option<usize>, Option<String>),
+) -> RunIdentity {
+    RunIdentity {
+        scene: scene.source.display().to_string(),
+        triangles: scene.triangles.len(),
+        width: settings.width,
+        height: settings.height,
+        spp: settings.spp,
+        engine,
+        accel: settings.accel.name(),
+        bvh_preset: args.bvh_preset.name(),
+        threads,
+        device,
+    }
 }
 
 /// The paired ratio `num[i] / den[i]` of back-to-back runs: its median, min and max.
@@ -443,7 +454,6 @@ impl GpuBench {
         (load_seconds, build_seconds): (f64, f64),
     ) -> Result<()> {
         let triangles = scene.triangles.len();
-        let (w, h) = args.size;
         let (device, accel, compile) = (&self.device, run.settings.accel, run.compile);
         let r = run.last.as_ref().expect("repeats >= 1");
         let e =
@@ -458,18 +468,13 @@ impl GpuBench {
         let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
         if args.json {
             print_json(&BenchRecord::Run(BenchRun {
-                run: RunIdentity {
-                    scene: scene.source.display().to_string(),
-                    triangles,
-                    width: w,
-                    height: h,
-                    spp: run.settings.spp,
-                    engine: "vulkan",
-                    accel: accel.name(),
-                    bvh_preset: args.bvh_preset.name(),
-                    threads: None,
-                    device: Some(device.clone()),
-                },
+                run: run_identity(
+                    args,
+                    scene,
+                    &run.settings,
+                    "vulkan",
+                    (None, Some(device.clone())),
+                ),
                 load_seconds,
                 build_seconds,
                 upload_seconds: Some(self.upload.upload_seconds),
