@@ -155,3 +155,25 @@ pub fn gltf_json(
     }
     serde_json::to_string_pretty(&root).unwrap()
 }
+
+/// One triangle (0,0,0) (1,0,0) (0,1,0) at node 0, as parsed JSON to edit.
+pub fn triangle_gltf() -> serde_json::Value {
+    let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+    let text = gltf_json(
+        &tri,
+        None,
+        serde_json::json!([{"mesh": 0}]),
+        &[0],
+        serde_json::json!({}),
+    );
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The corners of the 2 × 2 quad around the origin in the plane z = 0, and its two triangles.
+pub const QUAD: [[f32; 3]; 4] = [
+    [-1.0, -1.0, 0.0],
+    [1.0, -1.0, 0.0],
+    [1.0, 1.0, 0.0],
+    [-1.0, 1.0, 0.0],
+];
+pub const QUAD_INDICES: [u32; 6] = [0, 1, 2, 0, 2, 3];

@@ -33,16 +33,8 @@ fn a_sparse_file_loads_exactly_as_its_dense_original() {
 fn sparse_values_replace_their_base_view_and_bad_sparse_data_is_refused() {
     // A triangle whose POSITION has a base bufferView (the mesh's three vertices) and a sparse
     // part moving vertex 1 to (2, 0, 0).
-    let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
     let make = |indices: &[u8], count: usize| {
-        let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
-            &tri,
-            None,
-            json!([{"mesh": 0}]),
-            &[0],
-            json!({}),
-        ))
-        .unwrap();
+        let mut v = common::triangle_gltf();
         // A second buffer: the sparse indices (u8), then the values (f32 VEC3).
         use base64::Engine as _;
         let mut blob = indices.to_vec();
@@ -179,15 +171,7 @@ fn quantized_files_render_like_their_originals_within_the_step() {
 
 #[test]
 fn integer_attributes_outside_the_quantization_extension_are_refused_by_name() {
-    let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
-        &tri,
-        None,
-        json!([{"mesh": 0}]),
-        &[0],
-        json!({}),
-    ))
-    .unwrap();
+    let mut v = common::triangle_gltf();
     // POSITION as u32 (5125): not a type KHR_mesh_quantization allows.
     v["accessors"][0]["componentType"] = 5125.into();
     let tmp = common::TempDir::new("quant");
@@ -256,15 +240,7 @@ fn webp_textures_through_ext_texture_webp_render_exactly_as_png() {
 
 #[test]
 fn emissive_factor_strength_and_texture_load_from_gltf() {
-    let tri = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-    let mut v: serde_json::Value = serde_json::from_str(&common::gltf_json(
-        &tri,
-        None,
-        json!([{"mesh": 0}]),
-        &[0],
-        json!({}),
-    ))
-    .unwrap();
+    let mut v = common::triangle_gltf();
     v["meshes"][0]["primitives"][0]["material"] = 0.into();
     v["extensionsUsed"] = json!(["KHR_materials_emissive_strength"]);
     v["materials"] = json!([{

@@ -166,21 +166,10 @@ fn the_headlight_lights_a_white_surface_at_the_scene_centre_to_radiance_one() {
     // Through the CLI: a file without lights gets it, with a notice; --no-default-light not.
     let tmp = common::TempDir::new("headlight");
     let gltf = tmp.path("q.gltf");
-    let q = [
-        [-1.0, -1.0, 0.0],
-        [1.0, -1.0, 0.0],
-        [1.0, 1.0, 0.0],
-        [-1.0, 1.0, 0.0],
-    ];
+    let (q, qi) = (common::QUAD, common::QUAD_INDICES);
     std::fs::write(
         &gltf,
-        common::gltf_json(
-            &q,
-            Some(&[0, 1, 2, 0, 2, 3]),
-            json!([{"mesh": 0}]),
-            &[0],
-            json!({}),
-        ),
+        common::gltf_json(&q, Some(&qi), json!([{"mesh": 0}]), &[0], json!({})),
     )
     .unwrap();
     let run = |extra: &[&str]| {
@@ -352,54 +341,32 @@ fn orthographic_renders_cover_exactly_their_pixels_on_every_engine() {
     let gltf = tmp.path("o.gltf");
     let nodes = json!([{"mesh": 0}, {"translation": [0.0, 0.0, 5.0], "camera": 0}]);
     let extra = json!({"cameras": [{"type": "orthographic", "orthographic": {"xmag": 3.0, "ymag": 2.0, "znear": 0.1, "zfar": 100.0}}]});
-    let q = [
-        [-1.0, -1.0, 0.0],
-        [1.0, -1.0, 0.0],
-        [1.0, 1.0, 0.0],
-        [-1.0, 1.0, 0.0],
-    ];
+    let (q, qi) = (common::QUAD, common::QUAD_INDICES);
     std::fs::write(
         &gltf,
-        common::gltf_json(&q, Some(&[0, 1, 2, 0, 2, 3]), nodes, &[0, 1], extra),
+        common::gltf_json(&q, Some(&qi), nodes, &[0, 1], extra),
     )
     .unwrap();
     let s = Scene::load(&gltf).unwrap();
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
     assert_eq!(s.cameras[0].ortho_half_height, Some(2.0));
     let out = tmp.path("o.exr");
-    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args([
-            "render",
-            gltf.to_str().unwrap(),
-            "--size",
-            "8x8",
-            "--light",
-            "0,0,9,1,1,1",
-        ])
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let img = RadianceImage::read(&out).unwrap();
+    let render = |extra: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
+            .args(["render", gltf.to_str().unwrap(), "--size", "8x8"])
+            .args(["--light", "0,0,9,1,1,1"])
+            .args(extra)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        RadianceImage::read(&out).unwrap()
+    };
+    let img = render(&[]);
     let lit = img.pixels.iter().filter(|p| p.x > 0.0).count();
     assert_eq!(lit, 16, "the glTF camera is orthographic");
-    let o = Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args([
-            "render",
-            gltf.to_str().unwrap(),
-            "--size",
-            "8x8",
-            "--light",
-            "0,0,9,1,1,1",
-        ])
-        .args(["--ortho", "1"])
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success());
-    let img = RadianceImage::read(&out).unwrap();
+    let img = render(&["--ortho", "1"]);
     assert!(
         img.pixels.iter().all(|p| p.x > 0.0),
         "--ortho 1: the quad fills the view"
