@@ -11,16 +11,18 @@ export EYERAYS_SCENE_PATH=${EYERAYS_SCENE_PATH:-$(cd .. && pwd)/shared/scenes}
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 mkdir -p "$out"
-r() { "$B" render "$@" 2>/dev/null; }
+# The Vulkan picture on the test device (lavapipe unless EYERAYS_TEST_DEVICE names another).
+dev=${EYERAYS_TEST_DEVICE:-llvmpipe}
+r() { "$B" render "$@"; }
 r -o "$out/cornell-box.png" --size 640x400
 r scenes/sponza.toml -o "$out/sponza-dabrovic.png" --size 640x400
 r scenes/crytek-sponza.toml -o "$out/sponza-crytek.png" --size 640x360
-r scenes/crytek-sponza.toml -o "$out/sponza-crytek-vulkan.png" --size 640x360 --engine vulkan
+r scenes/crytek-sponza.toml -o "$out/sponza-crytek-vulkan.png" --size 640x360 --engine vulkan --device "$dev"
 r scenes/texture-showcase.gltf -o "$out/texture-showcase.png" --size 640x400
 r scenes/damaged-helmet.toml -o "$out/damaged-helmet.png" --size 400x300
 # The report's difference images, Dabrovic Sponza 640×400.
 r scenes/sponza.toml --size 640x400 -o "$T/cpu.exr"
-r scenes/sponza.toml --size 640x400 --engine vulkan -o "$T/gpu.exr"
+r scenes/sponza.toml --size 640x400 --engine vulkan --device "$dev" -o "$T/gpu.exr"
 r scenes/sponza.toml --size 640x400 --reference -o "$T/f64.exr"
 "$B" diff "$T/gpu.exr" "$T/cpu.exr" -o "$out/diff-vulkan-vs-cpu.png" --scale 100000
 "$B" diff "$T/cpu.exr" "$T/f64.exr" -o "$out/diff-cpu-vs-f64.png" --scale 10000

@@ -172,13 +172,7 @@ pub fn emission(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]
     let factor = Vec3::from(m.emissive);
     match uv {
         Some(uv) if m.emissive_texture != INVALID_INDEX => {
-            let (r0, r1) = (m.emissive_uv_row0, m.emissive_uv_row1);
-            let p =
-                b[0] * Vec2::from(uv.uv0) + b[1] * Vec2::from(uv.uv1) + b[2] * Vec2::from(uv.uv2);
-            let st = Vec2::new(
-                r0[0] * p.x + r0[1] * p.y + r0[2],
-                r1[0] * p.x + r1[1] * p.y + r1[2],
-            );
+            let st = uv_at(uv, b, &m.emissive_uv_row0, &m.emissive_uv_row1);
             factor * sample(tex, m.emissive_texture, m.emissive_sampler_bits, st).truncate()
         }
         _ => factor,

@@ -23,8 +23,21 @@ use crate::settings::Region;
 pub struct Identity(pub BTreeMap<String, String>);
 
 impl Identity {
+    /// Adds an entry, as the EXR header will hold it (Latin-1, one line), so an identity read
+    /// back from a tile equals the one it was written from.
     pub fn with(mut self, key: &str, value: impl std::fmt::Display) -> Identity {
-        self.0.insert(key.to_string(), value.to_string());
+        let v: String = value
+            .to_string()
+            .chars()
+            .map(|c| {
+                if (c as u32) < 256 && c != '\n' {
+                    c
+                } else {
+                    '?'
+                }
+            })
+            .collect();
+        self.0.insert(key.to_string(), v);
         self
     }
 }
@@ -158,6 +171,14 @@ pub fn read_exr(path: &Path) -> Result<Tile> {
         x1: pos.x() as u32 + size_x as u32,
         y1: pos.y() as u32 + size_y as u32,
     };
+    let side = crate::settings::MAX_DIMENSION as usize;
+    if display.size.width() > side || display.size.height() > side {
+        return Err(bad(format!(
+            "the {}x{} display window exceeds the {side} pixel limit per side",
+            display.size.width(),
+            display.size.height()
+        )));
+    }
     let frame = (display.size.width() as u32, display.size.height() as u32);
     if !region.fits(frame.0, frame.1) {
         return Err(bad(format!(

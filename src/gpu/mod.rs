@@ -71,7 +71,9 @@ mod tests {
                     robust_images,
                 };
                 for use_bvh in [false, true] {
-                    for (cutouts, emission) in [(false, false), (true, false), (true, true)] {
+                    for (cutouts, emission) in
+                        [(false, false), (false, true), (true, false), (true, true)]
+                    {
                         let spec = Specialization {
                             use_bvh,
                             cutouts,

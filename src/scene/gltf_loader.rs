@@ -34,6 +34,9 @@ pub const MAX_NODE_DEPTH: usize = 256;
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 /// Largest decoded image accepted (bytes of RGBA8).
 pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
+/// Largest buffer eyerays allocates from a size the file states rather than from data it holds
+/// (an EXT_meshopt_compression fallback buffer, a sparse accessor without a bufferView).
+pub const MAX_DECLARED_BYTES: usize = 1 << 30;
 
 /// Loads a `.gltf` or `.glb` file.
 pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene> {
@@ -392,14 +395,34 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
                     view.byte_length.0
                 ))
             })?;
-        let mut out = vec![0u8; size];
-        // SAFETY: `out` holds count × stride bytes, the element size meshoptimizer writes; `src`
-        // is a live slice of its stated length. The decoders check their input and return
-        // non-zero for malformed data.
+        if mode == "TRIANGLES" && count % 3 != 0 {
+            return Err(err(format!(
+                "TRIANGLES count {count} is not a multiple of 3"
+            )));
+        }
+        // The destination is checked before anything is decoded or allocated.
+        let target = view.buffer.value();
+        let start = view.byte_offset.map_or(0, |o| o.0 as usize);
+        let in_range = buffers
+            .get(target)
+            .is_some_and(|b| start.checked_add(size).is_some_and(|end| end <= b.len()));
+        if !in_range {
+            return Err(err(format!(
+                "the view's range is outside buffers[{target}]"
+            )));
+        }
+        // Four-byte words: the decoders and filters write u16, u32 and i16 values in place.
+        let mut words = vec![0u32; size.div_ceil(4)];
+        let out_ptr = words.as_mut_ptr().cast::<std::ffi::c_void>();
+        // SAFETY: `words` holds at least count × stride bytes, 4-byte aligned, the elements
+        // meshoptimizer writes (stride ≤ 256, a multiple of 4 for vertices, 2 or 4 for
+        // indices, and count a multiple of 3 for triangles, which its decoder asserts); `src`
+        // is a live slice of its stated length. The decoders check the encoded data and return
+        // non-zero for malformed input.
         let rc = unsafe {
             match mode {
                 "ATTRIBUTES" if stride % 4 == 0 => meshopt::ffi::meshopt_decodeVertexBuffer(
-                    out.as_mut_ptr().cast(),
+                    out_ptr,
                     count,
                     stride,
                     src.as_ptr(),
@@ -407,7 +430,7 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
                 ),
                 "TRIANGLES" if stride == 2 || stride == 4 => {
                     meshopt::ffi::meshopt_decodeIndexBuffer(
-                        out.as_mut_ptr().cast(),
+                        out_ptr,
                         count,
                         stride,
                         src.as_ptr(),
@@ -416,7 +439,7 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
                 }
                 "INDICES" if stride == 2 || stride == 4 => {
                     meshopt::ffi::meshopt_decodeIndexSequence(
-                        out.as_mut_ptr().cast(),
+                        out_ptr,
                         count,
                         stride,
                         src.as_ptr(),
@@ -435,15 +458,16 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
                 "the {mode} data do not decode (meshoptimizer error {rc})"
             )));
         }
-        // SAFETY: as above; the filters rewrite the count × stride bytes in place.
+        // SAFETY: as above; each filter rewrites the count × stride bytes in place.
         unsafe {
-            let p = out.as_mut_ptr().cast();
             match (filter, stride) {
                 ("NONE", _) => {}
-                ("OCTAHEDRAL", 4 | 8) => meshopt::ffi::meshopt_decodeFilterOct(p, count, stride),
-                ("QUATERNION", 8) => meshopt::ffi::meshopt_decodeFilterQuat(p, count, stride),
+                ("OCTAHEDRAL", 4 | 8) => {
+                    meshopt::ffi::meshopt_decodeFilterOct(out_ptr, count, stride)
+                }
+                ("QUATERNION", 8) => meshopt::ffi::meshopt_decodeFilterQuat(out_ptr, count, stride),
                 ("EXPONENTIAL", _) if stride % 4 == 0 => {
-                    meshopt::ffi::meshopt_decodeFilterExp(p, count, stride)
+                    meshopt::ffi::meshopt_decodeFilterExp(out_ptr, count, stride)
                 }
                 _ => {
                     return Err(err(format!(
@@ -452,13 +476,8 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
                 }
             }
         }
-        let target = view.buffer.value();
-        let start = view.byte_offset.map_or(0, |o| o.0 as usize);
-        let dst = buffers
-            .get_mut(target)
-            .and_then(|b| b.get_mut(start..start.checked_add(size)?))
-            .ok_or_else(|| err(format!("the view's range is outside buffers[{target}]")))?;
-        dst.copy_from_slice(&out);
+        let out: &[u8] = &bytemuck::cast_slice(&words)[..size];
+        buffers[target][start..start + size].copy_from_slice(out);
     }
     Ok(())
 }
@@ -476,6 +495,16 @@ fn load_buffers(gltf: &gltf::Gltf, path: &Path, base_dir: Option<&Path>) -> Resu
             // EXT_meshopt_compression: a buffer without data of its own (not the GLB BIN chunk)
             // that only compressed views decode into.
             gltf::buffer::Source::Bin if meshopt_fallback => {
+                if buffer.length() > MAX_DECLARED_BYTES {
+                    return Err(Error::gltf(
+                        path,
+                        &element,
+                        format!(
+                            "a meshopt fallback buffer of {} bytes exceeds the {MAX_DECLARED_BYTES}-byte limit",
+                            buffer.length()
+                        ),
+                    ));
+                }
                 vec![0u8; buffer.length()]
             }
             gltf::buffer::Source::Bin => gltf.blob.clone().ok_or_else(|| {
@@ -821,12 +850,12 @@ impl Loader<'_> {
                     Some(b)
                 }
                 (Some(b), _) => Some(b),
+                // This primitive's triangles then take the factor alone (no coordinates).
                 (None, Some(e)) if prim.get(&gltf::Semantic::TexCoords(e.tex_coord)).is_none() => {
                     self.scene.warnings.push(format!(
-                        "{element}: emissive texture left out (no TEXCOORD_{})",
+                        "{element}: emissive texture left out here (no TEXCOORD_{})",
                         e.tex_coord
                     ));
-                    self.scene.materials[material as usize].emissive_texture = None;
                     None
                 }
                 (None, e) => e,
@@ -1006,7 +1035,18 @@ impl Loader<'_> {
                     )
                 }
             }
-            None if acc.sparse().is_some() => Cow::Owned(vec![0u8; count * elem]),
+            None if acc.sparse().is_some() => {
+                let bytes = count
+                    .checked_mul(elem)
+                    .filter(|&n| n <= MAX_DECLARED_BYTES)
+                    .ok_or_else(|| {
+                        self.err(
+                            &element,
+                            format!("{count} elements without a bufferView exceed the {MAX_DECLARED_BYTES}-byte limit"),
+                        )
+                    })?;
+                Cow::Owned(vec![0u8; bytes])
+            }
             None => return Err(self.err(&element, "has no bufferView")),
         };
         let Some(sparse) = acc.sparse() else {
@@ -1097,15 +1137,16 @@ impl Loader<'_> {
                     ),
                 )
             })?;
-        let start = view.offset() + offset;
-        let end = if count == 0 {
-            Some(start)
-        } else {
-            (count - 1)
+        let start = view.offset().checked_add(offset);
+        let end = match (start, count) {
+            (None, _) => None,
+            (Some(s), 0) => Some(s),
+            (Some(s), _) => (count - 1)
                 .checked_mul(stride)
-                .and_then(|s| s.checked_add(start))
-                .and_then(|s| s.checked_add(elem))
+                .and_then(|k| k.checked_add(s))
+                .and_then(|k| k.checked_add(elem)),
         };
+        let start = start.unwrap_or(usize::MAX);
         match end {
             Some(end) if end <= view_end => Ok(&buffer[start.min(end)..end]),
             _ => Err(self.err(

@@ -288,8 +288,8 @@ fn array_and_bvh_identical_on_a_long_row_of_equal_triangles() {
 }
 
 /// The BVH path shades whole packets at once (`cpu::packet_shade`), the array path one ray at a
-/// time (`shading`): every light kind, and triangles whose normals cancel (the scalar fallback
-/// inside the packet), must give the same bits.
+/// time (`shading`): every light kind, emission, and triangles whose normals cancel (the scalar
+/// fallback inside the packet), must give the same bits.
 #[test]
 fn packet_shading_equals_scalar_shading_for_every_light_kind() {
     use eyerays::scene::{Light, LightKind};
@@ -314,10 +314,13 @@ fn packet_shading_equals_scalar_shading_for_every_light_kind() {
                 outer: 0.7,
             },
         },
+        Light::directional(Vec3::new(0.3, -1.0, 0.4), Vec3::new(0.5, 0.4, 0.3)),
     ];
     for t in scene.triangles.iter_mut().take(6) {
         t.normals = [Vec3::ZERO; 3];
     }
+    // An emissive material too (the sum starts from L_e on both paths).
+    scene.materials[0].emissive = [0.3, 0.1, 0.05];
     array_equals_bvh(&scene, 96, 64);
 }
 

@@ -252,14 +252,22 @@ fn emissive_factor_strength_and_texture_load_from_gltf() {
     std::fs::write(&p, v.to_string()).unwrap();
     let s = Scene::load(&p).unwrap();
     assert_eq!(s.materials[0].emissive, [3.0, 1.5, 0.0]);
-    // An emissive texture on a primitive without texture coordinates is left out, with a
-    // warning; the factor stays.
+    // An emissive texture on a primitive without texture coordinates is left out there, with
+    // a warning; the factor stays (and an image no triangle can sample is still decoded only
+    // if present: here it is missing, so the texture must not be read).
     v["textures"] = json!([{"source": 0}]);
     v["images"] = json!([{"uri": "missing.png"}]);
     v["materials"][0]["emissiveTexture"] = json!({"index": 0});
     std::fs::write(&p, v.to_string()).unwrap();
+    let e = Scene::load(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("missing.png") && e.contains("emission of material"),
+        "{e}"
+    );
+    std::fs::write(tmp.path("missing.png"), tiny_png()).unwrap();
     let s = Scene::load(&p).unwrap();
-    assert!(s.materials[0].emissive_texture.is_none() && s.images.is_empty());
+    assert!(s.triangles.iter().all(|t| t.uvs.is_none()));
+    assert_eq!(s.images.len(), 1);
     assert!(
         s.warnings
             .iter()
@@ -322,4 +330,13 @@ fn corrupt_meshopt_data_is_an_error_naming_the_view() {
         e.contains("bufferViews[1]") && e.contains("outside buffers[0]"),
         "{e}"
     );
+}
+
+/// A 1 × 1 white PNG.
+fn tiny_png() -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]))
+        .write_to(&mut out, image::ImageFormat::Png)
+        .unwrap();
+    out.into_inner()
 }

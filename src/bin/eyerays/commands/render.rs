@@ -126,7 +126,13 @@ fn parse_tile(s: &str) -> std::result::Result<(u32, u32), String> {
 }
 
 /// What identifies this render in an EXR's attributes (tiles of one render share it).
-fn identity(args: &RenderArgs, scene: &Scene, camera: &Camera, engine: &str) -> Result<Identity> {
+fn identity(
+    args: &RenderArgs,
+    scene: &Scene,
+    camera: &Camera,
+    engine: &str,
+    device: Option<String>,
+) -> Result<Identity> {
     let file = match &args.scene.scene {
         Some(p) => {
             let bytes = std::fs::read(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
@@ -151,6 +157,8 @@ fn identity(args: &RenderArgs, scene: &Scene, camera: &Camera, engine: &str) -> 
         .with("size", format!("{}x{}", args.size.0, args.size.1))
         .with("spp", args.spp)
         .with("engine", engine)
+        // Devices may round differently: Vulkan tiles join only with the same device's.
+        .with("device", device.unwrap_or_else(|| "-".into()))
         .with("accel", args.accel.name())
         .with("lights", lights.join("; "))
         .with("background", format!("{:?}", scene.background.to_array()))
@@ -263,7 +271,10 @@ pub fn run(args: RenderArgs) -> Result<()> {
         (false, true) => "vulkan",
         (false, false) => "cpu",
     };
-    let id = identity(&args, &scene, &camera, engine_name)?;
+    let device = gpu
+        .as_ref()
+        .map(|g| format!("{} ({})", g.device_info().name, g.device_info().driver));
+    let id = identity(&args, &scene, &camera, engine_name, device)?;
     if let (true, Some(o)) = (args.farm.skip_existing, &output) {
         if let Ok(t) = eyerays::tiles::read_exr(o) {
             if t.identity == id && t.region == settings.region() && t.frame == (width, height) {
