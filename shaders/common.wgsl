@@ -58,7 +58,7 @@ struct GpuMaterial {
     emissive_uv_row0: vec3<f32>,
     emissive_sampler_bits: u32,
     emissive_uv_row1: vec3<f32>,
-    _pad: u32,
+    flags: u32,
 }
 
 struct GpuLight {
@@ -172,6 +172,12 @@ fn load_material(i: u32) -> GpuMaterial {
     );
 }
 
+// False when culling hides triangle `tri` from a ray along `dir` (its back faces the ray).
+fn faces(tri: GpuTriangle, dir: vec3<f32>) -> bool {
+    let m = load_material(tri.material);
+    return (m.flags & MATERIAL_CULL_BACK) == 0u || dot(cross(tri.v1 - tri.v0, tri.v2 - tri.v0), dir) < 0.0;
+}
+
 fn load_light(i: u32) -> GpuLight {
     let r0 = row_texel(light_rows, i, LIGHT_ROWS, 0u);
     let r1 = row_texel(light_rows, i, LIGHT_ROWS, 1u);
@@ -190,6 +196,7 @@ const CUT_SHORT: u32 = 0xfffffffeu;
 const LIGHT_HARD_SPOT: u32 = 1u;
 const LIGHT_SMOOTH_SPOT: u32 = 2u;
 const LIGHT_DIRECTIONAL: u32 = 3u;
+const MATERIAL_CULL_BACK: u32 = 1u;
 const MAX_DEPTH: u32 = 64u;
 const ALPHA_MASK: u32 = 1u;
 

@@ -147,11 +147,11 @@ struct Closest {
 // `best` is a value, not a pointer, so that a packet tests one fetch against each of its rays.
 // With no hit yet, best is (F32_MAX, INVALID_INDEX): any hit is at most F32_MAX away and every
 // scene index is below INVALID_INDEX, so the comparison needs no separate "found" flag.
-fn tested(r: ShearedRay, tri: GpuTriangle, slot: u32, best: Closest, lo_t: f32, lo_prim: u32, check_alpha: bool) -> Closest {
+fn tested(r: ShearedRay, dir: vec3<f32>, tri: GpuTriangle, slot: u32, best: Closest, lo_t: f32, lo_prim: u32, check_alpha: bool) -> Closest {
     let h = intersect_triangle(r, tri.v0, tri.v1, tri.v2, best.t);
     let after = h.t > lo_t || (h.t == lo_t && tri.prim > lo_prim);
     if h.hit && after && (h.t < best.t || (h.t == best.t && tri.prim < best.prim)) {
-        if !check_alpha || !ALPHA_CUTOUTS || alpha_passes(tri, h.bary) {
+        if !check_alpha || !ALPHA_CUTOUTS || (faces(tri, dir) && alpha_passes(tri, h.bary)) {
             return Closest(h.t, tri.prim, slot);
         }
     }

@@ -100,7 +100,7 @@ fn packet_slab(p: ptr<function, Packet>, bmin: vec3<f32>, bmax: vec3<f32>) -> f3
 }
 
 fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Closest {
-    return tested(q.r, tri, slot, q.best, q.lo_t, q.lo_prim, check_alpha);
+    return tested(q.r, q.dir, tri, slot, q.best, q.lo_t, q.lo_prim, check_alpha);
 }
 
 fn packet_test(p: ptr<function, Packet>, slot: u32, check_alpha: bool) {
@@ -318,7 +318,7 @@ fn settle(q: PacketRay) -> PacketRay {
         var passes = true;
         if ALPHA_CUTOUTS && h.found {
             color = base_color(tri, h.bary);
-            passes = color_passes(tri, color);
+            passes = color_passes(tri, color) && faces(tri, q.dir);
         }
         if passes {
             r.result = h;

@@ -143,9 +143,14 @@ pub struct GpuMaterial {
     pub emissive_uv_row0: [f32; 3],
     pub emissive_sampler_bits: u32,
     pub emissive_uv_row1: [f32; 3],
-    pub _pad: u32,
+    /// [`MATERIAL_CULL_BACK`] when the back of this material's triangles is invisible.
+    pub flags: u32,
 }
 const _: () = assert!(std::mem::size_of::<GpuMaterial>() == 112);
+
+/// [`GpuMaterial::flags`]: a single-sided material rendered with back-face culling; a ray that
+/// meets its triangles from behind (dot(geometric normal, direction) ≥ 0) goes on.
+pub const MATERIAL_CULL_BACK: u32 = 1;
 
 /// Light kinds as stored in [`GpuLight::kind`].
 pub const LIGHT_POINT: u32 = 0;

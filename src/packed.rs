@@ -113,7 +113,9 @@ impl PackedScene {
     #[inline]
     pub fn closest_hit(&self, ray: &Ray, accel: Accel) -> Option<Hit> {
         self.geometry()
-            .closest_hit(ray, accel, &|t: &GpuTriangle, b| self.alpha_passes(t, b))
+            .closest_hit(ray, accel, &|t: &GpuTriangle, b| {
+                self.surface_passes(t, b, ray.dir)
+            })
     }
 
     /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`.
@@ -130,6 +132,34 @@ impl PackedScene {
         let m = &self.materials[tri.material as usize];
         let uv = (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize]);
         texture::emission(&self.textures, m, uv, b)
+    }
+
+    /// The same packed `scene` with back-face culling: triangles of its single-sided
+    /// materials (glTF `doubleSided` false) are invisible from behind.
+    pub fn with_backface_culling(mut self, scene: &Scene) -> PackedScene {
+        for (m, sm) in self.materials.iter_mut().zip(&scene.materials) {
+            if !sm.double_sided {
+                m.flags |= layout::MATERIAL_CULL_BACK;
+            }
+        }
+        self
+    }
+
+    /// False when culling hides `tri` from a ray along `dir` (its back faces the ray).
+    #[inline]
+    pub fn faces(&self, tri: &GpuTriangle, dir: Vec3) -> bool {
+        let m = &self.materials[tri.material as usize];
+        if m.flags & layout::MATERIAL_CULL_BACK == 0 {
+            return true;
+        }
+        let (v0, v1, v2) = (Vec3::from(tri.v0), Vec3::from(tri.v1), Vec3::from(tri.v2));
+        (v1 - v0).cross(v2 - v0).dot(dir) < 0.0
+    }
+
+    /// Whether a hit on `tri` at `b` along `dir` counts: not culled, not cut out.
+    #[inline]
+    pub fn surface_passes(&self, tri: &GpuTriangle, b: [f32; 3], dir: Vec3) -> bool {
+        self.faces(tri, dir) && self.alpha_passes(tri, b)
     }
 
     /// False when an alpha-masked material is cut out at this point: the ray passes through.
@@ -149,7 +179,8 @@ impl PackedScene {
     /// texture (whose texels' alpha may). Without, no ray passes through any surface.
     pub fn may_cut_out(&self) -> bool {
         self.materials.iter().any(|m| {
-            m.alpha_mode == ALPHA_MASK
+            m.flags & layout::MATERIAL_CULL_BACK != 0
+                || m.alpha_mode == ALPHA_MASK
                 // Not `<`: a NaN cutoff fails the test too.
                 && (m.base_color[3].partial_cmp(&m.alpha_cutoff).is_none_or(|o| o.is_lt())
                     || m.texture != INVALID_INDEX)
@@ -235,7 +266,7 @@ fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
         emissive_uv_row0: e[0],
         emissive_sampler_bits,
         emissive_uv_row1: e[1],
-        _pad: 0,
+        flags: 0,
     }
 }
 

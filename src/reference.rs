@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use crate::accel::{walk, Visit};
 use crate::camera::Camera;
 use crate::image::RadianceImage;
-use crate::layout::{GpuTriangle, ALPHA_MASK, INVALID_INDEX};
+use crate::layout::{GpuTriangle, ALPHA_MASK, INVALID_INDEX, MATERIAL_CULL_BACK};
 use crate::lights::LightModel;
 use crate::packed::PackedScene;
 
@@ -35,6 +35,8 @@ pub struct Reference {
 
 struct Sheared {
     o: DVec3,
+    /// The direction, for back-face culling.
+    d: DVec3,
     k: [usize; 3],
     s: DVec3,
 }
@@ -59,6 +61,7 @@ fn shear(o: DVec3, d: DVec3) -> Sheared {
     }
     Sheared {
         o,
+        d,
         k: [kx, ky, kz],
         s: DVec3::new(d[kx] / d[kz], d[ky] / d[kz], 1.0 / d[kz]),
     }
@@ -97,7 +100,7 @@ fn consider(geom: &PackedScene, r: &Sheared, slot: usize, best: &mut Option<Hit6
     let tri = &geom.triangles[slot];
     let t_max = best.map_or(f64::MAX, |b| b.t);
     if let Some((t, bary)) = intersect(r, tri, t_max) {
-        if better((t, tri.prim), best) && alpha_passes(geom, tri, bary) {
+        if better((t, tri.prim), best) && faces(geom, tri, r.d) && alpha_passes(geom, tri, bary) {
             *best = Some(Hit64 {
                 t,
                 prim: tri.prim,
@@ -238,6 +241,15 @@ fn emission(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec3 {
     }
     let uv = uv_at(geom, tri, b, &m.emissive_uv_row0, &m.emissive_uv_row1);
     factor * sample(geom, m.emissive_texture, m.emissive_sampler_bits, uv).truncate()
+}
+
+/// False when culling hides `tri` from a ray along `d` (its back faces the ray), in f64.
+fn faces(geom: &PackedScene, tri: &GpuTriangle, d: DVec3) -> bool {
+    if geom.materials[tri.material as usize].flags & MATERIAL_CULL_BACK == 0 {
+        return true;
+    }
+    let v = |p: [f32; 3]| DVec3::from(p.map(f64::from));
+    (v(tri.v1) - v(tri.v0)).cross(v(tri.v2) - v(tri.v0)).dot(d) < 0.0
 }
 
 fn alpha_passes(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> bool {

@@ -42,6 +42,8 @@ struct Lanes {
     best_prim: [u32; N],
     best_slot: [u32; N],
     bary: [[f32; N]; 3],
+    /// Each lane's ray direction, for back-face culling.
+    dir: [[f32; 3]; N],
 }
 
 /// Closest hits of `rays` (at most [`N`]); identical to [`PackedScene::closest_hit`] (either accel).
@@ -82,11 +84,13 @@ pub fn closest_hits(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
         best_prim: [u32::MAX; N],
         best_slot: [0; N],
         bary: [[0.0; N]; 3],
+        dir: [[0.0; 3]; N],
     };
     for i in 0..N {
         // Unused lanes repeat ray 0; their results are dropped.
         let k = if i < rays.len() { i } else { 0 };
         let inv = safe_inverse(rays[k].dir);
+        l.dir[i] = rays[k].dir.to_array();
         l.inv[0][i] = inv.x;
         l.inv[1][i] = inv.y;
         l.inv[2][i] = inv.z;
@@ -248,15 +252,18 @@ fn triangle_lanes(
     mask: &[bool; N],
 ) {
     let tri = &geom.triangles[slot];
-    if geom.materials[tri.material as usize].alpha_mode == crate::layout::ALPHA_MASK {
+    let m = &geom.materials[tri.material as usize];
+    if m.alpha_mode == crate::layout::ALPHA_MASK || m.flags & crate::layout::MATERIAL_CULL_BACK != 0
+    {
         triangle_lanes_impl::<true>(geom, l, sheared, slot, mask);
     } else {
         triangle_lanes_impl::<false>(geom, l, sheared, slot, mask);
     }
 }
 
-/// With `MASKED`, a lane's improving hit is committed only if the alpha mask keeps it (the
-/// texture is read for those lanes alone); without, commits are branch-free selects.
+/// With `MASKED`, a lane's improving hit is committed only if the alpha mask and back-face
+/// culling keep it (the texture is read for those lanes alone); without, commits are
+/// branch-free selects.
 #[inline(always)]
 fn triangle_lanes_impl<const MASKED: bool>(
     geom: &PackedScene,
@@ -321,7 +328,7 @@ fn triangle_lanes_impl<const MASKED: bool>(
     if MASKED {
         for i in (0..N).filter(|&i| improves[i]) {
             let bary = [cand[1][i], cand[2][i], cand[3][i]];
-            if geom.alpha_passes(tri, bary) {
+            if geom.surface_passes(tri, bary, glam::Vec3::from(l.dir[i])) {
                 l.best_t[i] = cand[0][i];
                 l.best_prim[i] = prim;
                 l.best_slot[i] = slot as u32;
@@ -354,7 +361,8 @@ fn scalar_lane(geom: &PackedScene, l: &mut Lanes, s: &ShearedRay, slot: usize, i
         bary: [l.bary[0][i], l.bary[1][i], l.bary[2][i]],
     });
     let mut t_max = l.best_t[i];
-    let alpha = |t: &crate::layout::GpuTriangle, b| geom.alpha_passes(t, b);
+    let dir = glam::Vec3::from(l.dir[i]);
+    let alpha = |t: &crate::layout::GpuTriangle, b| geom.surface_passes(t, b, dir);
     crate::accel::test_triangle(
         s,
         &geom.triangles[slot],

@@ -25,7 +25,7 @@ fn wgsl_structs_match_rust_structs() {
         rust_layout!(GpuRay { origin, _pad0, dir, _pad1 }),
         rust_layout!(GpuImage { offset, width, height, _pad }),
         rust_layout!(GpuShading { n0, _pad0, n1, _pad1, n2, _pad2 }),
-        rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, sampler_bits, uv_row0, uv_row1, emissive, emissive_texture, emissive_uv_row0, emissive_sampler_bits, emissive_uv_row1, _pad }),
+        rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, sampler_bits, uv_row0, uv_row1, emissive, emissive_texture, emissive_uv_row0, emissive_sampler_bits, emissive_uv_row1, flags }),
         rust_layout!(GpuLight { position, kind, power, cos_outer, direction, cos_inner }),
         rust_layout!(Params { eye, width, forward, height, right, tan_half, true_up, aspect, background, tri_count, tile_x, tile_y, tile_w, tile_h, light_count, spp_side, row_step, sample, out_x, out_y, out_w, ortho_half_height }),
     ];
@@ -105,6 +105,7 @@ fn wgsl_constants_match_rust_constants() {
         ("LIGHT_HARD_SPOT", layout::LIGHT_HARD_SPOT),
         ("LIGHT_SMOOTH_SPOT", layout::LIGHT_SMOOTH_SPOT),
         ("LIGHT_DIRECTIONAL", layout::LIGHT_DIRECTIONAL),
+        ("MATERIAL_CULL_BACK", layout::MATERIAL_CULL_BACK),
         ("ALPHA_MASK", layout::ALPHA_MASK),
         ("MAX_DEPTH", eyerays::accel::bvh::MAX_DEPTH as u32),
         ("WRAP_CLAMP", eyerays::texture::WRAP_CLAMP),

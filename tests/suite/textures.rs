@@ -862,3 +862,72 @@ fn emission_adds_factor_times_texture_on_every_engine() {
         }
     }
 }
+
+/// Back-face culling: a single-sided quad seen from behind lets the ray through to what lies
+/// beyond it, on every engine; a double-sided one stays visible from both sides; without
+/// culling every triangle is two-sided.
+#[test]
+fn backface_culling_hides_single_sided_backs_on_every_engine() {
+    let mut s = common::scene_from(&[]);
+    // A: z = 0, facing +z, single-sided (material 0). B: z = 1, facing −z, double-sided (1).
+    let mut b: Vec<Triangle> = quad(1.0, 1, false).to_vec();
+    for t in &mut b {
+        t.positions.swap(1, 2);
+        t.normals = [-Vec3::Z; 3];
+    }
+    s.triangles = quad(0.0, 0, false).into_iter().chain(b).collect();
+    s.materials = vec![
+        Material::default(),
+        Material {
+            double_sided: true,
+            ..Material::default()
+        },
+    ];
+    let (a_ids, b_ids) = ([0u32, 1], [2u32, 3]);
+    let from_behind = Camera::new(Vec3::new(0.0, 0.0, -3.0), Vec3::ZERO, Vec3::Y, 10.0);
+    let from_front = Camera::new(
+        Vec3::new(0.0, 0.0, 4.0),
+        Vec3::new(0.0, 0.0, 1.0),
+        Vec3::Y,
+        10.0,
+    );
+    let mut gpu = common::gpu();
+    for (cull, cam, want, what) in [
+        (false, &from_behind, a_ids, "two-sided: A's back"),
+        (true, &from_behind, b_ids, "culled: through A to B"),
+        (true, &from_front, b_ids, "double-sided B from behind"),
+    ] {
+        let mut geom = PackedScene::new(&s, BvhPreset::Fast);
+        if cull {
+            geom = geom.with_backface_culling(&s);
+        }
+        assert_eq!(geom.may_cut_out(), cull);
+        let f = cam.frame(4, 4);
+        let mut images = Vec::new();
+        for accel in [Accel::Array, Accel::Bvh] {
+            let cpu = eyerays::cpu::hit_ids(&geom, &f, accel, 1);
+            assert!(
+                cpu.iter().all(|id| want.contains(id)),
+                "{what}, cpu {accel:?}: {cpu:?}"
+            );
+            gpu.set_scene(&geom).unwrap();
+            let g = gpu
+                .render(&RenderSettings::new(4, 4, 1, accel), cam)
+                .unwrap();
+            assert_eq!(g.hit_ids, cpu, "{what}, vulkan {accel:?}");
+            let mut rt = RayTracer::new();
+            rt.set_geometry(geom.clone());
+            let img = rt
+                .render(&RenderSettings::new(4, 4, 2, accel), cam, None)
+                .unwrap();
+            let r = eyerays::reference::render(&geom, cam, 4, 4, 1, 1);
+            assert_eq!(r.hit_ids, cpu, "{what}, reference");
+            images.push(img);
+        }
+        // The array path shades ray by ray, the BVH path in packets (culling in the lanes).
+        assert!(
+            images[0] == images[1],
+            "{what}: packet and scalar images differ"
+        );
+    }
+}

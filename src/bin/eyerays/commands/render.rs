@@ -60,6 +60,10 @@ pub struct RenderArgs {
     /// Tone curve of 8-bit outputs.
     #[arg(long, value_enum, default_value = "clamp")]
     tonemap: ToneMapArg,
+    /// Cull back faces of single-sided materials (glTF doubleSided false): rays pass through
+    /// them from behind. Default: every triangle is two-sided.
+    #[arg(long)]
+    cull_backfaces: bool,
     #[command(flatten)]
     farm: FarmArgs,
     /// Rendering engine.
@@ -160,6 +164,7 @@ fn identity(
         // Devices may round differently: Vulkan tiles join only with the same device's.
         .with("device", device.unwrap_or_else(|| "-".into()))
         .with("accel", args.accel.name())
+        .with("cull_backfaces", args.cull_backfaces)
         .with("lights", lights.join("; "))
         .with("background", format!("{:?}", scene.background.to_array()))
         .with(
@@ -286,13 +291,16 @@ pub fn run(args: RenderArgs) -> Result<()> {
             }
         }
     }
-    let geom = PackedScene::new(
+    let mut geom = PackedScene::new(
         &scene,
         BvhBuild {
             preset: args.bvh_preset,
             max_leaf: args.bvh_max_leaf,
         },
     );
+    if args.cull_backfaces {
+        geom = geom.with_backface_culling(&scene);
+    }
     let build_seconds = geom.build_seconds;
     let scene_bytes = SceneBytes::of(&geom);
     let mut fig = EngineFigures::default();
