@@ -26,7 +26,11 @@ wait_for() { # job ids...
   exit 1
 }
 same_as_single() { # dir
-  "$B" diff "$T/single.exr" "$1/frame-0000.exr" | tee /dev/stderr | grep -q " 0 of 16000 pixels differ"
+  # Printed to stderr by a redirect (opening /dev/stderr would truncate a log file).
+  local d
+  d=$("$B" diff "$T/single.exr" "$1/frame-0000.exr")
+  echo "$d" >&2
+  grep -q " 0 of 16000 pixels differ" <<<"$d"
   cmp "$T/single.png" "$1/frame-0000.png"
 }
 
