@@ -40,11 +40,6 @@ impl OutputFormat {
                 ),
             })
     }
-
-    /// Whether the format stores linear radiance (else sRGB-encoded 8-bit).
-    pub fn is_linear(self) -> bool {
-        self == OutputFormat::Exr
-    }
 }
 
 /// The curve that maps exposed linear radiance to [0, 1] before sRGB encoding (8-bit outputs).
@@ -177,8 +172,7 @@ impl RadianceImage {
     ///
     /// [`save`]: RadianceImage::save
     pub fn read(path: &Path) -> Result<RadianceImage> {
-        let format = OutputFormat::from_path(path)?;
-        if format == OutputFormat::Exr {
+        if OutputFormat::from_path(path)? == OutputFormat::Exr {
             // Its data window's pixels (the whole frame unless it is a tile).
             return Ok(crate::tiles::read_exr(path)?.image);
         }
@@ -187,19 +181,12 @@ impl RadianceImage {
             message: format!("cannot read image: {e}"),
         })?;
         let rgb = img.to_rgb32f();
-        let decode = |c: f32| {
-            if format.is_linear() {
-                c
-            } else {
-                srgb_to_linear(c)
-            }
-        };
         Ok(RadianceImage {
             width: rgb.width(),
             height: rgb.height(),
             pixels: rgb
                 .pixels()
-                .map(|p| Vec3::new(decode(p.0[0]), decode(p.0[1]), decode(p.0[2])))
+                .map(|p| Vec3::from(p.0.map(srgb_to_linear)))
                 .collect(),
         })
     }

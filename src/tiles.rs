@@ -67,12 +67,14 @@ pub fn fnv1a64(bytes: &[u8]) -> String {
 }
 
 /// EXR text is Latin-1 bytes: other characters become `?`.
-fn text(s: &str) -> Text {
-    let latin: String = s
-        .chars()
+fn latin1(s: &str) -> String {
+    s.chars()
         .map(|c| if (c as u32) < 256 { c } else { '?' })
-        .collect();
-    Text::new_or_none(&latin).unwrap_or_else(|| Text::new_or_panic("?"))
+        .collect()
+}
+
+fn text(s: &str) -> Text {
+    Text::new_or_none(latin1(s)).unwrap_or_else(|| Text::new_or_panic("?"))
 }
 
 /// Writes `image`, the pixels of `region` of a `frame`-sized render, as an EXR tile (atomically:
@@ -111,7 +113,7 @@ pub fn write_exr(
         let lines: Vec<String> = identity
             .0
             .iter()
-            .map(|(k, v)| format!("{k}: {}", v.replace('\n', " ")))
+            .map(|(k, v)| format!("{k}: {v}"))
             .collect();
         attributes.other.insert(
             text(ATTRIBUTE),

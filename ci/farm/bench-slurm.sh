@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Wall time of one 3840×2160 Crytek Sponza frame as 1, 4 and 16 tiles through the one-node
 # Slurm cluster (each task given both cores: one task at a time), beside a plain render of the
-# same frame, and each task's own wall time (from a timing wrapper), for the per-task overhead
-# and the projection to K machines in docs/benchmarks.md. As root; needs target/release/eyerays.
+# same frame, each task's own wall time (from a timing wrapper) and the merge's, for the
+# per-task overhead and the projection to K machines in docs/benchmarks.md. As root; needs target/release/eyerays.
 #   ci/farm/bench-slurm.sh [SIZE] [TILE_COUNTS...]   (default 3840x2160 1 4 16)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -36,5 +36,10 @@ for n in "${counts[@]}"; do
   "$B" diff "$T/plain.exr" "$T/out-$n/frame-0000.exr" | grep -q " 0 of .* pixels differ"
   tasks=$(awk '{printf "%.2f ", $1 - $2}' "$T/tasks-$tiles")
   echo "$n tiles: submit to merged frame $wall s; task wall times (s): $tasks"
+  for ext in exr png; do
+    s=$(date +%s.%N)
+    "$B" merge "$T/out-$n"/frame-0000/tile-*.exr -o "$T/remerge.$ext" 2>/dev/null
+    echo "$n tiles: eyerays merge to .$ext alone $(echo "$(date +%s.%N) - $s" | bc) s"
+  done
 done
 bash ci/farm/cluster.sh stop

@@ -411,6 +411,31 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
                 "the view's range is outside buffers[{target}]"
             )));
         }
+        use meshopt::ffi;
+        type Decoder =
+            unsafe extern "C" fn(*mut std::ffi::c_void, usize, usize, *const u8, usize) -> i32;
+        type Filter = unsafe extern "C" fn(*mut std::ffi::c_void, usize, usize);
+        let decoder: Decoder = match mode {
+            "ATTRIBUTES" if stride % 4 == 0 => ffi::meshopt_decodeVertexBuffer,
+            "TRIANGLES" if stride == 2 || stride == 4 => ffi::meshopt_decodeIndexBuffer,
+            "INDICES" if stride == 2 || stride == 4 => ffi::meshopt_decodeIndexSequence,
+            _ => {
+                return Err(err(format!(
+                    "mode '{mode}' with byteStride {stride} is not valid"
+                )))
+            }
+        };
+        let filter: Option<Filter> = match (filter, stride) {
+            ("NONE", _) => None,
+            ("OCTAHEDRAL", 4 | 8) => Some(ffi::meshopt_decodeFilterOct),
+            ("QUATERNION", 8) => Some(ffi::meshopt_decodeFilterQuat),
+            ("EXPONENTIAL", _) if stride % 4 == 0 => Some(ffi::meshopt_decodeFilterExp),
+            _ => {
+                return Err(err(format!(
+                    "filter '{filter}' with byteStride {stride} is not valid"
+                )))
+            }
+        };
         // Four-byte words: the decoders and filters write u16, u32 and i16 values in place.
         let mut words = vec![0u32; size.div_ceil(4)];
         let out_ptr = words.as_mut_ptr().cast::<std::ffi::c_void>();
@@ -418,63 +443,16 @@ fn decode_meshopt(root: &gltf::json::Root, buffers: &mut [Vec<u8>], path: &Path)
         // meshoptimizer writes (stride ≤ 256, a multiple of 4 for vertices, 2 or 4 for
         // indices, and count a multiple of 3 for triangles, which its decoder asserts); `src`
         // is a live slice of its stated length. The decoders check the encoded data and return
-        // non-zero for malformed input.
-        let rc = unsafe {
-            match mode {
-                "ATTRIBUTES" if stride % 4 == 0 => meshopt::ffi::meshopt_decodeVertexBuffer(
-                    out_ptr,
-                    count,
-                    stride,
-                    src.as_ptr(),
-                    src.len(),
-                ),
-                "TRIANGLES" if stride == 2 || stride == 4 => {
-                    meshopt::ffi::meshopt_decodeIndexBuffer(
-                        out_ptr,
-                        count,
-                        stride,
-                        src.as_ptr(),
-                        src.len(),
-                    )
-                }
-                "INDICES" if stride == 2 || stride == 4 => {
-                    meshopt::ffi::meshopt_decodeIndexSequence(
-                        out_ptr,
-                        count,
-                        stride,
-                        src.as_ptr(),
-                        src.len(),
-                    )
-                }
-                _ => {
-                    return Err(err(format!(
-                        "mode '{mode}' with byteStride {stride} is not valid"
-                    )))
-                }
-            }
-        };
+        // non-zero for malformed input; the filters rewrite the decoded bytes in place.
+        let rc = unsafe { decoder(out_ptr, count, stride, src.as_ptr(), src.len()) };
         if rc != 0 {
             return Err(err(format!(
                 "the {mode} data do not decode (meshoptimizer error {rc})"
             )));
         }
-        // SAFETY: as above; each filter rewrites the count × stride bytes in place.
-        unsafe {
-            match (filter, stride) {
-                ("NONE", _) => {}
-                ("OCTAHEDRAL", 4 | 8) => {
-                    meshopt::ffi::meshopt_decodeFilterOct(out_ptr, count, stride)
-                }
-                ("QUATERNION", 8) => meshopt::ffi::meshopt_decodeFilterQuat(out_ptr, count, stride),
-                ("EXPONENTIAL", _) if stride % 4 == 0 => {
-                    meshopt::ffi::meshopt_decodeFilterExp(out_ptr, count, stride)
-                }
-                _ => {
-                    return Err(err(format!(
-                        "filter '{filter}' with byteStride {stride} is not valid"
-                    )))
-                }
-            }
+        if let Some(f) = filter {
+            // SAFETY: as above.
+            unsafe { f(out_ptr, count, stride) };
         }
         let out: &[u8] = &bytemuck::cast_slice(&words)[..size];
         buffers[target][start..start + size].copy_from_slice(out);
@@ -624,53 +602,51 @@ fn material(m: gltf::Material) -> Material {
 
 /// A texture reference of a material: image, sampler, coordinate set and transform.
 fn texture_ref(info: gltf::texture::Info) -> Option<TextureRef> {
-    {
-        let tex = info.texture();
-        let image = texture_image(&tex)?;
-        let smp = tex.sampler();
-        let wrap = |w: gltf::texture::WrappingMode| match w {
-            gltf::texture::WrappingMode::ClampToEdge => Wrap::ClampToEdge,
-            gltf::texture::WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
-            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
-        };
-        use gltf::texture::{MagFilter, MinFilter};
-        let filter = match (smp.mag_filter(), smp.min_filter()) {
-            (Some(MagFilter::Nearest), _) => Filter::Nearest,
-            (Some(MagFilter::Linear), _) => Filter::Linear,
+    let tex = info.texture();
+    let image = texture_image(&tex)?;
+    let smp = tex.sampler();
+    let wrap = |w: gltf::texture::WrappingMode| match w {
+        gltf::texture::WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+        gltf::texture::WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+        gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+    };
+    use gltf::texture::{MagFilter, MinFilter};
+    let filter = match (smp.mag_filter(), smp.min_filter()) {
+        (Some(MagFilter::Nearest), _) => Filter::Nearest,
+        (Some(MagFilter::Linear), _) => Filter::Linear,
+        (
+            None,
+            Some(
+                MinFilter::Nearest
+                | MinFilter::NearestMipmapNearest
+                | MinFilter::NearestMipmapLinear,
+            ),
+        ) => Filter::Nearest,
+        _ => Filter::Linear,
+    };
+    let (tex_coord, transform) = match info.texture_transform() {
+        Some(t) => {
+            let [ox, oy] = t.offset();
+            let [sx, sy] = t.scale();
+            let (sin, cos) = t.rotation().sin_cos();
             (
-                None,
-                Some(
-                    MinFilter::Nearest
-                    | MinFilter::NearestMipmapNearest
-                    | MinFilter::NearestMipmapLinear,
-                ),
-            ) => Filter::Nearest,
-            _ => Filter::Linear,
-        };
-        let (tex_coord, transform) = match info.texture_transform() {
-            Some(t) => {
-                let [ox, oy] = t.offset();
-                let [sx, sy] = t.scale();
-                let (sin, cos) = t.rotation().sin_cos();
-                (
-                    t.tex_coord().unwrap_or(info.tex_coord()),
-                    // KHR_texture_transform: T · R · S.
-                    [[sx * cos, sy * sin, ox], [-sx * sin, sy * cos, oy]],
-                )
-            }
-            None => (info.tex_coord(), super::IDENTITY_UV_TRANSFORM),
-        };
-        Some(TextureRef {
-            image,
-            sampler: Sampler {
-                wrap_s: wrap(smp.wrap_s()),
-                wrap_t: wrap(smp.wrap_t()),
-                filter,
-            },
-            tex_coord,
-            transform,
-        })
-    }
+                t.tex_coord().unwrap_or(info.tex_coord()),
+                // KHR_texture_transform: T · R · S.
+                [[sx * cos, sy * sin, ox], [-sx * sin, sy * cos, oy]],
+            )
+        }
+        None => (info.tex_coord(), super::IDENTITY_UV_TRANSFORM),
+    };
+    Some(TextureRef {
+        image,
+        sampler: Sampler {
+            wrap_s: wrap(smp.wrap_s()),
+            wrap_t: wrap(smp.wrap_t()),
+            filter,
+        },
+        tex_coord,
+        transform,
+    })
 }
 
 struct Loader<'a> {

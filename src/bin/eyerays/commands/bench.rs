@@ -75,12 +75,6 @@ struct OneSceneArgs {
     gpu: GpuArgs,
 }
 
-/// The median of `v` (sorted in place; NaN sorts last, never panics).
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.matrix {
         Some(BenchCommand::Matrix(m)) => super::matrix::run(m),
@@ -112,7 +106,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         geom = Some(g);
     }
     let geom = geom.expect("at least one build");
-    let build_seconds = median(&mut builds);
+    let build_seconds = Spread::of(&builds).expect("repeats ≥ 1").median;
     let triangles = scene.triangles.len();
     let nodes = geom.nodes.len();
     let mut rt = RayTracer::with_preset(args.bvh_preset);
@@ -187,7 +181,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         }
         for (k, (settings, image)) in all_settings.iter().zip(images).enumerate() {
             let t = threads[k];
-            let mut times = all_times[k].clone();
+            let times = &all_times[k];
             let settings = *settings;
             let image = image.expect("repeats >= 1");
             // Check sampled pixels against the other closest-hit query (exact equality).
@@ -210,9 +204,8 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             }
             let nonfinite = image.non_finite_count();
             let ok = mismatches == 0 && nonfinite == 0;
-            let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
-            let tmax = times.iter().cloned().fold(0.0, f64::max);
-            let med = median(&mut times);
+            let spread = Spread::of(times).expect("repeats ≥ 1, finite times");
+            let (med, tmin, tmax) = (spread.median, spread.min, spread.max);
             let rays = settings.pixel_count() as f64 * settings.spp as f64;
             let tests = if accel == Accel::Array {
                 rays * triangles as f64 / med
@@ -226,11 +219,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
                     build_seconds,
                     upload_seconds: None,
                     compile_seconds: None,
-                    render_seconds: Spread {
-                        median: med,
-                        min: tmin,
-                        max: tmax,
-                    },
+                    render_seconds: spread,
                     gpu_seconds: None,
                     rays_per_second: ok.then_some(rays / med),
                     check: BenchCheck {
@@ -304,16 +293,15 @@ fn paired_ratio(
     num: &[f64],
     den: &[f64],
 ) -> BenchRatio {
-    let mut ratios: Vec<f64> = num.iter().zip(den).map(|(a, b)| a / b).collect();
-    let min = ratios.iter().cloned().fold(f64::INFINITY, f64::min);
-    let max = ratios.iter().cloned().fold(0.0, f64::max);
+    let ratios: Vec<f64> = num.iter().zip(den).map(|(a, b)| a / b).collect();
+    let s = Spread::of(&ratios).expect("one ratio per repeat, of finite times");
     BenchRatio {
         ratio,
         accel: accel.name(),
         threads,
-        median: median(&mut ratios),
-        min,
-        max,
+        median: s.median,
+        min: s.min,
+        max: s.max,
         pairs: ratios.len(),
     }
 }
@@ -460,10 +448,8 @@ impl GpuBench {
             eyerays::metrics::compare(&r.image, Some((&r.hit_ids, &run.ref_ids)), &run.reference);
         let (same, rel_rmse, nonfinite) = (1.0 - e.hit_mismatch, e.rel_rmse, e.non_finite);
         let ok = same >= 0.9999 && rel_rmse <= 1e-5 && nonfinite == 0;
-        let mut times = run.times.clone();
-        let tmin = times.iter().cloned().fold(f64::INFINITY, f64::min);
-        let tmax = times.iter().cloned().fold(0.0, f64::max);
-        let med = median(&mut times);
+        let spread = Spread::of(&run.times).expect("repeats ≥ 1, finite times");
+        let (med, tmin, tmax) = (spread.median, spread.min, spread.max);
         let gpu_seconds = Spread::of(&run.gpu_times);
         let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
         if args.json {
@@ -479,11 +465,7 @@ impl GpuBench {
                 build_seconds,
                 upload_seconds: Some(self.upload.upload_seconds),
                 compile_seconds: Some(compile),
-                render_seconds: Spread {
-                    median: med,
-                    min: tmin,
-                    max: tmax,
-                },
+                render_seconds: spread,
                 gpu_seconds,
                 rays_per_second: ok.then_some(rays / med),
                 check: BenchCheck {

@@ -10,7 +10,7 @@ use anyhow::{bail, Context, Result};
 
 use crate::args::{default_threads, GpuArgs, LoadArgs};
 use crate::plot::{self, Point};
-use crate::report::peak_memory_bytes;
+use crate::report::{peak_memory_bytes, Spread};
 use eyerays::accel::bvh::BvhPreset;
 use eyerays::cpu::RayTracer;
 use eyerays::gpu::GpuEngine;
@@ -98,9 +98,35 @@ struct ErrorPoint {
     pareto: bool,
 }
 
-fn stats(mut v: Vec<f64>) -> (f64, f64, f64) {
-    v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[0], v[v.len() - 1])
+/// matrix.csv's columns: the scalar fields of [`Row`] by their JSON names (empty where a row
+/// has no figure), so the CSV and matrix.json cannot drift apart.
+const CSV_COLUMNS: [&str; 20] = [
+    "scene",
+    "width",
+    "height",
+    "engine",
+    "accel",
+    "threads",
+    "load_s",
+    "build_s",
+    "upload_s",
+    "render_s",
+    "render_min_s",
+    "render_max_s",
+    "time_to_image_s",
+    "mrays_per_s",
+    "peak_rss_mib",
+    "rel_rmse",
+    "max_abs",
+    "hit_mismatch",
+    "non_finite",
+    "check",
+];
+
+/// (median, min, max) of repeated timings (at least one, all finite).
+fn stats(v: Vec<f64>) -> (f64, f64, f64) {
+    let s = Spread::of(&v).expect("repeats ≥ 1, finite times");
+    (s.median, s.min, s.max)
 }
 
 fn timed<T>(repeats: usize, mut f: impl FnMut() -> Result<T>) -> Result<(Vec<f64>, T)> {
@@ -419,54 +445,15 @@ fn write_outputs(
         o.out.join("matrix.json"),
         serde_json::to_string_pretty(&serde_json::json!({"rows": rows, "speed_error": points}))?,
     )?;
-    /// One line of matrix.csv: a row's scalar columns (empty: not measured).
-    #[derive(serde::Serialize)]
-    struct CsvRow<'a> {
-        scene: &'a str,
-        width: u32,
-        height: u32,
-        engine: &'a str,
-        accel: &'a str,
-        threads: Option<usize>,
-        load_s: f64,
-        build_s: f64,
-        upload_s: Option<f64>,
-        render_s: f64,
-        render_min_s: f64,
-        render_max_s: f64,
-        time_to_image_s: f64,
-        mrays_per_s: f64,
-        peak_rss_mib: Option<f64>,
-        rel_rmse: f64,
-        max_abs: f64,
-        hit_mismatch: f64,
-        non_finite: usize,
-        check: &'a str,
-    }
     let mut csv = csv::Writer::from_writer(Vec::new());
+    csv.write_record(CSV_COLUMNS)?;
     for r in rows {
-        csv.serialize(CsvRow {
-            scene: &r.scene,
-            width: r.width,
-            height: r.height,
-            engine: &r.engine,
-            accel: r.accel,
-            threads: r.threads,
-            load_s: r.load_s,
-            build_s: r.build_s,
-            upload_s: r.upload_s,
-            render_s: r.render_s,
-            render_min_s: r.render_min_s,
-            render_max_s: r.render_max_s,
-            time_to_image_s: r.time_to_image_s,
-            mrays_per_s: r.mrays_per_s,
-            peak_rss_mib: r.peak_rss_mib,
-            rel_rmse: r.rel_rmse,
-            max_abs: r.max_abs,
-            hit_mismatch: r.hit_mismatch,
-            non_finite: r.non_finite,
-            check: &r.check,
-        })?;
+        let v = serde_json::to_value(r)?;
+        csv.write_record(CSV_COLUMNS.map(|c| match &v[c] {
+            serde_json::Value::Null => String::new(),
+            serde_json::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        }))?;
     }
     let csv = csv
         .into_inner()

@@ -271,7 +271,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     if args.pixel.is_some() && gpu.is_some() {
         bail!("--pixel traces on the CPU engine only; use --engine cpu");
     }
-    let engine_name = match (args.reference, gpu.is_some()) {
+    let engine = match (args.reference, gpu.is_some()) {
         (true, _) => "reference-f64",
         (false, true) => "vulkan",
         (false, false) => "cpu",
@@ -279,7 +279,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let device = gpu
         .as_ref()
         .map(|g| format!("{} ({})", g.device_info().name, g.device_info().driver));
-    let id = identity(&args, &scene, &camera, engine_name, device)?;
+    let id = identity(&args, &scene, &camera, engine, device)?;
     if let (true, Some(o)) = (args.farm.skip_existing, &output) {
         if let Ok(t) = eyerays::tiles::read_exr(o) {
             if t.identity == id && t.region == settings.region() && t.frame == (width, height) {
@@ -306,12 +306,11 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let mut fig = EngineFigures::default();
     let t1;
     let image: RadianceImage;
-    let engine = if args.reference {
+    if args.reference {
         t1 = Instant::now();
         let r =
             eyerays::reference::render(&geom, &camera, width, height, settings.spp_side(), threads);
         image = r.image;
-        "reference-f64"
     } else if let Some(g) = gpu.as_mut() {
         let up = g.set_scene(&geom)?;
         fig.compile_seconds = Some(g.prepare(settings.accel)?);
@@ -330,7 +329,6 @@ pub fn run(args: RenderArgs) -> Result<()> {
         for m in &msgs {
             eprintln!("eyerays: validation: {m}");
         }
-        "vulkan"
     } else {
         let mut rt = RayTracer::with_preset(args.bvh_preset);
         rt.set_geometry(geom);
@@ -347,8 +345,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             bar.finish();
             img
         };
-        "cpu"
-    };
+    }
     let render_seconds = t1.elapsed().as_secs_f64();
     let pixels = if args.pixel.is_some() {
         1
