@@ -32,6 +32,9 @@ pub enum Error {
     /// A render request that cannot be satisfied (bad size, pixel outside the image, …).
     #[error("{0}")]
     Invalid(String),
+    /// The render was cancelled before it finished.
+    #[error("render cancelled")]
+    Cancelled,
     /// The Vulkan engine failed (no library, no device, a limit exceeded, a Vulkan error).
     #[error("vulkan: {0}")]
     Gpu(String),

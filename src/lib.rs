@@ -32,5 +32,7 @@ pub mod settings;
 pub mod shading;
 pub mod texture;
 pub mod tiles;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 
 pub use error::{Error, Result};

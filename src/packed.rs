@@ -145,6 +145,12 @@ impl PackedScene {
         self
     }
 
+    /// Replaces the lights and the background (the geometry and BVH stay).
+    pub fn relight(&mut self, lights: &[crate::scene::Light], background: Vec3) {
+        self.lights = lights.iter().map(crate::lights::pack_light).collect();
+        self.background = background;
+    }
+
     /// False when culling hides `tri` from a ray along `dir` (its back faces the ray).
     #[inline]
     pub fn faces(&self, tri: &GpuTriangle, dir: Vec3) -> bool {

@@ -7,6 +7,7 @@
 pub mod packet;
 mod packet_shade;
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use glam::Vec3;
@@ -18,7 +19,7 @@ use crate::camera::{Camera, CameraFrame, Ray};
 use crate::error::{Error, Result};
 use crate::image::RadianceImage;
 use crate::packed::PackedScene;
-use crate::scene::Scene;
+use crate::scene::{Light, LightKind, Scene};
 use crate::settings::{Accel, RenderSettings};
 use crate::shading::{self, SurfacePoint};
 
@@ -37,6 +38,64 @@ pub struct PixelTrace {
     /// One term per light, in scene order.
     pub light_terms: Vec<Vec3>,
     pub radiance: Vec3,
+}
+
+impl PixelTrace {
+    /// The trace as text, one step a line (what `eyerays render --pixel` prints and the viewer
+    /// shows); `lights` are the lights the render used, in scene order.
+    pub fn describe(&self, lights: &[Light]) -> String {
+        let mut o = String::new();
+        // Writing to a String cannot fail.
+        let _ = self.write_to(&mut o, lights);
+        o
+    }
+
+    fn write_to(&self, o: &mut String, lights: &[Light]) -> std::fmt::Result {
+        use std::fmt::Write;
+        writeln!(o, "pixel ({}, {})", self.pixel.0, self.pixel.1)?;
+        writeln!(
+            o,
+            "  ray origin {:?} direction {:?}",
+            self.ray.origin.to_array(),
+            self.ray.dir.to_array()
+        )?;
+        match (&self.hit, &self.surface) {
+            (Some(h), Some(s)) => {
+                writeln!(
+                    o,
+                    "  hit t = {} triangle {} barycentrics [{}, {}, {}]",
+                    h.t, h.prim, h.bary[0], h.bary[1], h.bary[2]
+                )?;
+                writeln!(o, "  position {:?}", s.position.to_array())?;
+                writeln!(
+                    o,
+                    "  normal {:?} (facing the ray origin)",
+                    s.normal.to_array()
+                )?;
+                writeln!(o, "  reflectance k {:?}", s.albedo.to_array())?;
+                for (i, (term, l)) in self.light_terms.iter().zip(lights).enumerate() {
+                    match l.kind {
+                        LightKind::Directional { direction } => writeln!(
+                            o,
+                            "  light {i} directional along {:?} irradiance {:?}: {:?}",
+                            direction.to_array(),
+                            l.power.to_array(),
+                            term.to_array()
+                        )?,
+                        _ => writeln!(
+                            o,
+                            "  light {i} at {:?} power {:?}: {:?}",
+                            l.position.to_array(),
+                            l.power.to_array(),
+                            term.to_array()
+                        )?,
+                    }
+                }
+            }
+            _ => writeln!(o, "  miss: background")?,
+        }
+        writeln!(o, "  radiance {:?}", self.radiance.to_array())
+    }
 }
 
 /// The CPU ray caster. Give it a scene with [`RayTracer::set_scene`], then render.
@@ -108,17 +167,34 @@ impl RayTracer {
         pixel: Option<(u32, u32)>,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Result<RadianceImage> {
-        settings.validate()?;
-        camera.validate().map_err(Error::Invalid)?;
-        let geom = self.geom()?;
-        let frame = camera.frame(settings.width, settings.height);
         if let Some((x, y)) = pixel {
+            settings.validate()?;
+            camera.validate().map_err(Error::Invalid)?;
             check_pixel(settings, x, y)?;
+            let geom = self.geom()?;
+            let frame = camera.frame(settings.width, settings.height);
             let mut image = RadianceImage::new(settings.width, settings.height);
             let i = (y * settings.width + x) as usize;
             image.pixels[i] = trace_pixel(geom, &frame, settings.accel, settings.spp_side(), x, y);
             return Ok(image);
         }
+        self.render_cancellable(settings, camera, progress, &AtomicBool::new(false))
+    }
+
+    /// Renders the image (or its region), calling `progress(pixels_done)` after each band, and
+    /// stops with [`Error::Cancelled`] soon after `cancel` is set: the array loop looks at it
+    /// before each pixel, the BVH path before each 8×8 packet.
+    pub fn render_cancellable(
+        &self,
+        settings: &RenderSettings,
+        camera: &Camera,
+        progress: &(dyn Fn(u64) + Sync),
+        cancel: &AtomicBool,
+    ) -> Result<RadianceImage> {
+        settings.validate()?;
+        camera.validate().map_err(Error::Invalid)?;
+        let geom = self.geom()?;
+        let frame = camera.frame(settings.width, settings.height);
         // Bands of BAND rows of the region (the whole frame by default).
         let r = settings.region();
         let mut image = RadianceImage::new(r.width(), r.height());
@@ -127,13 +203,14 @@ impl RayTracer {
             let y0 = r.y0 + i as u32 * BAND;
             let y1 = (y0 + BAND).min(r.y1);
             let region = (r.x0, y0, r.x1, y1);
-            trace_region(
+            trace_region_until(
                 geom,
                 &frame,
                 settings.accel,
                 settings.spp_side(),
                 region,
                 out,
+                cancel,
             );
             progress(out.len() as u64);
         };
@@ -155,7 +232,21 @@ impl RayTracer {
                     .for_each(trace_band)
             });
         }
+        if cancel.load(Ordering::Relaxed) {
+            return Err(Error::Cancelled);
+        }
         Ok(image)
+    }
+
+    /// Replaces the lights and background of the prepared scene (the BVH stays): a headlight
+    /// that follows a moving camera, for example.
+    pub fn relight(&mut self, lights: &[Light], background: Vec3) -> Result<()> {
+        let geom = self
+            .geom
+            .as_mut()
+            .ok_or_else(|| Error::Invalid("no scene set on the ray tracer".into()))?;
+        geom.relight(lights, background);
+        Ok(())
     }
 
     /// A rayon pool of exactly `threads` threads, reused while the count stays the same.
@@ -238,13 +329,38 @@ pub fn trace_region(
     frame: &CameraFrame,
     accel: Accel,
     spp_side: u32,
+    region: (u32, u32, u32, u32),
+    out: &mut [Vec3],
+) {
+    trace_region_until(
+        geom,
+        frame,
+        accel,
+        spp_side,
+        region,
+        out,
+        &AtomicBool::new(false),
+    );
+}
+
+/// As [`trace_region`], leaving the rest of `out` untouched once `cancel` is set.
+fn trace_region_until(
+    geom: &PackedScene,
+    frame: &CameraFrame,
+    accel: Accel,
+    spp_side: u32,
     (x0, y0, x1, y1): (u32, u32, u32, u32),
     out: &mut [Vec3],
+    cancel: &AtomicBool,
 ) {
     let w = (x1 - x0) as usize;
     if accel == Accel::Array {
         for y in y0..y1 {
             for x in x0..x1 {
+                // One pixel of the array loop over a big scene takes milliseconds.
+                if cancel.load(Ordering::Relaxed) {
+                    return;
+                }
                 out[(y - y0) as usize * w + (x - x0) as usize] =
                     trace_pixel(geom, frame, accel, spp_side, x, y);
             }
@@ -259,6 +375,9 @@ pub fn trace_region(
     let mut sums = [Vec3::ZERO; packet::N];
     for py in (y0..y1).step_by(packet::PH as usize) {
         for px in (x0..x1).step_by(packet::PW as usize) {
+            if cancel.load(Ordering::Relaxed) {
+                return;
+            }
             pix.clear();
             for y in py..(py + packet::PH).min(y1) {
                 for x in px..(px + packet::PW).min(x1) {

@@ -304,8 +304,35 @@ impl GpuEngine {
         ))
     }
 
+    /// Replaces the uploaded scene's lights and background (the geometry stays on the device):
+    /// a headlight that follows a moving camera, for example.
+    pub fn relight(
+        &mut self,
+        lights: &[crate::scene::Light],
+        background: glam::Vec3,
+    ) -> Result<()> {
+        let packed: Vec<_> = lights.iter().map(crate::lights::pack_light).collect();
+        let scene = self
+            .scene
+            .as_mut()
+            .ok_or_else(|| Error::Invalid("no scene uploaded".into()))?;
+        scene.background = background;
+        scene.set_lights(&self.ctx, &packed)
+    }
+
     /// Renders the uploaded scene.
     pub fn render(&mut self, settings: &RenderSettings, camera: &Camera) -> Result<GpuRender> {
+        self.render_cancellable(settings, camera, &std::sync::atomic::AtomicBool::new(false))
+    }
+
+    /// As [`GpuEngine::render`], stopping with [`Error::Cancelled`] at the next submission
+    /// once `cancel` is set.
+    pub fn render_cancellable(
+        &mut self,
+        settings: &RenderSettings,
+        camera: &Camera,
+        cancel: &std::sync::atomic::AtomicBool,
+    ) -> Result<GpuRender> {
         settings.validate()?;
         camera.validate().map_err(Error::Invalid)?;
         let (tri_count, light_count, background) = {
@@ -390,6 +417,9 @@ impl GpuEngine {
                         sample,
                         ..p
                     };
+                    if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+                        return Err(Error::Cancelled);
+                    }
                     gpu_ns += dispatch(&self.ctx, self.timestamps.as_ref(), bound, &p, groups)?;
                     submissions += 1;
                 }

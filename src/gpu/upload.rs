@@ -61,11 +61,25 @@ fn row_array<'a, T: bytemuck::Pod>(
     records: &'a [T],
 ) -> (&'static str, &'a [u32], u32) {
     let size = std::mem::size_of::<T>();
-    assert!(size % 16 == 0, "records are whole 16-byte rows");
+    assert!(size.is_multiple_of(16), "records are whole 16-byte rows");
     (name, bytemuck::cast_slice(records), (size / 16) as u32)
 }
 
 impl SceneImages {
+    /// Replaces the uploaded lights by `lights` (a new row image; the rest stays).
+    pub fn set_lights(&mut self, ctx: &Context, lights: &[crate::layout::GpuLight]) -> Result<()> {
+        let (name, words, k) = row_array("light_rows", lights);
+        let image = RowImage::new(ctx, words, k, shader::row_image_width())?;
+        let slot = self
+            .images
+            .iter_mut()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| Error::Gpu("no light rows were uploaded".into()))?;
+        slot.1 = image;
+        self.light_count = lights.len() as u32;
+        Ok(())
+    }
+
     /// Checks `geom` (indices, triangle count, image sizes) and uploads it. Nothing is created
     /// when a check fails; what was created is freed when a later step fails.
     pub fn upload(

@@ -802,7 +802,7 @@ impl Loader<'_> {
                 None => (0..positions.len() as u32).collect(),
             };
             let tris = assemble(mode, &indices);
-            if mode == Mode::Triangles && indices.len() % 3 != 0 {
+            if mode == Mode::Triangles && !indices.len().is_multiple_of(3) {
                 self.scene.warnings.push(format!(
                     "{element}: {} trailing indices ignored (count not a multiple of 3)",
                     indices.len() % 3

@@ -193,6 +193,17 @@ impl Light {
     }
 }
 
+/// The lights a render from a camera at `eye` uses: `lights`, or for a scene without lights
+/// the [`Light::headlight`] at the eye (what `eyerays render` and the viewer add unless told
+/// not to).
+pub fn lights_or_headlight(lights: &[Light], eye: Vec3, scene_centre: Vec3) -> Vec<Light> {
+    if lights.is_empty() {
+        vec![Light::headlight(eye, scene_centre)]
+    } else {
+        lights.to_vec()
+    }
+}
+
 /// Loader options.
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {

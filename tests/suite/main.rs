@@ -14,3 +14,4 @@ mod reference;
 mod robustness;
 mod textures;
 mod tiles;
+mod viewer;

@@ -142,12 +142,12 @@ impl SceneArgs {
         let mut scene = self.load()?;
         let camera = self.camera(&scene)?;
         if scene.lights.is_empty() && !self.no_default_light {
-            let l = Light::headlight(camera.eye, scene.bounds().center());
+            scene.lights =
+                eyerays::scene::lights_or_headlight(&[], camera.eye, scene.bounds().center());
             eprintln!(
                 "eyerays: notice: the scene has no lights; added a headlight at the camera ({:.4e} W, white at the scene centre ≈ 1; --no-default-light keeps it dark)",
-                l.power.x
+                scene.lights[0].power.x
             );
-            scene.lights.push(l);
         }
         Ok((scene, camera))
     }

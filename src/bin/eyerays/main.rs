@@ -46,6 +46,8 @@ enum Command {
     Diff(commands::diff::DiffArgs),
     /// List Vulkan devices with the limits that matter to eyerays.
     Devices(commands::devices::DevicesArgs),
+    /// Open the interactive viewer: live preview, scenes, settings, Render, pixel trace.
+    View(commands::view::ViewArgs),
     /// Join the EXR tiles of one render (`render --tile` / `--region`) into its frame.
     Merge(commands::merge::MergeArgs),
 }
@@ -71,6 +73,7 @@ fn main() {
         Command::Devices(a) => commands::devices::run(a),
         Command::Diff(a) => commands::diff::run(a),
         Command::Merge(a) => commands::merge::run(a),
+        Command::View(a) => commands::view::run(a),
     };
     if let Err(e) = result {
         eprintln!("eyerays: error: {e:#}");

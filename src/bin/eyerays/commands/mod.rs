@@ -8,3 +8,4 @@ pub mod matrix;
 pub mod merge;
 pub mod render;
 pub mod stress;
+pub mod view;

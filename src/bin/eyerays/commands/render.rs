@@ -12,7 +12,7 @@ use eyerays::camera::Camera;
 use eyerays::cpu::RayTracer;
 use eyerays::image::{Display, OutputFormat, RadianceImage, ToneMap};
 use eyerays::packed::PackedScene;
-use eyerays::scene::{LightKind, Scene};
+use eyerays::scene::Scene;
 use eyerays::settings::{parse_size, Accel, Region, RenderSettings};
 use eyerays::tiles::{fnv1a64, Identity};
 
@@ -334,7 +334,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         rt.set_geometry(geom);
         if let Some((x, y)) = args.pixel {
             let trace = rt.debug_pixel(&settings, &camera, x, y)?;
-            print_trace(&trace, &scene);
+            print!("{}", trace.describe(&scene.lights));
         }
         t1 = Instant::now();
         image = if args.pixel.is_some() {
@@ -425,43 +425,4 @@ fn check_output_path(o: &Path) -> Result<()> {
         bail!("{}: output directory does not exist", o.display());
     }
     Ok(())
-}
-
-fn print_trace(t: &eyerays::cpu::PixelTrace, scene: &Scene) {
-    println!("pixel ({}, {})", t.pixel.0, t.pixel.1);
-    println!(
-        "  ray origin {:?} direction {:?}",
-        t.ray.origin.to_array(),
-        t.ray.dir.to_array()
-    );
-    match (&t.hit, &t.surface) {
-        (Some(h), Some(s)) => {
-            println!(
-                "  hit t = {} triangle {} barycentrics [{}, {}, {}]",
-                h.t, h.prim, h.bary[0], h.bary[1], h.bary[2]
-            );
-            println!("  position {:?}", s.position.to_array());
-            println!("  normal {:?} (facing the ray origin)", s.normal.to_array());
-            println!("  reflectance k {:?}", s.albedo.to_array());
-            for (i, term) in t.light_terms.iter().enumerate() {
-                let l = &scene.lights[i];
-                match l.kind {
-                    LightKind::Directional { direction } => println!(
-                        "  light {i} directional along {:?} irradiance {:?}: {:?}",
-                        direction.to_array(),
-                        l.power.to_array(),
-                        term.to_array()
-                    ),
-                    _ => println!(
-                        "  light {i} at {:?} power {:?}: {:?}",
-                        l.position.to_array(),
-                        l.power.to_array(),
-                        term.to_array()
-                    ),
-                }
-            }
-        }
-        _ => println!("  miss: background"),
-    }
-    println!("  radiance {:?}", t.radiance.to_array());
 }
