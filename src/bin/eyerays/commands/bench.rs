@@ -31,6 +31,9 @@ enum BenchCommand {
     /// The whole matrix (scenes × engines × accelerations × sizes, then speed against error and
     /// BVH presets); writes matrix.md/.csv/.json and SVG plots to --out.
     Matrix(super::matrix::MatrixArgs),
+    /// The viewer's preview loop without a window: frame time and camera-move latency.
+    #[cfg(feature = "viewer")]
+    Preview(super::preview::PreviewArgs),
 }
 
 /// One scene's timed renders.
@@ -78,6 +81,8 @@ struct OneSceneArgs {
 pub fn run(args: BenchArgs) -> Result<()> {
     match args.matrix {
         Some(BenchCommand::Matrix(m)) => super::matrix::run(m),
+        #[cfg(feature = "viewer")]
+        Some(BenchCommand::Preview(p)) => super::preview::run(p),
         None => run_one(args.one),
     }
 }
