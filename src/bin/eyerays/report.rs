@@ -87,6 +87,8 @@ pub struct RenderReport {
     /// Device time of the render from timestamps; null without them.
     pub gpu_seconds: Option<f64>,
     pub submissions: Option<u32>,
+    /// Encoding and writing the output file (part of time_to_image_seconds).
+    pub write_seconds: f64,
     pub time_to_image_seconds: f64,
     pub rays_per_second: f64,
     pub non_finite_pixels: usize,

@@ -353,6 +353,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         settings.pixel_count()
     };
     let rays_per_second = (settings.spp as u64 * pixels) as f64 / render_seconds.max(1e-12);
+    let t_write = Instant::now();
     if let Some(o) = &output {
         match OutputFormat::from_path(o)? {
             OutputFormat::Exr => {
@@ -361,6 +362,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             OutputFormat::Png => image.save_with(o, &display)?,
         }
     }
+    let write_seconds = t_write.elapsed().as_secs_f64();
     if args.json {
         print_json(&RenderReport {
             run: RunIdentity {
@@ -384,6 +386,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             render_seconds,
             gpu_seconds: fig.gpu_seconds,
             submissions: fig.submissions,
+            write_seconds,
             time_to_image_seconds: t0.elapsed().as_secs_f64(),
             rays_per_second,
             non_finite_pixels: image.non_finite_count(),
