@@ -23,7 +23,7 @@ use super::worker::{
 use super::ViewerOptions;
 use crate::camera::Camera;
 use crate::gpu::DeviceSelector;
-use crate::image::RadianceImage;
+use crate::image::{Display, RadianceImage, ToneMap};
 use crate::settings::{Accel, RenderSettings, NAMED_RESOLUTIONS};
 
 /// The camera counts as moving for this long after its last change: previews stay at the
@@ -94,6 +94,8 @@ pub struct ViewerApp {
     pub threads: usize,
     pub spp: u32,
     pub background: [f32; 3],
+    /// Exposure and tone curve of what the window shows and PNG saves.
+    pub display: Display,
     /// The Vulkan devices, or why there are none (`None` until the render thread has looked).
     pub devices: Option<Result<Vec<String>, String>>,
     device: usize,
@@ -110,6 +112,9 @@ pub struct ViewerApp {
     preview_done: VecDeque<Instant>,
     /// Mrays/s of the last preview frame.
     pub preview_mrays: f64,
+    /// The preview frame on screen, and the display its texture was made with.
+    preview_image: Option<RadianceImage>,
+    shown_display: Display,
 
     running: Option<Running>,
     pub result: Option<RenderResult>,
@@ -160,6 +165,7 @@ impl ViewerApp {
             threads,
             spp: 1,
             background: [0.0; 3],
+            display: Display::default(),
             devices: None,
             device: 0,
             render,
@@ -171,6 +177,8 @@ impl ViewerApp {
             preview_inflight: None,
             preview_done: VecDeque::new(),
             preview_mrays: 0.0,
+            preview_image: None,
+            shown_display: Display::default(),
             running: None,
             result: None,
             trace: None,
@@ -240,6 +248,7 @@ impl ViewerApp {
                 Some(s) if s.background == bg => None,
                 _ => Some(bg),
             },
+            display: self.display,
         }
     }
 
@@ -304,12 +313,13 @@ impl ViewerApp {
             .with("command", r.recipe.command_line(&path))
             .with("engine", &r.engine_label);
         let frame = (image.width, image.height);
+        let display = self.display;
         let (tx, rx) = channel();
         let wake = waker(&self.ctx_slot);
         let p = path.clone();
         spawn_named("eyerays-save", move || {
             let result = crate::image::OutputFormat::from_path(&p).and_then(|f| match f {
-                crate::image::OutputFormat::Png => image.save(&p),
+                crate::image::OutputFormat::Png => image.save_with(&p, &display),
                 crate::image::OutputFormat::Exr => crate::tiles::write_exr(
                     &p,
                     &image,
@@ -412,7 +422,8 @@ impl ViewerApp {
                 self.preview_mrays = f.image.pixels.len() as f64 / f.seconds.max(1e-9) / 1e6;
                 let now = Instant::now();
                 self.preview_done.push_back(now);
-                let image = color_image(&f.image);
+                let image = color_image(&f.image, &self.display);
+                self.preview_image = Some(f.image);
                 match &mut self.preview_texture {
                     Some(t) => t.set(image, TextureOptions::NEAREST),
                     None => {
@@ -420,6 +431,10 @@ impl ViewerApp {
                             Some(ctx.load_texture("preview", image, TextureOptions::NEAREST))
                     }
                 }
+            }
+            Err((eid, e)) if eid == id && e == worker::CANCELLED => {
+                // Cancelled for a render: asked for again on the next frame.
+                self.preview_inflight = None;
             }
             Err((eid, e)) if eid == id => {
                 self.preview_inflight = None;
@@ -437,8 +452,11 @@ impl ViewerApp {
         };
         match r {
             Ok(f) => {
-                let texture =
-                    ctx.load_texture("result", color_image(&f.image), TextureOptions::NEAREST);
+                let texture = ctx.load_texture(
+                    "result",
+                    color_image(&f.image, &self.display),
+                    TextureOptions::NEAREST,
+                );
                 self.result = Some(RenderResult {
                     image: Arc::new(f.image),
                     seconds: f.seconds,
@@ -452,7 +470,7 @@ impl ViewerApp {
                 self.trace = None;
                 self.error = None;
             }
-            Err((_, e)) if e == "cancelled" => self.status = "render cancelled".into(),
+            Err((_, e)) if e == worker::CANCELLED => self.status = "render cancelled".into(),
             Err((_, e)) => self.error = Some(e),
         }
     }
@@ -543,6 +561,7 @@ impl ViewerApp {
                 egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
             });
         egui::CentralPanel::default().show(ui, |ui| self.preview(ui));
+        self.refresh_display();
         self.result_window(&ctx);
 
         self.request_preview();
@@ -755,6 +774,36 @@ impl ViewerApp {
             ui.label("Background");
             ui.color_edit_button_rgb(&mut self.background);
         });
+        ui.add(
+            egui::Slider::new(&mut self.display.exposure, -8.0..=8.0)
+                .step_by(0.25)
+                .text("Exposure (EV)"),
+        );
+        egui::ComboBox::from_label("Tone curve")
+            .selected_text(tonemap_label(self.display.tonemap))
+            .show_ui(ui, |ui| {
+                for t in [ToneMap::Clamp, ToneMap::Reinhard, ToneMap::AcesFitted] {
+                    ui.selectable_value(&mut self.display.tonemap, t, tonemap_label(t));
+                }
+            });
+    }
+
+    /// Re-encodes the preview and result textures after an exposure or tone-curve change.
+    fn refresh_display(&mut self) {
+        if self.display == self.shown_display {
+            return;
+        }
+        self.shown_display = self.display;
+        if let (Some(t), Some(i)) = (&mut self.preview_texture, &self.preview_image) {
+            t.set(color_image(i, &self.display), TextureOptions::NEAREST);
+        }
+        if let Some(r) = &mut self.result {
+            r.texture.set(
+                color_image(&r.image, &self.display),
+                TextureOptions::NEAREST,
+            );
+            r.recipe.display = self.display;
+        }
     }
 
     /// Restarts the render thread on another Vulkan device and sends it the scene again.
@@ -986,12 +1035,20 @@ fn waker(slot: &Arc<Mutex<Option<egui::Context>>>) -> Arc<dyn Fn() + Send + Sync
     })
 }
 
-/// The image as the PNG would show it (8-bit sRGB, clamped).
-fn color_image(image: &RadianceImage) -> egui::ColorImage {
+/// The image as the PNG would show it (8-bit sRGB after `display`).
+fn color_image(image: &RadianceImage, display: &Display) -> egui::ColorImage {
     egui::ColorImage::from_rgb(
         [image.width as usize, image.height as usize],
-        &image.to_srgb8(),
+        &image.to_srgb8_with(display),
     )
+}
+
+fn tonemap_label(t: ToneMap) -> &'static str {
+    match t {
+        ToneMap::Clamp => "clamp",
+        ToneMap::Reinhard => "Reinhard",
+        ToneMap::AcesFitted => "ACES (fitted)",
+    }
 }
 
 fn thousands(n: u64) -> String {

@@ -8,6 +8,7 @@ use glam::Vec3;
 
 use super::navigation::ViewCamera;
 use super::worker::EngineChoice;
+use crate::image::{Display, ToneMap};
 use crate::settings::RenderSettings;
 
 /// Everything a result was rendered with.
@@ -20,6 +21,8 @@ pub struct RenderRecipe {
     pub engine: EngineChoice,
     /// The background, when it differs from the scene's own.
     pub background: Option<Vec3>,
+    /// Exposure and tone curve of the 8-bit image.
+    pub display: Display,
 }
 
 fn vec3(v: Vec3) -> String {
@@ -53,6 +56,14 @@ impl RenderRecipe {
         }
         if let Some(bg) = self.background {
             a.extend(["--background".into(), vec3(bg)]);
+        }
+        if self.display.exposure != 0.0 {
+            a.extend(["--exposure".into(), self.display.exposure.to_string()]);
+        }
+        match self.display.tonemap {
+            ToneMap::Clamp => {}
+            ToneMap::Reinhard => a.extend(["--tonemap".into(), "reinhard".into()]),
+            ToneMap::AcesFitted => a.extend(["--tonemap".into(), "aces".into()]),
         }
         a.extend(["-o".into(), output.display().to_string()]);
         a

@@ -226,10 +226,9 @@ impl RenderThread {
                             Work::Preview(j) => {
                                 let r = w.render(&j);
                                 *lock(&running) = None;
-                                // A cancelled preview is dropped without a word.
-                                if !matches!(&r, Err((_, e)) if e == CANCELLED) {
-                                    send(Reply::Preview(r));
-                                }
+                                // A cancelled preview is reported too (as the error
+                                // CANCELLED), so the UI asks again when nothing replaced it.
+                                send(Reply::Preview(r));
                             }
                         }
                     }
@@ -262,8 +261,12 @@ impl RenderThread {
         self.put(|s| s.preview = Some(job));
     }
 
-    /// Asks for a full render (cancel it with its job's `cancel` flag).
+    /// Asks for a full render (cancel it with its job's `cancel` flag). A preview in progress
+    /// is cancelled: the render goes first.
     pub fn render(&self, job: Job) {
+        if let Some(c) = lock(&self.running_preview).as_ref() {
+            c.store(true, Ordering::Relaxed);
+        }
         self.put(|s| s.final_render = Some(job));
     }
 
@@ -296,7 +299,8 @@ enum Work {
     Preview(Job),
 }
 
-const CANCELLED: &str = "cancelled";
+/// The error text of a cancelled job.
+pub const CANCELLED: &str = "cancelled";
 
 /// The engines and the scene they hold, on the render thread.
 struct Worker {

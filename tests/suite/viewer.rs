@@ -277,6 +277,11 @@ fn copy_as_command_reproduces_the_saved_png() {
     // A camera of its own, so the command has to carry it.
     h.state_mut().camera.orbit(25.0, -10.0);
     h.state_mut().camera.dolly(30.0);
+    // And a display of its own: the command carries --exposure and --tonemap.
+    h.state_mut().display = eyerays::image::Display {
+        exposure: 1.25,
+        tonemap: eyerays::image::ToneMap::Reinhard,
+    };
     render(&mut h);
     let saved = t.path("viewer.png");
     h.state_mut().save_path = saved.display().to_string();
@@ -287,6 +292,10 @@ fn copy_as_command_reproduces_the_saved_png() {
     h.step();
     let command = h.state().command.clone().expect("a command");
     assert!(command.starts_with("eyerays render "), "{command}");
+    assert!(
+        command.contains("--exposure 1.25 --tonemap reinhard"),
+        "{command}"
+    );
     let mut words = shlex::split(&command).unwrap();
     let n = words.len();
     words[n - 1] = t.path("cli.png").display().to_string();
@@ -555,12 +564,25 @@ fn real_window_shows_the_ray_cast_scene() {
             continue;
         }
         let img = image::load_from_memory(&shot.stdout).unwrap().to_rgb8();
-        // The preview is right of the controls; its corners are the black background.
-        let black: Vec<(u32, u32)> = img
-            .enumerate_pixels()
-            .filter(|(x, _, p)| *x > 320 && p.0 == [0, 0, 0])
-            .map(|(x, y, _)| (x, y))
-            .collect();
+        // The preview is right of the controls; its corners are the black background, in runs
+        // far longer than any black widget of the controls (the background swatch).
+        let mut black: Vec<(u32, u32)> = Vec::new();
+        for y in 0..img.height() {
+            let mut run = 0;
+            for x in 300..img.width() {
+                run = if img.get_pixel(x, y).0 == [0, 0, 0] {
+                    run + 1
+                } else {
+                    0
+                };
+                if run == 64 {
+                    black.push((x - 63, y));
+                }
+                if run >= 64 {
+                    black.push((x, y));
+                }
+            }
+        }
         if black.is_empty() {
             last = "no preview yet".into();
             continue;
