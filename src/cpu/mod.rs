@@ -182,8 +182,8 @@ impl RayTracer {
     }
 
     /// Renders the image (or its region), calling `progress(pixels_done)` after each band, and
-    /// stops with [`Error::Cancelled`] soon after `cancel` is set: the array loop looks at it
-    /// before each pixel, the BVH path before each 8×8 packet.
+    /// stops with [`Error::Cancelled`] soon after `cancel` is set (it is looked at before each
+    /// 8×8 packet).
     pub fn render_cancellable(
         &self,
         settings: &RenderSettings,
@@ -322,8 +322,8 @@ fn check_pixel(settings: &RenderSettings, x: u32, y: u32) -> Result<()> {
 }
 
 /// Traces pixels [x0, x1) × [y0, y1) into `out` (row-major, (x1−x0) wide) with k² stratified
-/// samples per pixel (`spp_side` = k). The BVH path traces 8×8 packets ([`packet`]), one
-/// packet per stratum; the array path is the scalar reference loop.
+/// samples per pixel (`spp_side` = k): 8×8 packets ([`packet`]), one packet per stratum, their
+/// closest hits by the BVH walk or by the exhaustive loop across the lanes.
 pub fn trace_region(
     geom: &PackedScene,
     frame: &CameraFrame,
@@ -354,19 +354,6 @@ fn trace_region_until(
     cancel: &AtomicBool,
 ) {
     let w = (x1 - x0) as usize;
-    if accel == Accel::Array {
-        for y in y0..y1 {
-            for x in x0..x1 {
-                // One pixel of the array loop over a big scene takes milliseconds.
-                if cancel.load(Ordering::Relaxed) {
-                    return;
-                }
-                out[(y - y0) as usize * w + (x - x0) as usize] =
-                    trace_pixel(geom, frame, accel, spp_side, x, y);
-            }
-        }
-        return;
-    }
     let k = spp_side.max(1);
     let mut rays = Vec::with_capacity(packet::N);
     let mut pix = Vec::with_capacity(packet::N);
@@ -391,7 +378,7 @@ fn trace_region_until(
                     rays.clear();
                     rays.extend(pix.iter().map(|&(x, y, _)| frame.ray_at(x, y, ox, oy)));
                     let hits = &mut hits[..rays.len()];
-                    packet::closest_hits(geom, &rays, hits);
+                    packet::closest_hits_with(geom, &rays, hits, accel);
                     let shaded = &mut shaded[..rays.len()];
                     packet_shade::shade(geom, &rays, hits, shaded);
                     for (s, sum) in shaded.iter().zip(sums.iter_mut()) {

@@ -17,6 +17,7 @@ use crate::accel::{safe_inverse, Hit, SLAB_FAR_SCALE};
 use crate::camera::Ray;
 use crate::layout::INVALID_INDEX;
 use crate::packed::PackedScene;
+use crate::settings::Accel;
 
 /// Packet width and height in pixels.
 pub const PW: u32 = 8;
@@ -48,6 +49,18 @@ struct Lanes {
 
 /// Closest hits of `rays` (at most [`N`]); identical to [`PackedScene::closest_hit`] (either accel).
 pub fn closest_hits(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
+    closest_hits_with(geom, rays, out, Accel::Bvh);
+}
+
+/// The exhaustive loop over every triangle, tested across the packet's lanes as the BVH's
+/// leaves are; identical to [`PackedScene::closest_hit`] with [`Accel::Array`] (the tie-break
+/// makes the order of the tests irrelevant).
+pub fn closest_hits_array(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
+    closest_hits_with(geom, rays, out, Accel::Array);
+}
+
+/// [`closest_hits`] or [`closest_hits_array`] by `accel`.
+pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>], accel: Accel) {
     assert!(rays.len() <= N && out.len() == rays.len());
     if rays.is_empty() {
         return;
@@ -63,8 +76,37 @@ pub fn closest_hits(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
         .iter()
         .all(|s| s.origin == s0.origin && (s.kx, s.ky, s.kz) == (s0.kx, s0.ky, s0.kz));
     if !coherent {
-        for (r, o) in rays.iter().zip(out.iter_mut()) {
-            *o = geom.closest_hit(r, crate::settings::Accel::Bvh);
+        // Split into groups of one origin and one shear permutation (a wide view's edge
+        // packets straddle the 45° between two dominant axes); small groups go one ray at a time.
+        let mut done = [false; N];
+        for first in 0..rays.len() {
+            if done[first] {
+                continue;
+            }
+            let key = &sheared[first];
+            let members: Vec<usize> = (first..rays.len())
+                .filter(|&i| {
+                    let s = &sheared[i];
+                    !done[i]
+                        && s.origin == key.origin
+                        && (s.kx, s.ky, s.kz) == (key.kx, key.ky, key.kz)
+                })
+                .collect();
+            if members.len() <= SPARSE_LANES {
+                for &i in &members {
+                    out[i] = geom.closest_hit(&rays[i], accel);
+                }
+            } else {
+                let group: Vec<Ray> = members.iter().map(|&i| rays[i]).collect();
+                let mut hits = vec![None; group.len()];
+                closest_hits_with(geom, &group, &mut hits, accel);
+                for (&i, h) in members.iter().zip(hits) {
+                    out[i] = h;
+                }
+            }
+            for &i in &members {
+                done[i] = true;
+            }
         }
         return;
     }
@@ -107,17 +149,17 @@ pub fn closest_hits(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
     {
         let simd = simd_level();
         if simd >= 2 {
-            // SAFETY: the CPU supports AVX-512F (checked above).
-            unsafe { traverse_avx512(geom, &mut l, sheared) };
+            // SAFETY: the CPU supports AVX-512F (checked by simd_level).
+            unsafe { walk_avx512(accel, geom, &mut l, sheared) };
         } else if simd == 1 {
-            // SAFETY: the CPU supports AVX2 (checked above).
-            unsafe { traverse_avx2(geom, &mut l, sheared) };
+            // SAFETY: the CPU supports AVX2 (checked by simd_level).
+            unsafe { walk_avx2(accel, geom, &mut l, sheared) };
         } else {
-            traverse(geom, &mut l, sheared);
+            walk(accel, geom, &mut l, sheared);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    traverse(geom, &mut l, sheared);
+    walk(accel, geom, &mut l, sheared);
     for (i, o) in out.iter_mut().enumerate() {
         *o = (l.best_prim[i] != u32::MAX).then(|| Hit {
             t: l.best_t[i],
@@ -162,14 +204,24 @@ pub(super) fn simd_level() -> u8 {
     have.min(SIMD_CAP.load(std::sync::atomic::Ordering::Relaxed))
 }
 
+/// The BVH walk or the array loop; both are `inline(always)`, so each caller below gets its
+/// own copy compiled with its vector extension.
+#[inline(always)]
+fn walk(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+    match accel {
+        Accel::Bvh => traverse(geom, l, sheared),
+        Accel::Array => every_triangle(geom, l, sheared),
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 /// The same code compiled for AVX-512F.
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
 #[target_feature(enable = "avx512f")]
-unsafe fn traverse_avx512(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
-    traverse(geom, l, sheared)
+unsafe fn walk_avx512(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+    walk(accel, geom, l, sheared)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -178,8 +230,58 @@ unsafe fn traverse_avx512(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedR
 /// # Safety
 /// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
-unsafe fn traverse_avx2(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
-    traverse(geom, l, sheared)
+unsafe fn walk_avx2(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+    walk(accel, geom, l, sheared)
+}
+
+/// The array loop for a packet: every triangle against every lane. Almost every triangle misses
+/// every lane, so a first pass computes only the edge functions and the full test runs where
+/// some lane is inside or on an edge (the only lanes the full test can commit or redo).
+#[inline(always)]
+fn every_triangle(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+    let all = [true; N];
+    for slot in 0..geom.triangles.len() {
+        if any_lane_inside(geom, l, slot) {
+            triangle_lanes(geom, l, sheared, slot, &all);
+        }
+    }
+}
+
+/// The triangle's vertices relative to the packet origin, permuted to the shear axes.
+#[inline(always)]
+fn sheared_vertices(l: &Lanes, tri: &crate::layout::GpuTriangle) -> [[f32; 3]; 3] {
+    let o = l.origin;
+    [tri.v0, tri.v1, tri.v2].map(|v| {
+        let p = Vec3::from(v) - o;
+        [p[l.kx], p[l.ky], p[l.kz]]
+    })
+}
+
+/// The edge functions u, v, w of lane `i` (Woop et al. 2013), as [`triangle_lanes_impl`]
+/// computes them.
+#[inline(always)]
+fn edge_functions(l: &Lanes, [a, b, c]: &[[f32; 3]; 3], i: usize) -> (f32, f32, f32) {
+    let (sx, sy) = (l.sx[i], l.sy[i]);
+    let ax = a[0] - sx * a[2];
+    let ay = a[1] - sy * a[2];
+    let bx = b[0] - sx * b[2];
+    let by = b[1] - sy * b[2];
+    let cx = c[0] - sx * c[2];
+    let cy = c[1] - sy * c[2];
+    (cx * by - cy * bx, ax * cy - ay * cx, bx * ay - by * ax)
+}
+
+/// Whether some lane is inside the triangle or on one of its edges (u, v, w not of mixed signs).
+#[inline(always)]
+fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
+    let v = sheared_vertices(l, &geom.triangles[slot]);
+    let mut inside = [false; N];
+    for (i, hit) in inside.iter_mut().enumerate() {
+        let (u, v, w) = edge_functions(l, &v, i);
+        *hit = !((u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0));
+    }
+    // A separate pass: an `any` inside the loop above would not vectorise.
+    inside.iter().fold(false, |a, &b| a | b)
 }
 
 /// True when no lane of the packet can enter the box, decided from the packet's extreme inverse
@@ -273,29 +375,15 @@ fn triangle_lanes_impl<const MASKED: bool>(
     mask: &[bool; N],
 ) {
     let tri = &geom.triangles[slot];
-    let o = l.origin;
-    let a = Vec3::from(tri.v0) - o;
-    let b = Vec3::from(tri.v1) - o;
-    let c = Vec3::from(tri.v2) - o;
-    let (kx, ky, kz) = (l.kx, l.ky, l.kz);
-    let (akx, aky, akz) = (a[kx], a[ky], a[kz]);
-    let (bkx, bky, bkz) = (b[kx], b[ky], b[kz]);
-    let (ckx, cky, ckz) = (c[kx], c[ky], c[kz]);
+    let verts = sheared_vertices(l, tri);
+    let (akz, bkz, ckz) = (verts[0][2], verts[1][2], verts[2][2]);
     let prim = tri.prim;
     let mut redo = [false; N];
     let mut improves = [false; N];
     let mut cand = [[0.0f32; N]; 4];
     for i in 0..N {
-        let (sx, sy, sz) = (l.sx[i], l.sy[i], l.sz[i]);
-        let ax = akx - sx * akz;
-        let ay = aky - sy * akz;
-        let bx = bkx - sx * bkz;
-        let by = bky - sy * bkz;
-        let cx = ckx - sx * ckz;
-        let cy = cky - sy * ckz;
-        let u = cx * by - cy * bx;
-        let v = ax * cy - ay * cx;
-        let w = bx * ay - by * ax;
+        let sz = l.sz[i];
+        let (u, v, w) = edge_functions(l, &verts, i);
         let zero = u == 0.0 || v == 0.0 || w == 0.0;
         redo[i] = zero && mask[i];
         let outside = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);

@@ -218,6 +218,26 @@ fn images_are_bit_identical_for_1_2_and_7_threads() {
 
 fn array_equals_bvh(scene: &Scene, w: u32, h: u32) {
     let cam = scene.camera(None).unwrap();
+    // Both accelerations render 8×8 packets, shaded by `cpu::packet_shade`; the scalar
+    // reference (the exhaustive loop one ray at a time, `shading`) must give the same bits.
+    let mut rt = RayTracer::new();
+    rt.set_scene(scene);
+    let packets = rt
+        .render(&RenderSettings::new(w, h, 2, Accel::Array), &cam, None)
+        .unwrap();
+    let frame = cam.frame(w, h);
+    let geom = rt.geometry().unwrap();
+    for y in 0..h {
+        for x in 0..w {
+            let scalar = eyerays::cpu::trace_pixel(geom, &frame, Accel::Array, 1, x, y);
+            assert_eq!(
+                packets.get(x, y),
+                scalar,
+                "{}: pixel ({x}, {y}): packet ≠ scalar",
+                scene.source.display()
+            );
+        }
+    }
     for preset in BvhPreset::ALL {
         let mut rt = RayTracer::with_preset(preset);
         rt.set_scene(scene);
@@ -287,7 +307,7 @@ fn array_and_bvh_identical_on_a_long_row_of_equal_triangles() {
     assert!(lit > 48, "the row is in view: {lit} lit pixels");
 }
 
-/// The BVH path shades whole packets at once (`cpu::packet_shade`), the array path one ray at a
+/// Renders shade whole packets at once (`cpu::packet_shade`), the scalar reference one ray at a
 /// time (`shading`): every light kind, emission, and triangles whose normals cancel (the scalar
 /// fallback inside the packet), must give the same bits.
 #[test]
@@ -402,9 +422,13 @@ fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
                 })
                 .collect();
             let mut out = vec![None; n];
+            let mut all = vec![None; n];
             eyerays::cpu::packet::closest_hits(&geom, &rays, &mut out);
-            for (r, h) in rays.iter().zip(&out) {
-                assert_eq!(*h, geom.closest_hit(r, Accel::Array));
+            eyerays::cpu::packet::closest_hits_array(&geom, &rays, &mut all);
+            for ((r, h), a) in rays.iter().zip(&out).zip(&all) {
+                let scalar = geom.closest_hit(r, Accel::Array);
+                assert_eq!(*h, scalar);
+                assert_eq!(*a, scalar);
             }
         }
     }

@@ -485,3 +485,42 @@ fn workgroup_size_changes_nothing_but_speed_and_is_checked_against_the_limit() {
     .to_string();
     assert!(err.contains("maxComputeWorkGroupInvocations"), "{err}");
 }
+
+/// `relight` swaps lights and background without a new upload or BVH, on both engines: the
+/// image equals that of a scene loaded with those lights; a set cancel flag stops a render.
+#[test]
+fn relight_equals_a_fresh_scene_and_cancel_stops_both_engines() {
+    let mut scene = Scene::cornell_box();
+    let settings = RenderSettings::new(64, 40, 2, Accel::Bvh);
+    let camera = scene.camera(None).unwrap();
+    let lights = vec![Light::point(camera.eye, Vec3::splat(40.0))];
+    let background = Vec3::new(0.1, 0.2, 0.3);
+
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    let mut gpu = common::gpu();
+    gpu.set_scene(rt.geometry().unwrap()).unwrap();
+    rt.relight(&lights, background).unwrap();
+    gpu.relight(&lights, background).unwrap();
+    let cpu_relit = rt.render(&settings, &camera, None).unwrap();
+    let gpu_relit = gpu.render(&settings, &camera).unwrap().image;
+
+    scene.lights = lights;
+    scene.background = background;
+    let mut fresh = RayTracer::new();
+    fresh.set_scene(&scene);
+    let expected = fresh.render(&settings, &camera, None).unwrap();
+    assert_eq!(cpu_relit.pixels, expected.pixels);
+    assert!(rel_rmse(&gpu_relit, &expected) < 1e-5);
+    assert!(expected.pixels.contains(&background), "some pixels miss");
+
+    let stop = std::sync::atomic::AtomicBool::new(true);
+    assert!(matches!(
+        rt.render_cancellable(&settings, &camera, &|_| {}, &stop),
+        Err(eyerays::Error::Cancelled)
+    ));
+    assert!(matches!(
+        gpu.render_cancellable(&settings, &camera, &stop),
+        Err(eyerays::Error::Cancelled)
+    ));
+}
