@@ -100,6 +100,16 @@ impl PackedScene {
         }
     }
 
+    /// As [`PackedScene::new`], moving the scene's decoded images into the texel array (each
+    /// freed once copied) instead of copying all of them: memory holds the texels about once,
+    /// not twice. `scene.images` is left empty.
+    pub fn new_taking_images(scene: &mut Scene, how: impl Into<BvhBuild>) -> PackedScene {
+        let images = std::mem::take(&mut scene.images);
+        let mut packed = PackedScene::new(scene, how);
+        packed.textures = Textures::from_images(images);
+        packed
+    }
+
     /// The triangles and BVH that closest-hit queries walk.
     #[inline]
     pub fn geometry(&self) -> Geometry<'_> {

@@ -19,12 +19,24 @@ pub struct Textures {
 impl Textures {
     /// Packs `images` (in material-index order) into one texel array.
     pub fn new(images: &[Image]) -> Textures {
+        Textures::pack(images.iter().collect())
+    }
+
+    /// As [`Textures::new`], taking the images: each one's texels are freed as soon as they are
+    /// copied into the one array.
+    pub fn from_images(images: Vec<Image>) -> Textures {
+        Textures::pack(images)
+    }
+
+    fn pack<B: std::borrow::Borrow<Image>>(images: Vec<B>) -> Textures {
         if images.is_empty() {
             return Textures::default();
         }
         let mut table = Vec::with_capacity(images.len());
-        let mut texels = Vec::with_capacity(images.iter().map(|i| i.texels.len()).sum());
+        let total = images.iter().map(|i| i.borrow().texels.len()).sum();
+        let mut texels = Vec::with_capacity(total);
         for img in images {
+            let img = img.borrow();
             table.push(GpuImage {
                 offset: texels.len() as u32,
                 width: img.width,

@@ -208,7 +208,7 @@ struct EngineFigures {
 
 pub fn run(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
-    let (scene, camera) = args.scene.load_lit()?;
+    let (mut scene, camera) = args.scene.load_lit()?;
     let camera = match (args.farm.turntable, args.farm.frame) {
         (Some(n), Some(k)) => turntable(camera, k, n)?,
         _ => camera,
@@ -291,8 +291,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
             }
         }
     }
-    let mut geom = PackedScene::new(
-        &scene,
+    let mut geom = PackedScene::new_taking_images(
+        &mut scene,
         BvhBuild {
             preset: args.bvh_preset,
             max_leaf: args.bvh_max_leaf,
