@@ -74,7 +74,9 @@ pub struct ViewerApp {
     pub catalog: Vec<SceneSource>,
     /// The scene on screen (the previous one stays while a new one loads or fails).
     pub scene: Option<SceneInfo>,
+    /// The sequence number of the last load asked for, and of the scene on screen.
     scene_seq: u64,
+    shown_seq: u64,
     loading: Option<(u64, SceneSource, bool)>,
     load_tx: Sender<(u64, Result<Prepared, String>)>,
     load_rx: Receiver<(u64, Result<Prepared, String>)>,
@@ -149,6 +151,7 @@ impl ViewerApp {
             catalog,
             scene: None,
             scene_seq: 0,
+            shown_seq: 0,
             loading: None,
             load_tx,
             load_rx,
@@ -378,6 +381,7 @@ impl ViewerApp {
                         n => format!("{n} warning(s): {}", p.info.warnings.join("; ")),
                     };
                     self.scene = Some(p.info.clone());
+                    self.shown_seq = seq;
                     self.render.set_scene(seq, p);
                     self.preview_have = None;
                     self.preview_inflight = None;
@@ -498,7 +502,7 @@ impl ViewerApp {
         }
         let moving = Instant::now() < self.moving_until;
         let key = PreviewKey {
-            scene: self.scene_seq_ready(),
+            scene: self.shown_seq,
             camera: self.camera,
             size: self.preview_size(moving),
             engine: self.engine,
@@ -520,14 +524,6 @@ impl ViewerApp {
         );
         self.render.preview(job);
         self.preview_inflight = Some((id, key));
-    }
-
-    /// The sequence number of the scene on screen (previews are keyed by it).
-    fn scene_seq_ready(&self) -> u64 {
-        match &self.loading {
-            Some((seq, _, _)) => seq - 1,
-            None => self.scene_seq,
-        }
     }
 
     fn camera_moved(&mut self) {
