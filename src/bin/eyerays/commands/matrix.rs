@@ -53,6 +53,9 @@ pub struct MatrixArgs {
     /// Leave the Vulkan engine out.
     #[arg(long)]
     no_vulkan: bool,
+    /// A line put first in matrix.md (ci/figures.sh: the commit, the machine and the date).
+    #[arg(long)]
+    stamp: Option<String>,
     #[command(flatten)]
     gpu: GpuArgs,
     #[command(flatten)]
@@ -409,7 +412,10 @@ fn write_outputs(
         }
     };
     let mut md = String::new();
-    let _ = writeln!(md, "Machine: {} CPU threads; Vulkan device: {}. Times are medians of {} runs after {} warm-up (min–max beside the render time). Every row was checked first: CPU images bit-identical to the single-thread BVH image, Vulkan within 0.01 % of pixels on another triangle and 1e-5 relative RMSE; a failed check is reported and not timed. Error columns compare with the f64 reference at the same size (1 sample per pixel).\n", default_threads(), device.unwrap_or("none"), o.repeats, o.warmup);
+    if let Some(s) = &o.stamp {
+        let _ = writeln!(md, "{s}\n");
+    }
+    let _ = writeln!(md, "Machine: {} CPU threads; Vulkan device: {}. Times are medians of {} runs after {} warm-up (min–max beside the render time). Every row was checked first: CPU images bit-identical to the single-thread BVH image, Vulkan within 0.01 % of pixels on another triangle and 1e-5 relative RMSE; a failed check is reported and not timed. Error columns compare with the f64 reference at the same size (1 sample per pixel). Peak RSS is the benchmark process's peak so far (all rows run in one process, so it only grows down the table), not one scene's.\n", default_threads(), device.unwrap_or("none"), o.repeats, o.warmup);
     let _ = writeln!(md, "| scene | size | engine | accel | load s (min–max) | build s (min–max) | upload s (min–max) | render s (min–max) | time to image s | Mrays/s | peak RSS MiB | rel. RMSE vs f64 | max abs | hit ≠ | NaN | check |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mm = |v: f64, (a, b): (f64, f64)| format!("{} ({}–{})", f(v), f(a), f(b));
     for r in rows {
