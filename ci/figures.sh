@@ -6,6 +6,7 @@
 #   docs/bench/preview.md      eyerays bench preview (the viewer's preview loop)
 #   docs/bench/embree.md       ci/bench-embree.sh (needs the peer's venv, see that script)
 #   docs/bench/bench.md        the eyerays bench / render runs docs/benchmarks.md cites
+#   docs/bench/stress.md       eyerays stress (docs/robustness.md)
 #   docs/bench/stamp.md        the stamp itself
 # Usage: ci/figures.sh [--no-embree]. Prose in docs/*.md cites these files' numbers.
 set -euo pipefail
@@ -55,6 +56,7 @@ f = lambda k: '–' if d.get(k) is None else f'{d[k]:.3f}'
 print(f\"| $s | $e | {f('load_seconds')} ({f('decode_seconds')}) | {f('build_seconds')} | {f('upload_seconds')} | {f('compile_seconds')} | {f('render_seconds')} | {f('write_seconds')} | {f('time_to_image_seconds')} | {(d.get('peak_memory_bytes') or 0) / 1e6:.0f} |\")"
   done; done
 } > docs/bench/bench.md
+{ echo "$stamp"; echo; "$B" stress; } > docs/bench/stress.md
 if [ "${1:-}" != --no-embree ]; then
   { echo "$stamp"; echo; echo '```'; bash ci/bench-embree.sh 5; echo '```'; } > docs/bench/embree.md
 fi
