@@ -255,19 +255,27 @@ impl RenderThread {
 
     /// Asks for a preview frame: replaces a waiting one and cancels the one in progress.
     pub fn preview(&self, job: Job) {
+        // Under the slots' lock, as the render thread takes a job and marks it running, so a
+        // preview taken just now is seen and cancelled.
+        self.put(|s| {
+            self.cancel_running_preview();
+            s.preview = Some(job);
+        });
+    }
+
+    fn cancel_running_preview(&self) {
         if let Some(c) = lock(&self.running_preview).as_ref() {
             c.store(true, Ordering::Relaxed);
         }
-        self.put(|s| s.preview = Some(job));
     }
 
     /// Asks for a full render (cancel it with its job's `cancel` flag). A preview in progress
     /// is cancelled: the render goes first.
     pub fn render(&self, job: Job) {
-        if let Some(c) = lock(&self.running_preview).as_ref() {
-            c.store(true, Ordering::Relaxed);
-        }
-        self.put(|s| s.final_render = Some(job));
+        self.put(|s| {
+            self.cancel_running_preview();
+            s.final_render = Some(job);
+        });
     }
 
     pub fn trace(&self, job: TraceJob) {
@@ -277,10 +285,8 @@ impl RenderThread {
 
 impl Drop for RenderThread {
     fn drop(&mut self) {
-        if let Some(c) = lock(&self.running_preview).as_ref() {
-            c.store(true, Ordering::Relaxed);
-        }
         self.put(|s| {
+            self.cancel_running_preview();
             s.quit = true;
             if let Some(j) = &s.final_render {
                 j.cancel.store(true, Ordering::Relaxed);
