@@ -221,10 +221,17 @@ impl RenderThread {
                                 w.set_scene(*p);
                                 send(Reply::SceneReady(seq));
                             }
-                            Work::Final(j) => send(Reply::Final(w.render(&j))),
-                            Work::Trace(t) => send(Reply::Trace(t.id, w.trace(&t))),
+                            Work::Final(j) => {
+                                let r = guarded(&mut w, j.id, |w| w.render(&j));
+                                send(Reply::Final(r));
+                            }
+                            Work::Trace(t) => {
+                                let r =
+                                    guarded(&mut w, t.id, |w| w.trace(&t).map_err(|e| (t.id, e)));
+                                send(Reply::Trace(t.id, r.map_err(|(_, e)| e)));
+                            }
                             Work::Preview(j) => {
-                                let r = w.render(&j);
+                                let r = guarded(&mut w, j.id, |w| w.render(&j));
                                 *lock(&running) = None;
                                 // A cancelled preview is reported too (as the error
                                 // CANCELLED), so the UI asks again when nothing replaced it.
@@ -294,6 +301,28 @@ impl Drop for RenderThread {
         });
         if let Some(h) = self.handle.take() {
             let _ = h.join();
+        }
+    }
+}
+
+/// Runs a job, turning a panic in it into that job's error (the window then shows it instead of
+/// waiting forever); the Vulkan engine, perhaps left half-way, is started afresh next time.
+fn guarded<T>(
+    w: &mut Worker,
+    id: u64,
+    job: impl FnOnce(&mut Worker) -> Result<T, (u64, String)>,
+) -> Result<T, (u64, String)> {
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job(w))) {
+        Ok(r) => r,
+        Err(p) => {
+            w.gpu = None;
+            w.gpu_has_scene = false;
+            let what = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic".into());
+            Err((id, format!("internal error in the render thread: {what}")))
         }
     }
 }
