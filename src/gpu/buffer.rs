@@ -50,6 +50,35 @@ impl Buffer {
         Ok(b)
     }
 
+    /// A host-visible source of a transfer, `len` bytes that `fill` writes in place in the
+    /// mapped memory (no intermediate copy); `fill` must write every byte.
+    pub fn new_staging_filled(
+        ctx: &Context,
+        len: usize,
+        fill: impl FnOnce(&mut [u8]),
+    ) -> Result<Buffer> {
+        let b = Buffer::new(
+            ctx,
+            len as u64,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            Residence::HostVisible,
+        )?;
+        if len == 0 {
+            return Ok(b);
+        }
+        // SAFETY: host-visible coherent memory of `len` bytes that nothing else uses; the slice
+        // lives only while it is mapped.
+        unsafe {
+            let p = ctx
+                .device
+                .map_memory(b.memory, 0, len as u64, vk::MemoryMapFlags::empty())
+                .map_err(vk_err("vkMapMemory"))?;
+            fill(std::slice::from_raw_parts_mut(p as *mut u8, len));
+            ctx.device.unmap_memory(b.memory);
+        }
+        Ok(b)
+    }
+
     fn new(
         ctx: &Context,
         size: u64,

@@ -70,17 +70,30 @@ impl RowImage {
             height,
             device: ctx.device.clone(),
         };
-        let mut padded = vec![[0u32; 4]; (width * height) as usize];
+        // Words per image row that records fill, and bytes per image row.
         let line = per_line * rows as usize * 4;
-        for (dst, src) in padded.chunks_mut(width as usize).zip(words.chunks(line)) {
-            bytemuck::cast_slice_mut::<_, u32>(dst)[..src.len()].copy_from_slice(src);
-        }
+        let row_bytes = width as usize * 16;
+        // Written straight into the staging memory, each image row its records then zeros.
+        let staging = Buffer::new_staging_filled(ctx, row_bytes * height as usize, |dst| {
+            let mut src = words.chunks(line);
+            for dst in dst.chunks_mut(row_bytes) {
+                let n = match src.next() {
+                    Some(s) => {
+                        let bytes: &[u8] = bytemuck::cast_slice(s);
+                        dst[..bytes.len()].copy_from_slice(bytes);
+                        bytes.len()
+                    }
+                    None => 0,
+                };
+                dst[n..].fill(0);
+            }
+        })?;
         // On failure `out`'s drop releases what was created (null handles are no-ops).
-        out.create(ctx, &padded)?;
+        out.create(ctx, staging)?;
         Ok(out)
     }
 
-    fn create(&mut self, ctx: &Context, texels: &[[u32; 4]]) -> Result<()> {
+    fn create(&mut self, ctx: &Context, staging: Buffer) -> Result<()> {
         let d = &ctx.device;
         let format = vk::Format::R32G32B32A32_UINT;
         let extent = vk::Extent3D {
@@ -132,7 +145,6 @@ impl RowImage {
                 .map_err(vk_err(&format!("allocating {} bytes", req.size)))?;
             d.bind_image_memory(self.image, self.memory, 0)
                 .map_err(vk_err("vkBindImageMemory"))?;
-            let staging = Buffer::new_staging(ctx, bytemuck::cast_slice(texels))?;
             let image = self.image;
             let range = vk::ImageSubresourceRange::default()
                 .aspect_mask(vk::ImageAspectFlags::COLOR)
