@@ -59,6 +59,8 @@ pub struct RenderResult {
     pub marked: Option<(u32, u32)>,
     /// Where the image was drawn in the last frame (for tests that click a pixel).
     pub drawn: Option<egui::Rect>,
+    /// The scene it was rendered from (a trace needs that scene in the engines).
+    scene_seq: u64,
 }
 
 /// A render in progress.
@@ -66,6 +68,7 @@ struct Running {
     job: Job,
     recipe: RenderRecipe,
     started: Instant,
+    scene_seq: u64,
 }
 
 /// The viewer's state: what the window shows and what its controls are set to.
@@ -279,6 +282,7 @@ impl ViewerApp {
             job,
             recipe,
             started: Instant::now(),
+            scene_seq: self.shown_seq,
         });
     }
 
@@ -291,6 +295,11 @@ impl ViewerApp {
     /// Traces pixel (x, y) of the result (the same camera and settings), marking it.
     pub fn trace_pixel(&mut self, x: u32, y: u32) {
         let Some(r) = &mut self.result else { return };
+        if r.scene_seq != self.shown_seq {
+            self.status =
+                "the scene has changed since this render: render again to trace it".into();
+            return;
+        }
         r.marked = Some((x, y));
         let job = TraceJob {
             settings: r.recipe.settings,
@@ -470,6 +479,7 @@ impl ViewerApp {
                     zoom: 0.0,
                     marked: None,
                     drawn: None,
+                    scene_seq: running.scene_seq,
                 });
                 self.trace = None;
                 self.error = None;
