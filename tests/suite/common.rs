@@ -34,6 +34,21 @@ pub fn load_repo_scene(relative: &str) -> Scene {
     Scene::load_with(&p, &load_options()).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
+/// Runs the eyerays binary with `args` and fails the test, printing its stderr, unless it
+/// succeeds.
+pub fn eyerays_ok<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 pub fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }

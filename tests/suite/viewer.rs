@@ -17,7 +17,9 @@ use eyerays::viewer::navigation::{ViewCamera, DOLLY_PER_POINT, ORBIT_RADIANS_PER
 use eyerays::viewer::{EngineChoice, ViewerApp, ViewerOptions};
 use glam::Vec3;
 
-use crate::common::{gpu_options, load_options, repo, shared_scenes, triangle_gltf, TempDir};
+use crate::common::{
+    eyerays_ok, gpu_options, load_options, repo, shared_scenes, triangle_gltf, TempDir,
+};
 
 fn options(scene: Option<PathBuf>) -> ViewerOptions {
     ViewerOptions {
@@ -231,16 +233,9 @@ fn clicking_a_pixel_traces_it_as_the_cli_does() {
         .unwrap()
         .recipe
         .args(&PathBuf::from("unused.png"));
-    let out = Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args(&args[..args.len() - 2])
-        .args(["--pixel", "100,70"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let mut args = args[..args.len() - 2].to_vec();
+    args.extend(["--pixel".into(), "100,70".into()]);
+    let out = eyerays_ok(&args);
     assert_eq!(String::from_utf8(out.stdout).unwrap(), trace);
 }
 
@@ -299,15 +294,7 @@ fn copy_as_command_reproduces_the_saved_png() {
     let mut words = shlex::split(&command).unwrap();
     let n = words.len();
     words[n - 1] = t.path("cli.png").display().to_string();
-    let out = Command::new(env!("CARGO_BIN_EXE_eyerays"))
-        .args(&words[1..])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    eyerays_ok(&words[1..]);
     assert_eq!(
         std::fs::read(t.path("cli.png")).unwrap(),
         std::fs::read(&saved).unwrap(),

@@ -82,18 +82,27 @@ pub fn run(args: PreviewArgs) -> Result<()> {
         println!("|---|---|---|---|---|---|");
     }
     for source in &sources {
+        // Loaded and built once per scene: the render thread of each engine gets a copy, and
+        // the check renders from another.
+        let prepared = worker::prepare(source, &args.load.options()).map_err(anyhow::Error::msg)?;
+        let info = &prepared.info;
+        let mut reference = RayTracer::new();
+        reference.set_geometry(prepared.geom.clone());
         for engine in &args.engines {
             let choice = match engine.as_str() {
                 "cpu" => EngineChoice::Cpu,
                 "vulkan" => EngineChoice::Vulkan,
                 e => bail!("unknown engine '{e}' (cpu or vulkan)"),
             };
-            let prepared =
-                worker::prepare(source, &args.load.options()).map_err(anyhow::Error::msg)?;
-            let info = prepared.info.clone();
             let (tx, rx) = channel();
             let thread = RenderThread::start(args.gpu.options(), tx, std::sync::Arc::new(|| {}));
-            thread.set_scene(1, prepared);
+            thread.set_scene(
+                1,
+                worker::Prepared {
+                    info: info.clone(),
+                    geom: prepared.geom.clone(),
+                },
+            );
             let start_cam = ViewCamera::from_camera(
                 &info
                     .cameras
@@ -112,24 +121,12 @@ pub fn run(args: PreviewArgs) -> Result<()> {
                 id += 1;
                 thread.preview(job(&cam, id));
                 let first = wait_frame(&rx, id)?;
-                let scene = match source {
-                    SceneSource::CornellBox => eyerays::scene::Scene::cornell_box(),
-                    SceneSource::File(p) => {
-                        eyerays::scene::Scene::load_with(p, &args.load.options())?
-                    }
-                };
-                let mut rt = RayTracer::new();
-                rt.set_scene(&scene);
                 let c = cam.camera();
-                rt.relight(
-                    &eyerays::scene::lights_or_headlight(
-                        &scene.lights,
-                        c.eye,
-                        scene.bounds().center(),
-                    ),
-                    scene.background,
+                reference.relight(
+                    &eyerays::scene::lights_or_headlight(&info.lights, c.eye, info.bounds.center()),
+                    info.background,
                 )?;
-                let expected = rt.render(&settings, &c, None)?;
+                let expected = reference.render(&settings, &c, None)?;
                 let worst = first
                     .image
                     .pixels
