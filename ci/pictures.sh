@@ -24,5 +24,5 @@ r scenes/damaged-helmet.toml -o "$out/damaged-helmet.png" --size 400x300
 r scenes/sponza.toml --size 640x400 -o "$T/cpu.exr"
 r scenes/sponza.toml --size 640x400 --engine vulkan --device "$dev" -o "$T/gpu.exr"
 r scenes/sponza.toml --size 640x400 --reference -o "$T/f64.exr"
-"$B" diff "$T/gpu.exr" "$T/cpu.exr" -o "$out/diff-vulkan-vs-cpu.png" --scale 100000
-"$B" diff "$T/cpu.exr" "$T/f64.exr" -o "$out/diff-cpu-vs-f64.png" --scale 10000
+"$B" diff "$T/gpu.exr" "$T/cpu.exr" --heatmap "$out/diff-vulkan-vs-cpu.png"
+"$B" diff "$T/cpu.exr" "$T/f64.exr" --heatmap "$out/diff-cpu-vs-f64.png"

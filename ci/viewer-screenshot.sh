@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The README's screenshot of the viewer: `eyerays view SCENE` on a virtual display (Xvfb, Mesa's
 # OpenGL), captured with ImageMagick once the preview has refined. Usage:
-#   ci/viewer-screenshot.sh [SCENE] [OUT]   (default scenes/crytek-sponza.toml, docs/screenshots/viewer.png)
+#   ci/viewer-screenshot.sh [SCENE] [OUT]   (default scenes/crytek-sponza.toml, docs/images/viewer.png)
 # The window's preview is checked against a CPU render by tests/suite/viewer.rs
 # (real_window_shows_the_ray_cast_scene); this script only takes the picture.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scene=${1:-scenes/crytek-sponza.toml}
-out=${2:-docs/screenshots/viewer.png}
+out=${2:-docs/images/viewer.png}
 B=${EYERAYS_BIN:-target/release/eyerays}
 export EYERAYS_SCENE_PATH=${EYERAYS_SCENE_PATH:-$(cd .. && pwd)/shared/scenes}
 mkdir -p "$(dirname "$out")"

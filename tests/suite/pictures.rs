@@ -1,5 +1,11 @@
 //! The pictures in docs/images cannot go stale: `ci/pictures.sh` renders every one of them
-//! afresh, and each must equal the committed file byte for byte.
+//! afresh, and each must equal the committed file byte for byte. The one exception is the
+//! viewer's screenshot (`ci/viewer-screenshot.sh`): a capture of a live window depends on font
+//! rasterisation and timing, so `viewer::real_window_shows_the_ray_cast_scene` checks what the
+//! window shows instead.
+
+/// Pictures in docs/images that are captured, not rendered.
+const SCREENSHOTS: &[&str] = &["viewer.png"];
 
 use crate::common;
 
@@ -22,6 +28,7 @@ fn committed_pictures_equal_fresh_renders() {
     let mut names: Vec<_> = std::fs::read_dir(&committed)
         .unwrap()
         .map(|e| e.unwrap().file_name())
+        .filter(|n| !SCREENSHOTS.iter().any(|s| n == *s))
         .collect();
     names.sort();
     let stale: Vec<String> = names

@@ -148,9 +148,43 @@ fn cli_reference_and_diff() {
         .unwrap();
     assert!(rmse > 0.0 && rmse < 1e-5, "{out}");
     assert!(tmp.path("d.png").exists());
-    let same = run(&["diff", f32_exr.to_str().unwrap(), f32_exr.to_str().unwrap()]);
+    let same = run(&[
+        "diff",
+        f32_exr.to_str().unwrap(),
+        f32_exr.to_str().unwrap(),
+        "--heatmap",
+        tmp.path("same.png").to_str().unwrap(),
+    ]);
     assert!(
         same.contains("relative RMSE 0.000e0") && same.contains(" 0 of 1000 pixels differ"),
         "{same}"
     );
+    // The heatmap: the image's 40 × 25 pixels over a 48-pixel caption panel; equal pixels black,
+    // differing ones coloured (viridis has no black).
+    run(&[
+        "diff",
+        f32_exr.to_str().unwrap(),
+        f64_exr.to_str().unwrap(),
+        "--heatmap",
+        tmp.path("map.png").to_str().unwrap(),
+    ]);
+    let differing: usize = out
+        .split(" of 1000 pixels differ")
+        .next()
+        .unwrap()
+        .rsplit(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(differing > 0, "{out}");
+    for (name, coloured) in [("same.png", 0), ("map.png", differing)] {
+        let map = image::open(tmp.path(name)).unwrap().to_rgb8();
+        assert_eq!(map.dimensions(), (40, 25 + 48), "{name}");
+        let n = (0..25)
+            .flat_map(|y| (0..40).map(move |x| (x, y)))
+            .filter(|&(x, y)| map.get_pixel(x, y).0 != [0, 0, 0])
+            .count();
+        assert_eq!(n, coloured, "{name}: coloured pixels = differing pixels");
+    }
 }

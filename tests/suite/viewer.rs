@@ -170,6 +170,33 @@ fn another_scene_changes_the_triangle_count_and_a_broken_one_keeps_the_last() {
 }
 
 #[test]
+fn a_file_dropped_on_the_window_becomes_the_scene() {
+    let t = TempDir::new("viewer-drop");
+    let dropped = t.path("dropped.gltf");
+    std::fs::write(&dropped, serde_json::to_vec(&triangle_gltf()).unwrap()).unwrap();
+    /// A file as the windowing integration hands it over.
+    #[derive(Debug)]
+    struct Dropped(PathBuf);
+    impl egui::DroppedFile for Dropped {
+        fn path(&self) -> &std::path::Path {
+            &self.0
+        }
+        fn bytes(&self) -> Result<Vec<u8>, String> {
+            std::fs::read(&self.0).map_err(|e| e.to_string())
+        }
+    }
+    let mut h = harness(options(None));
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(Dropped(dropped)));
+    h.step();
+    wait(&mut h, "the dropped scene", |a| {
+        !a.is_loading() && a.scene.as_ref().unwrap().source.label() == "dropped.gltf"
+    });
+    h.get_by_label_contains("Triangles: 1 ·");
+}
+
+#[test]
 fn reload_reads_an_edited_manifest_and_keeps_the_camera() {
     let t = TempDir::new("viewer-reload");
     let one = triangle_gltf();

@@ -4,6 +4,7 @@
 
 mod args;
 mod commands;
+mod heatmap;
 mod plot;
 mod progress;
 mod report;
@@ -42,7 +43,8 @@ enum Command {
     Bench(commands::bench::BenchArgs),
     /// Count rays leaking out of closed meshes on hard cases (see docs/robustness.md).
     Stress(commands::stress::StressArgs),
-    /// Compare two images (PNG or EXR): print the error metrics and write |a − b| × scale.
+    /// Compare two images (PNG or EXR): print the error metrics, write |a − b| × scale or a
+    /// labelled relative-error map.
     Diff(commands::diff::DiffArgs),
     /// List Vulkan devices with the limits that matter to eyerays.
     Devices(commands::devices::DevicesArgs),

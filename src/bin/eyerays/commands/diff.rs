@@ -1,4 +1,5 @@
-//! `eyerays diff`: error metrics between two images and an amplified difference image.
+//! `eyerays diff`: error metrics between two images, an amplified difference image and a
+//! labelled relative-error map.
 
 use std::path::PathBuf;
 
@@ -17,6 +18,10 @@ pub struct DiffArgs {
     /// Multiplier of the difference image.
     #[arg(long, default_value_t = 1.0)]
     scale: f32,
+    /// Output PNG of each pixel's relative difference on a log colour scale, exactly equal
+    /// pixels black, with the counts and a colour bar under the image.
+    #[arg(long, value_name = "PNG")]
+    heatmap: Option<PathBuf>,
 }
 
 pub fn run(args: DiffArgs) -> Result<()> {
@@ -62,6 +67,24 @@ pub fn run(args: DiffArgs) -> Result<()> {
                 .collect(),
         };
         d.save(o)?;
+    }
+    if let Some(o) = &args.heatmap {
+        let rel = crate::heatmap::relative_differences(&ia, &ib);
+        let largest = rel.iter().copied().fold(0f32, f32::max);
+        let caption = if differing == 0 {
+            format!("0 of {} pixels differ: bit-identical", ia.pixels.len())
+        } else {
+            format!(
+                "{differing} of {} pixels differ; rel. RMSE {:.2e}; max rel. {:.2e}",
+                ia.pixels.len(),
+                e.rel_rmse,
+                largest
+            )
+        };
+        let map = crate::heatmap::draw(ia.width, ia.height, &rel, &caption);
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        map.write_to(&mut bytes, image::ImageFormat::Png)?;
+        eyerays::image::write_atomic(o, bytes.get_ref())?;
     }
     Ok(())
 }
