@@ -26,14 +26,15 @@ struct GpuUv {
     uv0: vec2<f32>,
     uv1: vec2<f32>,
     uv2: vec2<f32>,
-    _pad: vec2<f32>,
+    lod_bias: f32,
+    _pad: f32,
 }
 
 struct GpuImage {
     offset: u32,
     width: u32,
     height: u32,
-    _pad: u32,
+    first_mip: u32,
 }
 
 struct GpuShading {
@@ -201,6 +202,12 @@ const MAX_DEPTH: u32 = 64u;
 const ALPHA_MASK: u32 = 1u;
 
 const F32_MAX: f32 = 3.40282347e38;
+
+// Whether some image has a mip chain (trilinear filtering, PackedScene::has_mips); without,
+// texture.wgsl reads level 0 only.
+override MIPMAPS: bool = true;
+// The level of detail of a ray without a footprint: textures read at level 0 (src/texture.rs).
+const NO_LOD: f32 = -1.0e30;
 
 // Every read-only scene array, one 16-byte row per texel (src/gpu/rows.rs says why they are
 // images): a record of k rows is texels x..x+k-1 of one image row.

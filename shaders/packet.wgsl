@@ -317,7 +317,7 @@ fn settle(q: PacketRay) -> PacketRay {
         var color = vec4<f32>(0.0);
         var passes = true;
         if ALPHA_CUTOUTS && h.found {
-            color = base_color(tri, h.bary);
+            color = base_color_level0(tri, h.bary);
             passes = color_passes(tri, color) && faces(tri, q.dir);
         }
         if passes {

@@ -25,7 +25,7 @@ fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
 
 // False when an alpha-masked material is cut out at this point: the ray passes through.
 fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
-    return color_passes(tri, base_color(tri, b));
+    return color_passes(tri, base_color_level0(tri, b));
 }
 
 // The alpha test of a hit whose base colour is `color`.
@@ -45,7 +45,8 @@ struct SurfacePoint {
     emission: vec3<f32>,
 }
 
-// `albedo`: the hit's base colour as the alpha test found it (ALPHA_CUTOUTS), else unused.
+// `albedo`: the hit's base colour as the alpha test found it at level 0 (ALPHA_CUTOUTS), else
+// unused; a textured hit with a footprint samples its texture again at its level of detail.
 fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
     let tri = load_triangle(hit.slot);
     let sh = load_shading(hit.slot);
@@ -63,13 +64,14 @@ fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
     if dot(n, dir) > 0.0 {
         n = -n;
     }
+    let lod = surface_lod(tri, hit.t, dir);
     var k = albedo;
-    if !ALPHA_CUTOUTS {
-        k = base_color(tri, b).xyz;
+    if !ALPHA_CUTOUTS || lod != NO_LOD {
+        k = base_color(tri, b, lod).xyz;
     }
     var e = vec3<f32>(0.0);
     if EMISSION {
-        e = emission(tri, b);
+        e = emission(tri, b, lod);
     }
     return SurfacePoint(p, n, k, e);
 }

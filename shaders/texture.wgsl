@@ -1,6 +1,6 @@
-// Base-colour texture sampling, step for step as src/texture.rs: sRGB through the host's
-// 256-entry table, wrap modes, nearest and bilinear filtering, the texture transform, and the
-// alpha-mask test. Only the textured variant of the kernel includes this file (an untextured
+// Texture sampling, step for step as src/texture.rs: sRGB through the host's 256-entry table,
+// wrap modes, nearest, bilinear and trilinear filtering with ray-cone level of detail, the
+// texture transform, and the alpha-mask test. Only the textured variant of the kernel includes this file (an untextured
 // scene gets texture_none.wgsl and uploads no texel, UV or table buffer).
 
 // Row images like those of common.wgsl; texels and the sRGB table four 32-bit words per texel.
@@ -19,7 +19,7 @@ fn packed_word(img: texture_storage_2d<rgba32uint, read>, i: u32) -> u32 {
 fn load_uv(i: u32) -> GpuUv {
     let r0 = bitcast<vec4<f32>>(row_texel(uv_rows, i, 2u, 0u));
     let r1 = bitcast<vec4<f32>>(row_texel(uv_rows, i, 2u, 1u));
-    return GpuUv(r0.xy, r0.zw, r1.xy, r1.zw);
+    return GpuUv(r0.xy, r0.zw, r1.xy, r1.z, r1.w);
 }
 
 fn load_image(i: u32) -> GpuImage {
@@ -66,8 +66,103 @@ fn fetch_texel(img: GpuImage, x: i32, y: i32) -> vec4<f32> {
     );
 }
 
-fn sample_texture(image: u32, smp: u32, uv: vec2<f32>) -> vec4<f32> {
+// LOG2_POLY of src/texture.rs: log2(1 + y) ~ y (c1 + y (c2 + y (c3 + y (c4 + y c5)))) on [0, 1).
+const LOG2_C1: f32 = 1.4417403;
+const LOG2_C2: f32 = -0.7077702;
+const LOG2_C3: f32 = 0.41234425;
+const LOG2_C4: f32 = -0.19031905;
+const LOG2_C5: f32 = 0.0440047;
+
+// log2(x) as log2_approx in src/texture.rs: exponent plus a polynomial in the mantissa, in
+// plain multiplies and adds (the builtin log2 need not round like the CPU's).
+fn log2_approx(x: f32) -> f32 {
+    if !(x >= 1.17549435e-38) {
+        return -128.0;
+    }
+    let bits = bitcast<u32>(min(x, F32_MAX));
+    let e = f32(i32(bits >> 23u) - 127);
+    let y = bitcast<f32>((bits & 0x007fffffu) | 0x3f800000u) - 1.0;
+    return e + y * (LOG2_C1 + y * (LOG2_C2 + y * (LOG2_C3 + y * (LOG2_C4 + y * LOG2_C5))));
+}
+
+// The level-of-detail terms of a hit at distance t along dir on tri that its textures share
+// (surface_lod in src/texture.rs), for the camera's ray cone (CameraFrame::cone in
+// src/camera.rs, from this dispatch's parameters).
+fn surface_lod(tri: GpuTriangle, t: f32, dir: vec3<f32>) -> f32 {
+    if tri.uv_index == INVALID_INDEX {
+        return NO_LOD;
+    }
+    let h = f32(params.height);
+    let k = f32(max(params.spp_side, 1u));
+    var width = 0.0;
+    var spread = 2.0 * params.tan_half / h / k;
+    if params.ortho_half_height > 0.0 {
+        width = 2.0 * params.ortho_half_height / h / k;
+        spread = 0.0;
+    }
+    let w = width + spread * t;
+    if !(w > 0.0) {
+        return NO_LOD;
+    }
+    let n = cross(tri.v1 - tri.v0, tri.v2 - tri.v0);
+    let nd = dot(n, dir);
+    let cos2 = max(nd * nd / (dot(n, n) * dot(dir, dir)), 1.0e-8);
+    return load_uv(tri.uv_index).lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2);
+}
+
+// Level k of the image whose level 0 is img (its mip levels follow img.first_mip).
+fn mip_level(img: GpuImage, k: u32) -> GpuImage {
+    if k == 0u {
+        return img;
+    }
+    return load_image(img.first_mip + k - 1u);
+}
+
+// Level 0 with the sampler's filter where the footprint is under a texel or there is no mip
+// chain, else bilinear on levels floor(lambda) and the next, blended (sample in src/texture.rs).
+// Level 0 alone is the blend of level 0 with itself by weight 0 (a * 1 + a * 0 = a for the
+// finite texels): one code path of two samples instead of three that llvmpipe would all inline.
+fn sample_texture(image: u32, smp: u32, uv: vec2<f32>, lod: f32) -> vec4<f32> {
     let img = load_image(image);
+    if !MIPMAPS {
+        return sample_level(img, smp, uv);
+    }
+    let lambda = lod + 0.5 * log2_approx(f32(img.width) * f32(img.height));
+    var la = img;
+    var lb = img;
+    var f = 0.0;
+    var s = smp;
+    if img.first_mip != INVALID_INDEX && lambda > 0.0 {
+        let top = firstLeadingBit(max(img.width, img.height));
+        let l = min(lambda, f32(top));
+        let l0 = floor(l);
+        f = l - l0;
+        let k = u32(l0);
+        la = mip_level(img, k);
+        lb = mip_level(img, min(k + 1u, top));
+        s = smp | 16u;
+    }
+    let a = sample_level(la, s, uv);
+    let b = sample_level(lb, s, uv);
+    return a * (1.0 - f) + b * f;
+}
+
+// The base colour at level 0, as the alpha test reads it (base_color with NO_LOD).
+fn base_color_level0(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
+    let m = load_material(tri.material);
+    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+        return m.base_color;
+    }
+    let uv = uv_at(tri.uv_index, b, m.uv_row0.xyz, m.uv_row1.xyz);
+    return m.base_color * sample_level(load_image(m.texture), m.sampler_bits, uv);
+}
+
+// The transform's level-of-detail term added to the surface's.
+fn transformed_lod(lod: f32, r0: vec3<f32>, r1: vec3<f32>) -> f32 {
+    return lod + 0.5 * log2_approx(abs(r0.x * r1.y - r0.y * r1.x));
+}
+
+fn sample_level(img: GpuImage, smp: u32, uv: vec2<f32>) -> vec4<f32> {
     let w = i32(img.width);
     let h = i32(img.height);
     let ws = smp & 3u;
@@ -102,21 +197,24 @@ fn uv_at(uv_index: u32, b: vec3<f32>, r0: vec3<f32>, r1: vec3<f32>) -> vec2<f32>
     return vec2<f32>(r0.x * p.x + r0.y * p.y + r0.z, r1.x * p.x + r1.y * p.y + r1.z);
 }
 
-fn base_color(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
+// Linear RGBA base colour for a footprint of level of detail `lod` (NO_LOD: level 0).
+fn base_color(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec4<f32> {
     let m = load_material(tri.material);
     if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return m.base_color;
     }
     let uv = uv_at(tri.uv_index, b, m.uv_row0.xyz, m.uv_row1.xyz);
-    return m.base_color * sample_texture(m.texture, m.sampler_bits, uv);
+    let l = transformed_lod(lod, m.uv_row0.xyz, m.uv_row1.xyz);
+    return m.base_color * sample_texture(m.texture, m.sampler_bits, uv, l);
 }
 
 // Linear emitted radiance (factor x emissive texture RGB), as `emission` in src/texture.rs.
-fn emission(tri: GpuTriangle, b: vec3<f32>) -> vec3<f32> {
+fn emission(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec3<f32> {
     let m = load_material(tri.material);
     if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
         return m.emissive;
     }
     let uv = uv_at(tri.uv_index, b, m.emissive_uv_row0, m.emissive_uv_row1);
-    return m.emissive * sample_texture(m.emissive_texture, m.emissive_sampler_bits, uv).xyz;
+    let l = transformed_lod(lod, m.emissive_uv_row0, m.emissive_uv_row1);
+    return m.emissive * sample_texture(m.emissive_texture, m.emissive_sampler_bits, uv, l).xyz;
 }

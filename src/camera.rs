@@ -143,6 +143,25 @@ impl CameraFrame {
 
     /// The eye ray through point (x + ox, y + oy) of the image plane, 0 ≤ ox, oy < 1.
     #[inline]
+    /// The footprint of this frame's rays with k² samples a pixel (`spp_side` = k): a
+    /// perspective ray's cone spreads one sample's height, 2·tan(vfov/2) / (height · k), per unit
+    /// of distance; an orthographic ray's is 2·half-height / (height · k) wide throughout. The
+    /// GPU kernel computes the same from its parameters (`shaders/texture.wgsl`).
+    pub fn cone(&self, spp_side: u32) -> crate::texture::RayCone {
+        let (h, k) = (self.height as f32, spp_side.max(1) as f32);
+        if self.ortho_half_height > 0.0 {
+            crate::texture::RayCone {
+                width: 2.0 * self.ortho_half_height / h / k,
+                spread: 0.0,
+            }
+        } else {
+            crate::texture::RayCone {
+                width: 0.0,
+                spread: 2.0 * self.tan_half / h / k,
+            }
+        }
+    }
+
     pub fn ray_at(&self, x: u32, y: u32, ox: f32, oy: f32) -> Ray {
         if self.ortho_half_height > 0.0 {
             let h = self.ortho_half_height;

@@ -87,7 +87,11 @@ pub struct GpuUv {
     pub uv0: [f32; 2],
     pub uv1: [f32; 2],
     pub uv2: [f32; 2],
-    pub _pad: [f32; 2],
+    /// The triangle's texture level-of-detail constant Δ = ½·log2(uv area / world area)
+    /// ([`crate::texture::lod_bias`]): a triangle of 2 m² whose UVs cover ½ of the unit square
+    /// has Δ = ½·log2(0.25) = −1.
+    pub lod_bias: f32,
+    pub _pad: f32,
 }
 const _: () = assert!(std::mem::size_of::<GpuUv>() == 32);
 
@@ -98,7 +102,11 @@ pub struct GpuImage {
     pub offset: u32,
     pub width: u32,
     pub height: u32,
-    pub _pad: u32,
+    /// For an image's level 0: the table index of its level 1, levels 1, 2, … at consecutive
+    /// indices down to 1 × 1 ([`crate::texture::mip_levels`] in all); [`INVALID_INDEX`] without
+    /// a mip chain. 0 in the entries of levels ≥ 1. A 4 × 2 image at index 3 of a table of 5
+    /// images has levels 2 × 1 and 1 × 1 at indices 5 and 6: `first_mip` 5.
+    pub first_mip: u32,
 }
 const _: () = assert!(std::mem::size_of::<GpuImage>() == 16);
 

@@ -12,7 +12,7 @@ use crate::layout::{
 };
 use crate::scene::{AlphaMode, Scene};
 use crate::settings::Accel;
-use crate::texture::{self, Textures};
+use crate::texture::{self, RayCone, TextureFilter, Textures};
 
 /// The scene as both engines consume it: triangles and shading data in BVH leaf order, the
 /// flattened BVH, materials and lights.
@@ -35,8 +35,34 @@ pub struct PackedScene {
 }
 
 impl PackedScene {
-    /// Builds the BVH and the leaf-ordered arrays for `scene`.
+    /// Builds the BVH and the leaf-ordered arrays for `scene`, textures filtered trilinearly.
     pub fn new(scene: &Scene, how: impl Into<BvhBuild>) -> PackedScene {
+        Self::new_filtered(scene, how, TextureFilter::default())
+    }
+
+    /// As [`PackedScene::new`] with textures filtered by `filter` (mip chains only for
+    /// [`TextureFilter::Trilinear`]).
+    pub fn new_filtered(
+        scene: &Scene,
+        how: impl Into<BvhBuild>,
+        filter: TextureFilter,
+    ) -> PackedScene {
+        // The texels (and their mip chains) are packed while the BVH is built.
+        let how: BvhBuild = how.into();
+        let (mut packed, textures) = rayon::join(
+            || Self::pack_geometry(scene, how, filter),
+            || Textures::new(&scene.images, filter),
+        );
+        packed.textures = textures;
+        packed
+    }
+
+    /// Everything but the texels.
+    fn pack_geometry(
+        scene: &Scene,
+        how: impl Into<BvhBuild>,
+        filter: TextureFilter,
+    ) -> PackedScene {
         let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
         let bvh: FlatBvh = bvh::build(&verts, how);
         debug_assert_eq!(bvh.validate(&verts), Ok(()));
@@ -54,7 +80,8 @@ impl PackedScene {
                             uv0: uv[0].into(),
                             uv1: uv[1].into(),
                             uv2: uv[2].into(),
-                            _pad: [0.0; 2],
+                            lod_bias: texture::lod_bias(uv, t.positions),
+                            _pad: 0.0,
                         });
                         (uvs.len() - 1) as u32
                     }
@@ -89,10 +116,14 @@ impl PackedScene {
             triangles,
             shading,
             nodes: bvh.nodes,
-            materials: scene.materials.iter().map(gpu_material).collect(),
+            materials: scene
+                .materials
+                .iter()
+                .map(|m| gpu_material(m, filter))
+                .collect(),
             lights: scene.lights.iter().map(crate::lights::pack_light).collect(),
             uvs,
-            textures: Textures::new(&scene.images),
+            textures: Textures::default(),
             background: scene.background,
             bvh_depth: bvh.depth,
             build_seconds: bvh.build_seconds,
@@ -103,10 +134,18 @@ impl PackedScene {
     /// As [`PackedScene::new`], moving the scene's decoded images into the texel array (each
     /// freed once copied) instead of copying all of them: memory holds the texels about once,
     /// not twice. `scene.images` is left empty.
-    pub fn new_taking_images(scene: &mut Scene, how: impl Into<BvhBuild>) -> PackedScene {
+    pub fn new_taking_images(
+        scene: &mut Scene,
+        how: impl Into<BvhBuild>,
+        filter: TextureFilter,
+    ) -> PackedScene {
         let images = std::mem::take(&mut scene.images);
-        let mut packed = PackedScene::new(scene, how);
-        packed.textures = Textures::from_images(images);
+        let (scene, how): (&Scene, BvhBuild) = (scene, how.into());
+        let (mut packed, textures) = rayon::join(
+            || PackedScene::pack_geometry(scene, how, filter),
+            || Textures::from_images(images, filter),
+        );
+        packed.textures = textures;
         packed
     }
 
@@ -128,20 +167,36 @@ impl PackedScene {
             })
     }
 
-    /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`.
+    /// The texture coordinates of `tri`, if it has any.
     #[inline]
-    pub fn base_color(&self, tri: &GpuTriangle, b: [f32; 3]) -> Vec4 {
+    fn uv(&self, tri: &GpuTriangle) -> Option<&GpuUv> {
+        (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize])
+    }
+
+    /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`, for a
+    /// footprint of level of detail `lod` ([`PackedScene::surface_lod`]; [`texture::NO_LOD`]:
+    /// level 0).
+    #[inline]
+    pub fn base_color(&self, tri: &GpuTriangle, b: [f32; 3], lod: f32) -> Vec4 {
         let m = &self.materials[tri.material as usize];
-        let uv = (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize]);
-        texture::base_color(&self.textures, m, uv, b)
+        texture::base_color(&self.textures, m, self.uv(tri), b, lod)
     }
 
     /// Linear emitted radiance of triangle `tri` at barycentrics `b` (factor × texture).
     #[inline]
-    pub fn emission(&self, tri: &GpuTriangle, b: [f32; 3]) -> Vec3 {
+    pub fn emission(&self, tri: &GpuTriangle, b: [f32; 3], lod: f32) -> Vec3 {
         let m = &self.materials[tri.material as usize];
-        let uv = (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize]);
-        texture::emission(&self.textures, m, uv, b)
+        texture::emission(&self.textures, m, self.uv(tri), b, lod)
+    }
+
+    /// The level of detail of a hit at distance `t` along `dir` on `tri` by a ray of `cone`
+    /// ([`texture::surface_lod`]; [`texture::NO_LOD`] for an untextured triangle).
+    #[inline]
+    pub fn surface_lod(&self, tri: &GpuTriangle, t: f32, dir: Vec3, cone: RayCone) -> f32 {
+        match self.uv(tri) {
+            Some(uv) => texture::surface_lod(cone, t, tri, uv, dir),
+            None => texture::NO_LOD,
+        }
     }
 
     /// The same packed `scene` with back-face culling: triangles of its single-sided
@@ -182,7 +237,15 @@ impl PackedScene {
     #[inline]
     pub fn alpha_passes(&self, tri: &GpuTriangle, b: [f32; 3]) -> bool {
         let m = &self.materials[tri.material as usize];
-        m.alpha_mode != ALPHA_MASK || self.base_color(tri, b).w >= m.alpha_cutoff
+        m.alpha_mode != ALPHA_MASK || self.base_color(tri, b, texture::NO_LOD).w >= m.alpha_cutoff
+    }
+
+    /// Whether some image has a mip chain (trilinear filtering reads levels of detail).
+    pub fn has_mips(&self) -> bool {
+        self.textures
+            .images
+            .iter()
+            .any(|i| i.first_mip != INVALID_INDEX)
     }
 
     /// Whether any material samples a texture (the textured pipeline is needed).
@@ -249,22 +312,27 @@ impl PackedBytes {
 }
 
 /// A texture's image, sampler bits and transform rows (`INVALID_INDEX` and identity without).
-fn texture_bits(t: Option<&crate::scene::TextureRef>) -> (u32, u32, [[f32; 3]; 2]) {
+/// [`TextureFilter::Nearest`] reads every texture with the nearest filter.
+fn texture_bits(
+    t: Option<&crate::scene::TextureRef>,
+    filter: TextureFilter,
+) -> (u32, u32, [[f32; 3]; 2]) {
     match t {
         Some(t) => (
             t.image,
             t.sampler.wrap_s as u32
-                | (t.sampler.wrap_t as u32) << 2
-                | (t.sampler.filter as u32) << 4,
+                | ((t.sampler.wrap_t as u32) << 2)
+                | (((t.sampler.filter as u32) << 4) * (filter != TextureFilter::Nearest) as u32),
             t.transform,
         ),
         None => (INVALID_INDEX, 0, crate::scene::IDENTITY_UV_TRANSFORM),
     }
 }
 
-fn gpu_material(m: &crate::scene::Material) -> GpuMaterial {
-    let (texture, sampler, t) = texture_bits(m.base_color_texture.as_ref());
-    let (emissive_texture, emissive_sampler_bits, e) = texture_bits(m.emissive_texture.as_ref());
+fn gpu_material(m: &crate::scene::Material, filter: TextureFilter) -> GpuMaterial {
+    let (texture, sampler, t) = texture_bits(m.base_color_texture.as_ref(), filter);
+    let (emissive_texture, emissive_sampler_bits, e) =
+        texture_bits(m.emissive_texture.as_ref(), filter);
     GpuMaterial {
         base_color: m.base_color,
         alpha_cutoff: m.alpha_cutoff,

@@ -6,6 +6,10 @@
 //! skipped and the result equals an f64 loop over every triangle; that equality is checked by
 //! `tests/reference.rs` against the exhaustive f64 loop. The scene's f32 data (positions,
 //! normals, UVs, texels) are the input; only the arithmetic on them is f64.
+//!
+//! Textures are always read at full resolution (level 0, with the sampler's filter): the
+//! reference is the ground truth that supersampling converges to, and the mip levels of
+//! trilinear filtering are an approximation of it, measured against it (`bench matrix`).
 
 use glam::{DVec2, DVec3, DVec4};
 use rayon::prelude::*;

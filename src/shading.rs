@@ -16,6 +16,7 @@ use crate::camera::Ray;
 use crate::layout::GpuLight;
 use crate::lights::LightModel;
 use crate::packed::PackedScene;
+use crate::texture::RayCone;
 
 /// The surface point and frame that shading uses.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,8 +30,9 @@ pub struct SurfacePoint {
     pub emission: Vec3,
 }
 
-/// Interpolates position, normal and reflectance at a hit.
-pub fn surface_point(geom: &PackedScene, hit: &Hit, ray: &Ray) -> SurfacePoint {
+/// Interpolates position, normal and reflectance at a hit of a ray whose footprint is `cone`
+/// (textures read at its level of detail; [`RayCone::POINT`]: level 0).
+pub fn surface_point(geom: &PackedScene, hit: &Hit, ray: &Ray, cone: RayCone) -> SurfacePoint {
     let slot = hit.slot as usize;
     let tri = &geom.triangles[slot];
     let sh = &geom.shading[slot];
@@ -54,11 +56,12 @@ pub fn surface_point(geom: &PackedScene, hit: &Hit, ray: &Ray) -> SurfacePoint {
     if n.dot(ray.dir) > 0.0 {
         n = -n;
     }
+    let lod = geom.surface_lod(tri, hit.t, ray.dir, cone);
     SurfacePoint {
         position,
         normal: n,
-        albedo: geom.base_color(tri, hit.bary).truncate(),
-        emission: geom.emission(tri, hit.bary),
+        albedo: geom.base_color(tri, hit.bary, lod).truncate(),
+        emission: geom.emission(tri, hit.bary, lod),
     }
 }
 

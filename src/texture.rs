@@ -1,55 +1,282 @@
-//! Base-colour texture sampling, shared step for step with `shaders/texture.wgsl`: sRGB decoding
-//! through one 256-entry table (built here, uploaded to the GPU), wrap modes, nearest and
-//! bilinear filtering, the texture transform, and the alpha-mask test.
+//! Texture sampling, shared step for step with `shaders/texture.wgsl`: sRGB decoding through one
+//! 256-entry table (built here, uploaded to the GPU), wrap modes, nearest, bilinear and
+//! trilinear filtering, the texture transform, and the alpha-mask test.
+//!
+//! Level of detail comes from ray cones (Akenine-Möller, Nilsson, Andersson, Barré-Brisebois,
+//! Toth and Karras, "Texture Level of Detail Strategies for Real-Time Ray Tracing", Ray Tracing
+//! Gems, 2019, §20.3.4): an eye ray's cone is one pixel wide at distance 1 (its spread) and
+//! λ = Δ + log2(width at t) − log2|cos θ| + ½·log2(texels · |det T|), with Δ the triangle's
+//! ½·log2(uv area / world area) ([`lod_bias`], precomputed per triangle), θ between the ray and
+//! the geometric normal, and T the texture transform. The logarithms are [`log2_approx`]: plain
+//! multiplies and adds, so the GPU gets the same bits as the CPU.
+//!
+//! Mip chains are built at load in linear light (2 × 2 box, 3 texels wide at an odd edge) for
+//! the images a scene samples, only with [`TextureFilter::Trilinear`]. Alpha tests read level 0
+//! whatever the filter, so what a ray hits never depends on it.
 
 use glam::{Vec2, Vec3, Vec4};
+use rayon::prelude::*;
 
-use crate::layout::{GpuImage, GpuMaterial, GpuUv, INVALID_INDEX};
+use crate::layout::{GpuImage, GpuMaterial, GpuTriangle, GpuUv, INVALID_INDEX};
 use crate::scene::Image;
 
-/// The base-colour images as both engines read them: an image table, the packed sRGB RGBA8
-/// texels of every image back to back, and the sRGB → linear table. All empty when untextured.
+/// How textures are filtered.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum TextureFilter {
+    /// The nearest texel of level 0, whatever the file's sampler says.
+    Nearest,
+    /// Level 0 with the sampler's magnification filter (bilinear unless the file asks for
+    /// nearest): no mip chain.
+    Bilinear,
+    /// Ray-cone level of detail on a mip chain: bilinear on the two nearest levels, blended;
+    /// where a texel covers more than the ray's footprint, level 0 as [`Bilinear`] reads it.
+    ///
+    /// [`Bilinear`]: TextureFilter::Bilinear
+    #[default]
+    Trilinear,
+}
+
+/// The footprint of an eye ray: `width + spread · t` wide at distance t. The camera's
+/// [`CameraFrame::cone`](crate::camera::CameraFrame::cone) gives its rays'.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayCone {
+    pub width: f32,
+    pub spread: f32,
+}
+
+impl RayCone {
+    /// No footprint: textures read at level 0 (rays that are not a camera's).
+    pub const POINT: RayCone = RayCone {
+        width: 0.0,
+        spread: 0.0,
+    };
+}
+
+/// The level of detail of a ray without a footprint: far below every level, so level 0.
+pub const NO_LOD: f32 = -1.0e30;
+
+/// Coefficients of log2(1 + y) ≈ y·(c1 + y·(c2 + y·(c3 + y·(c4 + y·c5)))) on [0, 1), a least-
+/// squares fit within 2.2 × 10⁻⁵ that is exactly 0 at y = 0 (powers of two are exact).
+pub const LOG2_POLY: [f32; 5] = [
+    1.441_740_3,
+    -0.707_770_2,
+    0.412_344_25,
+    -0.190_319_05,
+    0.044_004_7,
+];
+
+/// log2(x) within 2.2 × 10⁻⁵ from the float's exponent and a polynomial in its mantissa: plain
+/// f32 multiplies and adds, which WGSL evaluates to the same bits (a GPU's builtin `log2` need not
+/// round like Rust's). 0, negatives, subnormals and NaN give −128; +∞ gives 128.
+#[inline]
+pub fn log2_approx(x: f32) -> f32 {
+    if x.is_nan() || x < f32::MIN_POSITIVE {
+        return -128.0;
+    }
+    let bits = x.min(f32::MAX).to_bits();
+    let e = (bits >> 23) as i32 - 127;
+    let y = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000) - 1.0;
+    let [c1, c2, c3, c4, c5] = LOG2_POLY;
+    e as f32 + y * (c1 + y * (c2 + y * (c3 + y * (c4 + y * c5))))
+}
+
+/// Δ = ½·log2(uv area / world area) of a triangle (f64, computed once at load); a triangle
+/// without uv area reads level 0 (−64), one without world area is never hit (0).
+pub fn lod_bias(uv: [Vec2; 3], world: [Vec3; 3]) -> f32 {
+    let (a, b, c) = (uv[0].as_dvec2(), uv[1].as_dvec2(), uv[2].as_dvec2());
+    let uv_area = (b - a).perp_dot(c - a).abs();
+    let (p, q, r) = (
+        world[0].as_dvec3(),
+        world[1].as_dvec3(),
+        world[2].as_dvec3(),
+    );
+    let world_area = (q - p).cross(r - p).length();
+    if !(world_area > 0.0 && world_area.is_finite()) {
+        return 0.0;
+    }
+    if uv_area <= 0.0 || uv_area.is_nan() {
+        return -64.0;
+    }
+    (0.5 * (uv_area / world_area).log2()).clamp(-64.0, 64.0) as f32
+}
+
+/// The level-of-detail terms a hit at distance `t` along `dir` on `tri` (texture coordinates
+/// `uv`) shares among its textures: Δ + log2(width at t) − ½·log2(cos² θ). [`NO_LOD`] for a
+/// cone without width.
+#[inline]
+pub fn surface_lod(cone: RayCone, t: f32, tri: &GpuTriangle, uv: &GpuUv, dir: Vec3) -> f32 {
+    let w = cone.width + cone.spread * t;
+    if w.is_nan() || w <= 0.0 {
+        return NO_LOD;
+    }
+    let (v0, v1, v2) = (Vec3::from(tri.v0), Vec3::from(tri.v1), Vec3::from(tri.v2));
+    let n = (v1 - v0).cross(v2 - v0);
+    let nd = n.dot(dir);
+    // Grazing hits are capped at cos² = 10⁻⁸ (13.3 levels).
+    let cos2 = (nd * nd / (n.dot(n) * dir.dot(dir))).max(1.0e-8);
+    uv.lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2)
+}
+
+/// Levels of a `width` × `height` image's full chain down to 1 × 1 (each halves, rounding down).
+#[inline]
+pub fn mip_levels(width: u32, height: u32) -> u32 {
+    32 - width.max(height).max(1).leading_zeros()
+}
+
+/// The texels of one level below the `w` × `h` level `src`, averaged in linear light: texel
+/// (x, y) covers (2x, 2y) to (2x + 1, 2y + 1), and the last one of an odd row or column also its
+/// third neighbour, so every source texel counts.
+fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8]) -> Vec<u32> {
+    let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+    let spans = |n: u32, nn: u32| -> Vec<(usize, usize)> {
+        (0..nn)
+            .map(|i| {
+                let lo = (2 * i).min(n - 1);
+                let hi = if i + 1 == nn { n } else { (2 * i + 2).min(n) };
+                (lo as usize, hi as usize)
+            })
+            .collect()
+    };
+    let (xs, ys) = (spans(w, nw), spans(h, nh));
+    let scale = (ENCODE_STEPS - 1) as f32;
+    let mut out = Vec::with_capacity((nw * nh) as usize);
+    for &(y0, y1) in &ys {
+        for &(x0, x1) in &xs {
+            let (mut r, mut g, mut b, mut a) = (0f32, 0f32, 0f32, 0u32);
+            for row in src[y0 * w as usize..y1 * w as usize].chunks_exact(w as usize) {
+                for &t in &row[x0..x1] {
+                    r += lut[(t & 0xff) as usize];
+                    g += lut[((t >> 8) & 0xff) as usize];
+                    b += lut[((t >> 16) & 0xff) as usize];
+                    a += t >> 24;
+                }
+            }
+            let count = ((y1 - y0) * (x1 - x0)) as u32;
+            let k = scale / count as f32;
+            let enc = |v: f32| encode[(v * k + 0.5) as usize] as u32;
+            let a = (2 * a + count) / (2 * count);
+            out.push(enc(r) | enc(g) << 8 | enc(b) << 16 | a << 24);
+        }
+    }
+    out
+}
+
+/// Entries of the linear → sRGB8 table of [`downsample`]: fine enough that the darkest sRGB
+/// step (linear 3 × 10⁻⁴) spans 20 entries.
+const ENCODE_STEPS: usize = 65_536;
+
+/// Linear [0, 1] in `ENCODE_STEPS` steps → the nearest sRGB8 code.
+fn srgb_encode_table() -> Vec<u8> {
+    (0..ENCODE_STEPS)
+        .map(|i| {
+            let c = crate::image::linear_to_srgb(i as f32 / (ENCODE_STEPS - 1) as f32);
+            (c * 255.0 + 0.5) as u8
+        })
+        .collect()
+}
+
+/// The images as both engines read them: an image table (levels 0 in material-index order, then
+/// the mip levels), the packed sRGB RGBA8 texels of every level back to back, and the sRGB →
+/// linear table. All empty when untextured.
 #[derive(Clone, Debug, Default)]
 pub struct Textures {
     pub images: Vec<GpuImage>,
     pub texels: Vec<u32>,
     pub srgb_lut: Vec<f32>,
+    /// Seconds spent building the mip chains.
+    pub mip_seconds: f64,
 }
 
 impl Textures {
     /// Packs `images` (in material-index order) into one texel array.
-    pub fn new(images: &[Image]) -> Textures {
-        Textures::pack(images.iter().collect())
+    pub fn new(images: &[Image], filter: TextureFilter) -> Textures {
+        Textures::pack(images.iter().collect(), filter)
     }
 
     /// As [`Textures::new`], taking the images: each one's texels are freed as soon as they are
     /// copied into the one array.
-    pub fn from_images(images: Vec<Image>) -> Textures {
-        Textures::pack(images)
+    pub fn from_images(images: Vec<Image>, filter: TextureFilter) -> Textures {
+        Textures::pack(images, filter)
     }
 
-    fn pack<B: std::borrow::Borrow<Image>>(images: Vec<B>) -> Textures {
+    fn pack<B: std::borrow::Borrow<Image>>(images: Vec<B>, filter: TextureFilter) -> Textures {
         if images.is_empty() {
             return Textures::default();
         }
         let mut table = Vec::with_capacity(images.len());
-        let total = images.iter().map(|i| i.borrow().texels.len()).sum();
-        let mut texels = Vec::with_capacity(total);
+        let total: usize = images.iter().map(|i| i.borrow().texels.len()).sum();
+        // Room for the mip chains too (about a third more), so they are appended in place.
+        let mips = if filter == TextureFilter::Trilinear {
+            total / 3 + 64 * images.len()
+        } else {
+            0
+        };
+        let mut texels = Vec::with_capacity(total + mips);
         for img in images {
             let img = img.borrow();
             table.push(GpuImage {
                 offset: texels.len() as u32,
                 width: img.width,
                 height: img.height,
-                _pad: 0,
+                first_mip: INVALID_INDEX,
             });
             texels.extend_from_slice(&img.texels);
         }
-        Textures {
+        let mut tex = Textures {
             images: table,
             texels,
             srgb_lut: srgb_lut(),
+            mip_seconds: 0.0,
+        };
+        if filter == TextureFilter::Trilinear {
+            tex.build_mips();
         }
+        tex
+    }
+
+    /// Appends every image's mip chain (levels ≥ 1, built in parallel) and links it from the
+    /// image's level 0.
+    fn build_mips(&mut self) {
+        let t0 = std::time::Instant::now();
+        let encode = srgb_encode_table();
+        let (texels, lut) = (&self.texels, &self.srgb_lut);
+        let chains: Vec<Vec<(u32, u32, Vec<u32>)>> = self
+            .images
+            .par_iter()
+            .map(|img| {
+                let (mut w, mut h) = (img.width, img.height);
+                let start = img.offset as usize;
+                let mut chain: Vec<(u32, u32, Vec<u32>)> = Vec::new();
+                for _ in 1..mip_levels(w, h) {
+                    let src = match chain.last() {
+                        None => &texels[start..start + (w * h) as usize],
+                        Some((_, _, t)) => &t[..],
+                    };
+                    let next = downsample(src, w, h, lut, &encode);
+                    (w, h) = ((w / 2).max(1), (h / 2).max(1));
+                    chain.push((w, h, next));
+                }
+                chain
+            })
+            .collect();
+        let extra: usize = chains.iter().flatten().map(|l| l.2.len()).sum();
+        self.texels.reserve_exact(extra);
+        for (i, chain) in chains.into_iter().enumerate() {
+            if chain.is_empty() {
+                continue;
+            }
+            self.images[i].first_mip = self.images.len() as u32;
+            for (w, h, t) in chain {
+                self.images.push(GpuImage {
+                    offset: self.texels.len() as u32,
+                    width: w,
+                    height: h,
+                    first_mip: 0,
+                });
+                self.texels.extend_from_slice(&t);
+            }
+        }
+        self.mip_seconds = t0.elapsed().as_secs_f64();
     }
 
     pub fn is_empty(&self) -> bool {
@@ -125,9 +352,9 @@ fn texel(tex: &Textures, img: &GpuImage, x: i32, y: i32) -> Vec4 {
     )
 }
 
-/// Linear RGBA of image `image` at texture coordinate `uv` (v = 0 is the image's top row).
-pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2) -> Vec4 {
-    let img = &tex.images[image as usize];
+/// Linear RGBA of level `img` at texture coordinate `uv` (v = 0 is the image's top row) with
+/// the sampler's wrap modes and filter (bit 4: bilinear).
+fn sample_level(tex: &Textures, img: &GpuImage, sampler: u32, uv: Vec2) -> Vec4 {
     let (w, h) = (img.width as i32, img.height as i32);
     let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
     let x = uv.x * img.width as f32;
@@ -148,6 +375,36 @@ pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2) -> Vec4 {
     top * (1.0 - ty) + bottom * ty
 }
 
+/// Linear RGBA of image `image` at texture coordinate `uv` for a footprint of level of detail
+/// `lod` (the surface's terms and the transform's; the image adds its own ½·log2(texels)):
+/// level 0 with the sampler's filter where λ ≤ 0 or without a mip chain, else bilinear on
+/// levels ⌊λ⌋ and ⌊λ⌋ + 1 blended by the fraction (the last level for λ beyond it).
+pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lod: f32) -> Vec4 {
+    let img = &tex.images[image as usize];
+    let lambda = lod + 0.5 * log2_approx(img.width as f32 * img.height as f32);
+    if img.first_mip == INVALID_INDEX || lambda.is_nan() || lambda <= 0.0 {
+        return sample_level(tex, img, sampler, uv);
+    }
+    let top = mip_levels(img.width, img.height) - 1;
+    let l = lambda.min(top as f32);
+    let l0 = l.floor();
+    let f = l - l0;
+    let level = |k: u32| match k {
+        0 => img,
+        _ => &tex.images[(img.first_mip + k - 1) as usize],
+    };
+    let k = l0 as u32;
+    let a = sample_level(tex, level(k), sampler | 16, uv);
+    let b = sample_level(tex, level((k + 1).min(top)), sampler | 16, uv);
+    a * (1.0 - f) + b * f
+}
+
+/// The transform's level-of-detail term ½·log2|det T| added to the surface's `lod`.
+#[inline]
+fn transformed_lod(lod: f32, r0: &[f32], r1: &[f32]) -> f32 {
+    lod + 0.5 * log2_approx((r0[0] * r1[1] - r0[1] * r1[0]).abs())
+}
+
 /// The transformed texture coordinate of a textured triangle at barycentrics `b`.
 #[inline]
 pub fn interpolate_uv(m: &GpuMaterial, uv: &GpuUv, b: [f32; 3]) -> Vec2 {
@@ -165,12 +422,27 @@ fn uv_at(uv: &GpuUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
 }
 
 /// Linear RGBA base colour of material `m` (factor × texture) at barycentrics `b` of a triangle
-/// with texture coordinates `uv` (`None`: untextured triangle).
-pub fn base_color(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]) -> Vec4 {
+/// with texture coordinates `uv` (`None`: untextured triangle), for a footprint of level of
+/// detail `lod` ([`surface_lod`]; [`NO_LOD`] reads level 0, as the alpha test does).
+pub fn base_color(
+    tex: &Textures,
+    m: &GpuMaterial,
+    uv: Option<&GpuUv>,
+    b: [f32; 3],
+    lod: f32,
+) -> Vec4 {
     let factor = Vec4::from(m.base_color);
     match uv {
         Some(uv) if m.texture != INVALID_INDEX => {
-            factor * sample(tex, m.texture, m.sampler_bits, interpolate_uv(m, uv, b))
+            let lod = transformed_lod(lod, &m.uv_row0, &m.uv_row1);
+            factor
+                * sample(
+                    tex,
+                    m.texture,
+                    m.sampler_bits,
+                    interpolate_uv(m, uv, b),
+                    lod,
+                )
         }
         _ => factor,
     }
@@ -178,14 +450,22 @@ pub fn base_color(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 
 
 /// Linear emitted radiance of material `m` (factor × emissive texture RGB) at barycentrics `b`
 /// of a triangle with texture coordinates `uv` (the emissive texture shares the base colour's
-/// coordinate set; the loader sees to it).
+/// coordinate set; the loader sees to it), for a footprint of level of detail `lod`.
 #[inline]
-pub fn emission(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]) -> Vec3 {
+pub fn emission(
+    tex: &Textures,
+    m: &GpuMaterial,
+    uv: Option<&GpuUv>,
+    b: [f32; 3],
+    lod: f32,
+) -> Vec3 {
     let factor = Vec3::from(m.emissive);
     match uv {
         Some(uv) if m.emissive_texture != INVALID_INDEX => {
-            let st = uv_at(uv, b, &m.emissive_uv_row0, &m.emissive_uv_row1);
-            factor * sample(tex, m.emissive_texture, m.emissive_sampler_bits, st).truncate()
+            let (r0, r1) = (&m.emissive_uv_row0, &m.emissive_uv_row1);
+            let st = uv_at(uv, b, r0, r1);
+            let lod = transformed_lod(lod, r0, r1);
+            factor * sample(tex, m.emissive_texture, m.emissive_sampler_bits, st, lod).truncate()
         }
         _ => factor,
     }

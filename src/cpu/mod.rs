@@ -22,6 +22,7 @@ use crate::packed::PackedScene;
 use crate::scene::{Light, LightKind, Scene};
 use crate::settings::{Accel, RenderSettings};
 use crate::shading::{self, SurfacePoint};
+use crate::texture::RayCone;
 
 /// Rows per band: one packet high, so a band is a row of 8×8 packets. 720 rows give 90 bands,
 /// fine enough that work stealing leaves no thread idle for long, coarse enough that nothing is
@@ -287,7 +288,8 @@ impl RayTracer {
         let geom = self.geom()?;
         let ray = camera.frame(settings.width, settings.height).ray(x, y);
         let hit = geom.closest_hit(&ray, settings.accel);
-        let surface = hit.map(|h| shading::surface_point(geom, &h, &ray));
+        let cone = camera.frame(settings.width, settings.height).cone(1);
+        let surface = hit.map(|h| shading::surface_point(geom, &h, &ray, cone));
         let light_terms: Vec<Vec3> = match &surface {
             Some(s) => geom
                 .lights
@@ -355,6 +357,7 @@ fn trace_region_until(
 ) {
     let w = (x1 - x0) as usize;
     let k = spp_side.max(1);
+    let cone = frame.cone(k);
     let mut rays = Vec::with_capacity(packet::N);
     let mut pix = Vec::with_capacity(packet::N);
     let mut hits = [None; packet::N];
@@ -380,7 +383,7 @@ fn trace_region_until(
                     let hits = &mut hits[..rays.len()];
                     packet::closest_hits_with(geom, &rays, hits, accel);
                     let shaded = &mut shaded[..rays.len()];
-                    packet_shade::shade(geom, &rays, hits, shaded);
+                    packet_shade::shade(geom, &rays, hits, cone, shaded);
                     for (s, sum) in shaded.iter().zip(sums.iter_mut()) {
                         *sum += *s;
                     }
@@ -417,6 +420,7 @@ pub fn trace_pixel(
     y: u32,
 ) -> Vec3 {
     let k = spp_side.max(1);
+    let cone = frame.cone(k);
     let mut sum = Vec3::ZERO;
     for sy in 0..k {
         for sx in 0..k {
@@ -426,23 +430,29 @@ pub fn trace_pixel(
                 crate::camera::stratum(sx, k),
                 crate::camera::stratum(sy, k),
             );
-            sum += trace_ray(geom, &r, accel, 0);
+            sum += radiance(geom, &r, geom.closest_hit(&r, accel).as_ref(), cone);
         }
     }
     sum / (k * k) as f32
 }
 
-/// Shading of a hit, or the background for a miss.
+/// Shading of a hit by a ray of footprint `cone`, or the background for a miss.
 #[inline]
-fn radiance(geom: &PackedScene, ray: &Ray, hit: Option<&Hit>) -> Vec3 {
+fn radiance(geom: &PackedScene, ray: &Ray, hit: Option<&Hit>, cone: RayCone) -> Vec3 {
     match hit {
-        Some(h) => shading::shade(geom, &shading::surface_point(geom, h, ray)),
+        Some(h) => shading::shade(geom, &shading::surface_point(geom, h, ray, cone)),
         None => geom.background,
     }
 }
 
-/// Radiance along `ray`: direct light at the closest hit, or the background.
+/// Radiance along `ray`: direct light at the closest hit, or the background. A lone ray has no
+/// footprint: textures are read at level 0.
 #[inline]
 pub fn trace_ray(geom: &PackedScene, ray: &Ray, accel: Accel, _bounces_left: u32) -> Vec3 {
-    radiance(geom, ray, geom.closest_hit(ray, accel).as_ref())
+    radiance(
+        geom,
+        ray,
+        geom.closest_hit(ray, accel).as_ref(),
+        RayCone::POINT,
+    )
 }

@@ -15,22 +15,29 @@ use crate::camera::Ray;
 use crate::lights::LightModel;
 use crate::packed::PackedScene;
 use crate::shading;
+use crate::texture::RayCone;
 
 /// Radiance of each ray of a packet: direct light at its hit, or the background for a miss.
-pub fn shade(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut [Vec3]) {
+pub fn shade(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    cone: RayCone,
+    out: &mut [Vec3],
+) {
     assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
     #[cfg(target_arch = "x86_64")]
     {
         let simd = super::packet::simd_level();
         if simd >= 2 {
             // SAFETY: the CPU supports AVX-512F (checked by simd_level).
-            return unsafe { shade_avx512(geom, rays, hits, out) };
+            return unsafe { shade_avx512(geom, rays, hits, cone, out) };
         } else if simd == 1 {
             // SAFETY: the CPU supports AVX2 (checked by simd_level).
-            return unsafe { shade_avx2(geom, rays, hits, out) };
+            return unsafe { shade_avx2(geom, rays, hits, cone, out) };
         }
     }
-    shade_lanes(geom, rays, hits, out)
+    shade_lanes(geom, rays, hits, cone, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -39,8 +46,14 @@ pub fn shade(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut [
 /// # Safety
 /// The CPU must support AVX-512F.
 #[target_feature(enable = "avx512f")]
-unsafe fn shade_avx512(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut [Vec3]) {
-    shade_lanes(geom, rays, hits, out)
+unsafe fn shade_avx512(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    cone: RayCone,
+    out: &mut [Vec3],
+) {
+    shade_lanes(geom, rays, hits, cone, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -49,14 +62,26 @@ unsafe fn shade_avx512(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], o
 /// # Safety
 /// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
-unsafe fn shade_avx2(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut [Vec3]) {
-    shade_lanes(geom, rays, hits, out)
+unsafe fn shade_avx2(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    cone: RayCone,
+    out: &mut [Vec3],
+) {
+    shade_lanes(geom, rays, hits, cone, out)
 }
 
 type Lanes3 = [[f32; N]; 3];
 
 #[inline(always)]
-fn shade_lanes(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut [Vec3]) {
+fn shade_lanes(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    cone: RayCone,
+    out: &mut [Vec3],
+) {
     // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
     // unused lanes get zeros and are overwritten at the end).
     let mut v = [[[0.0f32; N]; 3]; 3];
@@ -83,8 +108,9 @@ fn shade_lanes(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut
             b[c][i] = h.bary[c];
             dir[c][i] = ray.dir[c];
         }
-        let a = geom.base_color(tri, h.bary);
-        let e = geom.emission(tri, h.bary);
+        let lod = geom.surface_lod(tri, h.t, ray.dir, cone);
+        let a = geom.base_color(tri, h.bary, lod);
+        let e = geom.emission(tri, h.bary, lod);
         for c in 0..3 {
             albedo[c][i] = a[c];
             acc[c][i] = e[c];
@@ -121,7 +147,9 @@ fn shade_lanes(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], out: &mut
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         out[i] = match hit {
             None => geom.background,
-            Some(h) if degenerate[i] => shading::shade(geom, &shading::surface_point(geom, h, ray)),
+            Some(h) if degenerate[i] => {
+                shading::shade(geom, &shading::surface_point(geom, h, ray, cone))
+            }
             Some(_) => Vec3::new(acc[0][i], acc[1][i], acc[2][i]),
         };
     }

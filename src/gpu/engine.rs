@@ -157,6 +157,7 @@ impl GpuEngine {
                 use_bvh: accel == Accel::Bvh,
                 cutouts: s.cutouts,
                 emission: s.emits,
+                mipmaps: s.mipmaps,
             },
         ))
     }

@@ -48,6 +48,7 @@ impl Kernel {
             use_bvh: true,
             cutouts: true,
             emission: true,
+            mipmaps: true,
         };
         let (_, bindings) = shader::compile(spec, variant, entry, workgroup)?;
         let mut k = Kernel {

@@ -71,13 +71,17 @@ mod tests {
                     robust_images,
                 };
                 for use_bvh in [false, true] {
-                    for (cutouts, emission) in
-                        [(false, false), (false, true), (true, false), (true, true)]
-                    {
+                    for (cutouts, emission, mipmaps) in [
+                        (false, false, false),
+                        (false, true, true),
+                        (true, false, true),
+                        (true, true, false),
+                    ] {
                         let spec = Specialization {
                             use_bvh,
                             cutouts,
                             emission,
+                            mipmaps,
                         };
                         let (spirv, b) = compile(spec, v, Entry::Image, 8).unwrap();
                         assert!(spirv.len() > 100);

@@ -164,6 +164,21 @@ pub fn cut_short() -> u32 {
 /// A `const NAME: u32 = literal;` of the kernel. The kernel's own source is compiled into the
 /// binary, so failing to read one is a bug (a panic), not a user error.
 pub fn u32_constant(name: &str) -> u32 {
+    match constant(name) {
+        naga::Literal::U32(w) => w,
+        e => panic!("{name} is not a u32 literal: {e:?}"),
+    }
+}
+
+/// A `const NAME: f32 = literal;` of the kernel, as [`u32_constant`].
+pub fn f32_constant(name: &str) -> f32 {
+    match constant(name) {
+        naga::Literal::F32(x) => x,
+        e => panic!("{name} is not an f32 literal: {e:?}"),
+    }
+}
+
+fn constant(name: &str) -> naga::Literal {
     let (module, _) = parse().expect("the kernel parses");
     let c = module
         .constants
@@ -171,8 +186,8 @@ pub fn u32_constant(name: &str) -> u32 {
         .find(|(_, c)| c.name.as_deref() == Some(name))
         .unwrap_or_else(|| panic!("{name} is declared"));
     match module.global_expressions[c.1.init] {
-        naga::Expression::Literal(naga::Literal::U32(w)) => w,
-        ref e => panic!("{name} is not a u32 literal: {e:?}"),
+        naga::Expression::Literal(l) => l,
+        ref e => panic!("{name} is not a literal: {e:?}"),
     }
 }
 
@@ -187,6 +202,9 @@ pub struct Specialization {
     /// `EMISSION`: some material emits ([`crate::packed::PackedScene::emits`]); false compiles
     /// the emission out.
     pub emission: bool,
+    /// `MIPMAPS`: some image has a mip chain ([`crate::packed::PackedScene::has_mips`]); false
+    /// compiles the level-of-detail arithmetic out.
+    pub mipmaps: bool,
 }
 
 /// SPIR-V for one entry point of a variant with the overrides of `spec` and image workgroups
@@ -204,6 +222,7 @@ pub fn compile(
     constants.insert("USE_BVH".into(), if spec.use_bvh { 1.0 } else { 0.0 });
     constants.insert("ALPHA_CUTOUTS".into(), if spec.cutouts { 1.0 } else { 0.0 });
     constants.insert("EMISSION".into(), if spec.emission { 1.0 } else { 0.0 });
+    constants.insert("MIPMAPS".into(), if spec.mipmaps { 1.0 } else { 0.0 });
     constants.insert("WORKGROUP_SIDE".into(), workgroup as f64);
     let (module, info) = naga::back::pipeline_constants::process_overrides(
         &module,

@@ -52,6 +52,8 @@ pub(crate) struct SceneImages {
     pub cutouts: bool,
     /// [`PackedScene::emits`]: whether its renders add emission.
     pub emits: bool,
+    /// [`PackedScene::has_mips`]: whether its textures are read at a level of detail.
+    pub mipmaps: bool,
 }
 
 /// A row image's name, its records as words and the rows per record (the layouts are whole
@@ -138,6 +140,7 @@ impl SceneImages {
             textured,
             cutouts: geom.may_cut_out(),
             emits: geom.emits(),
+            mipmaps: geom.has_mips(),
         };
         let stats = UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),

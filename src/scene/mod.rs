@@ -205,7 +205,7 @@ pub fn lights_or_headlight(lights: &[Light], eye: Vec3, scene_centre: Vec3) -> V
 }
 
 /// Loader options.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoadOptions {
     /// Replace a missing or unreadable base-colour image with a magenta placeholder (with a
     /// warning) instead of failing.
@@ -215,6 +215,9 @@ pub struct LoadOptions {
     /// Directories where manifests find their models when not beside the manifest (the binary
     /// fills it from `EYERAYS_SCENE_PATH`); `None`: `../../shared/scenes` from the manifest.
     pub scene_path: Option<Vec<PathBuf>>,
+    /// How the packed scene filters textures (mip chains are built only for trilinear); read
+    /// by whoever packs the scene ([`crate::packed::PackedScene::new_filtered`]).
+    pub texture_filter: crate::texture::TextureFilter,
 }
 
 /// A loaded scene: flattened world-space triangles, materials, lights and cameras.

@@ -255,6 +255,7 @@ impl ViewerApp {
                 _ => Some(bg),
             },
             display: self.display,
+            load: self.options.load.clone(),
         }
     }
 

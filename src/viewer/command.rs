@@ -9,7 +9,9 @@ use glam::Vec3;
 use super::navigation::ViewCamera;
 use super::worker::EngineChoice;
 use crate::image::{Display, ToneMap};
+use crate::scene::LoadOptions;
 use crate::settings::RenderSettings;
+use crate::texture::TextureFilter;
 
 /// Everything a result was rendered with.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,6 +25,8 @@ pub struct RenderRecipe {
     pub background: Option<Vec3>,
     /// Exposure and tone curve of the 8-bit image.
     pub display: Display,
+    /// How the scene was loaded (textures, placeholders, filter).
+    pub load: LoadOptions,
 }
 
 fn vec3(v: Vec3) -> String {
@@ -53,6 +57,17 @@ impl RenderRecipe {
         }
         if s.spp != 1 {
             a.extend(["--spp".into(), s.spp.to_string()]);
+        }
+        if self.load.no_textures {
+            a.push("--no-textures".into());
+        }
+        if self.load.texture_placeholder {
+            a.push("--texture-placeholder".into());
+        }
+        match self.load.texture_filter {
+            TextureFilter::Trilinear => {}
+            TextureFilter::Bilinear => a.extend(["--filter".into(), "bilinear".into()]),
+            TextureFilter::Nearest => a.extend(["--filter".into(), "nearest".into()]),
         }
         if let Some(bg) = self.background {
             a.extend(["--background".into(), vec3(bg)]);

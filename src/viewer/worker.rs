@@ -53,7 +53,7 @@ pub fn prepare(source: &SceneSource, options: &LoadOptions) -> Result<Prepared, 
     };
     let load_seconds = t0.elapsed().as_secs_f64();
     // The same build as `eyerays render`'s defaults, so a copied command gives the same image.
-    let geom = PackedScene::new(&scene, BvhPreset::Fast);
+    let geom = PackedScene::new_filtered(&scene, BvhPreset::Fast, options.texture_filter);
     Ok(Prepared {
         info: SceneInfo {
             source: source.clone(),

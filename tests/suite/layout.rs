@@ -21,9 +21,9 @@ fn wgsl_structs_match_rust_structs() {
     let expected = vec![
         rust_layout!(BvhNode { left_min, left_child, left_max, left_count, right_min, right_child, right_max, right_count }),
         rust_layout!(GpuTriangle { v0, prim, v1, material, v2, uv_index }),
-        rust_layout!(GpuUv { uv0, uv1, uv2, _pad }),
+        rust_layout!(GpuUv { uv0, uv1, uv2, lod_bias, _pad }),
         rust_layout!(GpuRay { origin, _pad0, dir, _pad1 }),
-        rust_layout!(GpuImage { offset, width, height, _pad }),
+        rust_layout!(GpuImage { offset, width, height, first_mip }),
         rust_layout!(GpuShading { n0, _pad0, n1, _pad1, n2, _pad2 }),
         rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, sampler_bits, uv_row0, uv_row1, emissive, emissive_texture, emissive_uv_row0, emissive_sampler_bits, emissive_uv_row1, flags }),
         rust_layout!(GpuLight { position, kind, power, cos_outer, direction, cos_inner }),
@@ -118,6 +118,18 @@ fn wgsl_constants_match_rust_constants() {
     ];
     for (name, value) in expected {
         assert_eq!(u32_constant(name), value, "WGSL {name} vs Rust");
+    }
+    // The level-of-detail arithmetic's constants: the same f32 bits.
+    use eyerays::gpu::shader::f32_constant;
+    let [c1, c2, c3, c4, c5] = eyerays::texture::LOG2_POLY;
+    #[rustfmt::skip]
+    let floats = [("NO_LOD", eyerays::texture::NO_LOD), ("LOG2_C1", c1), ("LOG2_C2", c2), ("LOG2_C3", c3), ("LOG2_C4", c4), ("LOG2_C5", c5)];
+    for (name, value) in floats {
+        assert_eq!(
+            f32_constant(name).to_bits(),
+            value.to_bits(),
+            "WGSL {name} vs Rust"
+        );
     }
     // Kinds and modes the WGSL tests by omission (`else` arms) keep the values it assumes.
     assert_eq!((layout::LIGHT_POINT, layout::ALPHA_OPAQUE), (0, 0));

@@ -12,6 +12,7 @@ mod loading;
 mod pictures;
 mod reference;
 mod robustness;
+mod texture_lod;
 mod textures;
 mod tiles;
 mod viewer;

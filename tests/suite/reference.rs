@@ -11,6 +11,7 @@ use eyerays::packed::PackedScene;
 use eyerays::reference;
 use eyerays::scene::Scene;
 use eyerays::settings::{Accel, RenderSettings};
+use eyerays::texture::TextureFilter;
 
 #[test]
 fn bvh_culled_reference_equals_the_exhaustive_f64_loop() {
@@ -41,7 +42,8 @@ fn engines_are_within_f32_rounding_of_the_reference() {
         ("cornell", Scene::cornell_box(), 1e-5),
         ("dabrovic", sponza, 1e-4),
     ] {
-        let geom = PackedScene::new(&scene, BvhPreset::Fast);
+        // The reference reads textures at full resolution (level 0): so does the f32 engine here.
+        let geom = PackedScene::new_filtered(&scene, BvhPreset::Fast, TextureFilter::Bilinear);
         let cam = scene.camera(None).unwrap();
         let (w, h) = (64u32, 40u32);
         let r = reference::render(&geom, &cam, w, h, 1, 2);

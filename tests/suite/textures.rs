@@ -12,7 +12,7 @@ use eyerays::scene::{
     IDENTITY_UV_TRANSFORM,
 };
 use eyerays::settings::{Accel, RenderSettings};
-use eyerays::texture;
+use eyerays::texture::{self, TextureFilter, NO_LOD};
 use glam::{Vec2, Vec3, Vec4};
 
 /// RGBA8 texel as the packed u32 the scene stores.
@@ -131,7 +131,13 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
         for (x, y) in [(0, 0), (1, 2), (2, 1)] {
             let uv = Vec2::new((x as f32 + 0.5) / 3.0, (y as f32 + 0.5) / 3.0);
             assert_eq!(
-                texture::sample(&g.textures, 0, bits(smp(Wrap::Repeat, Wrap::Repeat, f)), uv),
+                texture::sample(
+                    &g.textures,
+                    0,
+                    bits(smp(Wrap::Repeat, Wrap::Repeat, f)),
+                    uv,
+                    NO_LOD
+                ),
                 texel(x, y),
                 "{f:?} ({x},{y})"
             );
@@ -139,7 +145,14 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
     }
     // Top-left texel is v = 0: row 0 of the image.
     assert_eq!(
-        texture::sample(&g.textures, 0, bits(NEAREST_REPEAT), Vec2::new(0.1, 0.1)).z,
+        texture::sample(
+            &g.textures,
+            0,
+            bits(NEAREST_REPEAT),
+            Vec2::new(0.1, 0.1),
+            NO_LOD
+        )
+        .z,
         lut(200)
     );
     // Borders: u just outside [0, 1] on each side.
@@ -151,12 +164,12 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
     ] {
         let b = bits(smp(mode, Wrap::Repeat, Filter::Nearest));
         assert_eq!(
-            texture::sample(&g.textures, 0, b, Vec2::new(-0.1, row)),
+            texture::sample(&g.textures, 0, b, Vec2::new(-0.1, row), NO_LOD),
             texel(left, 1),
             "{mode:?} left"
         );
         assert_eq!(
-            texture::sample(&g.textures, 0, b, Vec2::new(1.2, row)),
+            texture::sample(&g.textures, 0, b, Vec2::new(1.2, row), NO_LOD),
             texel(right, 1),
             "{mode:?} right"
         );
@@ -164,23 +177,23 @@ fn texel_centres_give_exact_values_and_wrap_modes_hold_at_the_borders() {
     // Mirrored repeat one period out: u in (1, 2) runs backwards.
     let m = bits(smp(Wrap::MirroredRepeat, Wrap::Repeat, Filter::Nearest));
     assert_eq!(
-        texture::sample(&g.textures, 0, m, Vec2::new(1.1, row)),
+        texture::sample(&g.textures, 0, m, Vec2::new(1.1, row), NO_LOD),
         texel(2, 1)
     );
     assert_eq!(
-        texture::sample(&g.textures, 0, m, Vec2::new(1.9, row)),
+        texture::sample(&g.textures, 0, m, Vec2::new(1.9, row), NO_LOD),
         texel(0, 1)
     );
     // Bilinear exactly on the edge between texels 0 and 1: their mean.
     let b = bits(smp(Wrap::Repeat, Wrap::Repeat, Filter::Linear));
-    let mid = texture::sample(&g.textures, 0, b, Vec2::new(1.0 / 3.0, 0.5 / 3.0));
+    let mid = texture::sample(&g.textures, 0, b, Vec2::new(1.0 / 3.0, 0.5 / 3.0), NO_LOD);
     let expect = texel(0, 0) * 0.5 + texel(1, 0) * 0.5;
     assert!(
         (mid - expect).abs().max_element() < 1e-7,
         "{mid} vs {expect}"
     );
     // Bilinear across the repeat seam at u = 0 mixes the last and first columns.
-    let seam = texture::sample(&g.textures, 0, b, Vec2::new(0.0, 0.5));
+    let seam = texture::sample(&g.textures, 0, b, Vec2::new(0.0, 0.5), NO_LOD);
     assert!(
         (seam - (texel(2, 1) * 0.5 + texel(0, 1) * 0.5))
             .abs()
@@ -764,7 +777,7 @@ fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
     // Pixel (0, 0) has uv ≈ (1/24, 1/24) → (0.5037 + 3·v, 0.2519 − 2·u) ≈ (0.629, 0.169): texel (1, 0).
     let r = cam.frame(12, 12).ray(0, 0);
     let hit = geom.closest_hit(&r, Accel::Bvh).unwrap();
-    let k = geom.base_color(&geom.triangles[hit.slot as usize], hit.bary);
+    let k = geom.base_color(&geom.triangles[hit.slot as usize], hit.bary, NO_LOD);
     assert_eq!(k.x, lut(50));
     assert_eq!(k.y, lut(20));
 }
@@ -799,8 +812,9 @@ fn emission_adds_factor_times_texture_on_every_engine() {
         }];
         s
     };
+    // Full resolution: one pixel a texel exactly (trilinear would blend in level 1 off-centre).
     let engines = |scene: &Scene| {
-        let geom = PackedScene::new(scene, BvhPreset::Fast);
+        let geom = PackedScene::new_filtered(scene, BvhPreset::Fast, TextureFilter::Bilinear);
         let mut cpu = RayTracer::new();
         cpu.set_geometry(geom.clone());
         let mut gpu = common::gpu();

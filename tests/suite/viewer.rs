@@ -294,7 +294,10 @@ fn cancel_stops_a_long_array_render_quickly() {
 #[test]
 fn copy_as_command_reproduces_the_saved_png() {
     let t = TempDir::new("viewer-command");
-    let mut h = harness(options(Some(repo().join("scenes/texture-showcase.gltf"))));
+    // Loaded with a filter of its own (the showcase's image differs by filter at this size).
+    let mut o = options(Some(repo().join("scenes/texture-showcase.gltf")));
+    o.load.texture_filter = eyerays::texture::TextureFilter::Bilinear;
+    let mut h = harness(o);
     choose(&mut h, "Resolution", "320 × 200");
     // A camera of its own, so the command has to carry it.
     h.state_mut().camera.orbit(25.0, -10.0);
@@ -315,7 +318,8 @@ fn copy_as_command_reproduces_the_saved_png() {
     let command = h.state().command.clone().expect("a command");
     assert!(command.starts_with("eyerays render "), "{command}");
     assert!(
-        command.contains("--exposure 1.25 --tonemap reinhard"),
+        command.contains("--filter bilinear")
+            && command.contains("--exposure 1.25 --tonemap reinhard"),
         "{command}"
     );
     let mut words = shlex::split(&command).unwrap();

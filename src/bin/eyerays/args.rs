@@ -96,6 +96,29 @@ pub struct LoadArgs {
     /// Directories where manifests find their models (`:`-separated).
     #[arg(long, env = "EYERAYS_SCENE_PATH", hide = true)]
     pub scene_path: Option<std::ffi::OsString>,
+    /// Texture filter: trilinear (ray-cone level of detail on mip chains built at load),
+    /// bilinear (full resolution, the file's magnification filter) or nearest.
+    #[arg(long, value_enum, default_value_t = FilterArg::Trilinear)]
+    pub filter: FilterArg,
+}
+
+/// `--filter`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum FilterArg {
+    Nearest,
+    Bilinear,
+    Trilinear,
+}
+
+impl From<FilterArg> for eyerays::texture::TextureFilter {
+    fn from(f: FilterArg) -> Self {
+        use eyerays::texture::TextureFilter as F;
+        match f {
+            FilterArg::Nearest => F::Nearest,
+            FilterArg::Bilinear => F::Bilinear,
+            FilterArg::Trilinear => F::Trilinear,
+        }
+    }
 }
 
 impl LoadArgs {
@@ -107,6 +130,7 @@ impl LoadArgs {
                 .scene_path
                 .as_ref()
                 .map(|v| std::env::split_paths(v).collect()),
+            texture_filter: self.filter.into(),
         }
     }
 

@@ -78,6 +78,8 @@ pub struct RenderReport {
     pub run: RunIdentity,
     pub load_seconds: f64,
     pub decode_seconds: f64,
+    /// Mip chains of the textures (trilinear filtering), after decoding.
+    pub mip_seconds: f64,
     pub build_seconds: f64,
     pub upload_seconds: Option<f64>,
     pub upload_bytes: Option<u64>,

@@ -100,12 +100,13 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     let mut builds = Vec::new();
     let mut geom = None;
     for _ in 0..args.repeats.max(1) {
-        let g = PackedScene::new(
+        let g = PackedScene::new_filtered(
             &scene,
             BvhBuild {
                 preset: args.bvh_preset,
                 max_leaf: args.bvh_max_leaf,
             },
+            args.scene.load.options().texture_filter,
         );
         builds.push(g.build_seconds);
         geom = Some(g);

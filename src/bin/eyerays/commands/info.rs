@@ -24,7 +24,8 @@ pub struct InfoArgs {
 
 pub fn run(args: InfoArgs) -> Result<()> {
     let scene = args.load.load(&args.scene)?;
-    let geom = PackedScene::new(&scene, BvhPreset::Fast);
+    let geom =
+        PackedScene::new_filtered(&scene, BvhPreset::Fast, args.load.options().texture_filter);
     let r = InfoReport::new(&scene, &geom);
     if args.json {
         return print_json(&r);

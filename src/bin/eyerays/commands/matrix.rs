@@ -18,8 +18,9 @@ use eyerays::image::RadianceImage;
 use eyerays::metrics::{compare, ErrorStats};
 use eyerays::packed::PackedScene;
 use eyerays::reference;
-use eyerays::scene::{Filter, LoadOptions, Scene};
+use eyerays::scene::{LoadOptions, Scene};
 use eyerays::settings::{parse_size, Accel, RenderSettings};
+use eyerays::texture::TextureFilter;
 
 /// The scenes of the matrix: name and file (None: the built-in Cornell box).
 pub const SCENES: [(&str, Option<&str>); 4] = [
@@ -301,24 +302,21 @@ pub fn run(o: MatrixArgs) -> Result<()> {
         // Speed against error: samples per pixel × texture filter, against a 64-spp f64 reference.
         let (w, h) = o.error_size;
         let textured = geom.textured();
-        let filters: &[(Option<Filter>, &str)] = if textured {
-            &[(None, "scene"), (Some(Filter::Nearest), "nearest")]
+        let filters: &[(TextureFilter, &str)] = if textured {
+            &[
+                (TextureFilter::Nearest, "nearest"),
+                (TextureFilter::Bilinear, "bilinear"),
+                (TextureFilter::Trilinear, "trilinear"),
+            ]
         } else {
-            &[(None, "scene")]
+            &[(TextureFilter::Trilinear, "untextured")]
         };
+        // The truth reads every texture at full resolution (level 0) as the file's samplers say.
         let truth = reference::render(&geom, &cam, w, h, 8, all).image;
         for &(filter, fname) in filters {
             let g2 = match filter {
-                None => geom.clone(),
-                Some(f) => {
-                    let mut s2 = scene.clone();
-                    for m in &mut s2.materials {
-                        if let Some(t) = &mut m.base_color_texture {
-                            t.sampler.filter = f;
-                        }
-                    }
-                    PackedScene::new(&s2, BvhPreset::Fast)
-                }
+                TextureFilter::Trilinear => geom.clone(),
+                f => PackedScene::new_filtered(&scene, BvhPreset::Fast, f),
             };
             let mut c2 = RayTracer::new();
             c2.set_geometry(g2.clone());
@@ -522,7 +520,7 @@ fn write_outputs(
                         label: format!(
                             "{} spp{}",
                             p.spp,
-                            if p.filter == "scene" {
+                            if p.filter == "untextured" {
                                 String::new()
                             } else {
                                 format!(", {}", p.filter)

@@ -297,11 +297,12 @@ pub fn run(args: RenderArgs) -> Result<()> {
             preset: args.bvh_preset,
             max_leaf: args.bvh_max_leaf,
         },
+        args.scene.load.options().texture_filter,
     );
     if args.cull_backfaces {
         geom = geom.with_backface_culling(&scene);
     }
-    let build_seconds = geom.build_seconds;
+    let (build_seconds, mip_seconds) = (geom.build_seconds, geom.textures.mip_seconds);
     let scene_bytes = SceneBytes::of(&geom);
     let mut fig = EngineFigures::default();
     let t1;
@@ -379,6 +380,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             },
             load_seconds,
             decode_seconds: scene.decode_seconds,
+            mip_seconds,
             build_seconds,
             upload_seconds: fig.upload_seconds,
             upload_bytes: fig.upload_bytes,
