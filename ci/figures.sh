@@ -37,6 +37,8 @@ bash ci/pictures.sh
     echo; echo "### \`eyerays bench scenes/$s.toml --size 1280x720 --threads 1,2 --engine cpu,vulkan --repeats 9 $t\`"; echo
     "$B" bench "scenes/$s.toml" --size 1280x720 --threads 1,2 --engine cpu,vulkan --repeats 9 $t
   done; done
+  echo; echo "### \`eyerays bench scenes/crytek-sponza.toml --size 1280x720 --threads 2 --engine cpu,vulkan --repeats 9 --filter bilinear\`"; echo
+  "$B" bench scenes/crytek-sponza.toml --size 1280x720 --threads 2 --engine cpu,vulkan --repeats 9 --filter bilinear
   for t in "" --no-textures; do
     echo; echo "### \`EYERAYS_SIMD=avx2 eyerays bench scenes/crytek-sponza.toml --engine cpu,vulkan --threads 2 --repeats 9 $t\`"; echo
     EYERAYS_SIMD=avx2 "$B" bench scenes/crytek-sponza.toml --engine cpu,vulkan --threads 2 --repeats 9 $t
@@ -46,14 +48,14 @@ bash ci/pictures.sh
   echo; echo "### \`eyerays bench scenes/crytek-sponza.toml --size 64x36 --accel array --threads 2 --engine cpu,vulkan --repeats 3 --no-textures\`"; echo
   "$B" bench scenes/crytek-sponza.toml --size 64x36 --accel array --threads 2 --engine cpu,vulkan --repeats 3 --no-textures
   echo; echo "### Time to image and peak memory: \`eyerays render SCENE --size 1280x720 --engine E --json\` (textured, files cached; one run each)"; echo
-  echo "| scene | engine | load s (decode) | BVH s | upload s | compile s | render s | PNG s | time to image s | peak RSS MB |"
-  echo "|---|---|---|---|---|---|---|---|---|---|"
+  echo "| scene | engine | load s (decode) | mips s | BVH s | upload s | compile s | render s | PNG s | time to image s | peak RSS MB |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|"
   for s in sponza crytek-sponza; do for e in cpu vulkan; do
     "$B" render "scenes/$s.toml" --size 1280x720 --engine "$e" --json -o "$T/t.png" 2>/dev/null | python3 -c "
 import json, sys
 d = json.loads(sys.stdin.read())
 f = lambda k: '–' if d.get(k) is None else f'{d[k]:.3f}'
-print(f\"| $s | $e | {f('load_seconds')} ({f('decode_seconds')}) | {f('build_seconds')} | {f('upload_seconds')} | {f('compile_seconds')} | {f('render_seconds')} | {f('write_seconds')} | {f('time_to_image_seconds')} | {(d.get('peak_memory_bytes') or 0) / 1e6:.0f} |\")"
+print(f\"| $s | $e | {f('load_seconds')} ({f('decode_seconds')}) | {f('mip_seconds')} | {f('build_seconds')} | {f('upload_seconds')} | {f('compile_seconds')} | {f('render_seconds')} | {f('write_seconds')} | {f('time_to_image_seconds')} | {(d.get('peak_memory_bytes') or 0) / 1e6:.0f} |\")"
   done; done
 } > docs/bench/bench.md
 { echo "$stamp"; echo; "$B" stress; } > docs/bench/stress.md
