@@ -9,7 +9,7 @@ use super::context::Context;
 use super::rows::{self, RowImage};
 use super::shader;
 use crate::error::{Error, Result};
-use crate::packed::PackedScene;
+use crate::packed::{KernelNeeds, PackedScene};
 
 /// The limits an upload is checked against: the device's, or lower ones forced by tests.
 #[derive(Clone, Copy, Debug)]
@@ -47,13 +47,8 @@ pub(crate) struct SceneImages {
     pub tri_count: u32,
     pub light_count: u32,
     pub background: Vec3,
-    pub textured: bool,
-    /// [`PackedScene::may_cut_out`]: which pipelines its renders use.
-    pub cutouts: bool,
-    /// [`PackedScene::emits`]: whether its renders add emission.
-    pub emits: bool,
-    /// [`PackedScene::has_mips`]: whether its textures are read at a level of detail.
-    pub mipmaps: bool,
+    /// The kernel variant and specialisations its renders use.
+    pub needs: KernelNeeds,
 }
 
 /// A row image's name, its records as words and the rows per record (the layouts are whole
@@ -137,10 +132,7 @@ impl SceneImages {
             tri_count: geom.triangles.len() as u32,
             light_count: geom.lights.len() as u32,
             background: geom.background,
-            textured,
-            cutouts: geom.may_cut_out(),
-            emits: geom.emits(),
-            mipmaps: geom.has_mips(),
+            needs: geom.kernel_needs(),
         };
         let stats = UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),
