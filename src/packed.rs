@@ -257,53 +257,18 @@ impl PackedScene {
     /// factor fails its cutoff (the test of [`PackedScene::alpha_passes`]), or that samples a
     /// texture (whose texels' alpha may). Without, no ray passes through any surface.
     pub fn may_cut_out(&self) -> bool {
-        may_cut_out(&self.materials)
+        self.materials.iter().any(|m| {
+            m.flags & layout::MATERIAL_CULL_BACK != 0
+                || m.alpha_mode == ALPHA_MASK
+                // Not `<`: a NaN cutoff fails the test too.
+                && (m.base_color[3].partial_cmp(&m.alpha_cutoff).is_none_or(|o| o.is_lt())
+                    || m.texture != INVALID_INDEX)
+        })
     }
 
     /// Whether some material emits light (a non-zero emissive factor).
     pub fn emits(&self) -> bool {
-        emits(&self.materials)
-    }
-
-    /// What this scene needs of a GPU kernel.
-    pub fn kernel_needs(&self) -> KernelNeeds {
-        KernelNeeds {
-            textured: self.textured(),
-            cutouts: self.may_cut_out(),
-            emission: self.emits(),
-            mipmaps: self.has_mips(),
-        }
-    }
-
-    /// [`PackedScene::kernel_needs`] of the scene that packing `scene` with `filter` (and
-    /// back-face culling if `cull_backfaces`) will give, known before its BVH is built, so a
-    /// GPU kernel can be compiled meanwhile.
-    pub fn predict_kernel_needs(
-        scene: &Scene,
-        filter: TextureFilter,
-        cull_backfaces: bool,
-    ) -> KernelNeeds {
-        let materials: Vec<GpuMaterial> = scene
-            .materials
-            .iter()
-            .map(|m| {
-                let mut g = gpu_material(m, filter);
-                if cull_backfaces && !m.double_sided {
-                    g.flags |= layout::MATERIAL_CULL_BACK;
-                }
-                g
-            })
-            .collect();
-        KernelNeeds {
-            textured: !scene.images.is_empty(),
-            cutouts: may_cut_out(&materials),
-            emission: emits(&materials),
-            mipmaps: filter == TextureFilter::Trilinear
-                && scene
-                    .images
-                    .iter()
-                    .any(|i| texture::mip_levels(i.width, i.height) > 1),
-        }
+        self.materials.iter().any(|m| m.emissive != [0.0; 3])
     }
 
     /// Bytes of each uploaded array, for reports.
@@ -347,34 +312,6 @@ impl PackedBytes {
 }
 
 /// A texture's image, sampler bits and transform rows (`INVALID_INDEX` and identity without).
-/// What a packed scene needs of a GPU kernel: its variant (textured or not) and the
-/// specialisations that compile unused paths out.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct KernelNeeds {
-    /// [`PackedScene::textured`].
-    pub textured: bool,
-    /// [`PackedScene::may_cut_out`].
-    pub cutouts: bool,
-    /// [`PackedScene::emits`].
-    pub emission: bool,
-    /// [`PackedScene::has_mips`].
-    pub mipmaps: bool,
-}
-
-fn may_cut_out(materials: &[GpuMaterial]) -> bool {
-    materials.iter().any(|m| {
-        m.flags & layout::MATERIAL_CULL_BACK != 0
-            || m.alpha_mode == ALPHA_MASK
-            // Not `<`: a NaN cutoff fails the test too.
-            && (m.base_color[3].partial_cmp(&m.alpha_cutoff).is_none_or(|o| o.is_lt())
-                || m.texture != INVALID_INDEX)
-    })
-}
-
-fn emits(materials: &[GpuMaterial]) -> bool {
-    materials.iter().any(|m| m.emissive != [0.0; 3])
-}
-
 /// [`TextureFilter::Nearest`] reads every texture with the nearest filter.
 fn texture_bits(
     t: Option<&crate::scene::TextureRef>,

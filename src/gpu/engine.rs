@@ -20,7 +20,7 @@ use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::image::RadianceImage;
 use crate::layout::{GpuRay, Params};
-use crate::packed::{KernelNeeds, PackedScene};
+use crate::packed::PackedScene;
 use crate::settings::{Accel, RenderSettings};
 
 /// Default workgroup edge of the image kernel (`WORKGROUP_SIDE` in `shaders/raycast.wgsl`);
@@ -150,7 +150,16 @@ impl GpuEngine {
 
     /// The uploaded scene's kernel variant and the specialization `accel` needs for it.
     fn scene_spec(&self, accel: Accel) -> Result<(bool, shader::Specialization)> {
-        Ok(spec_of(self.uploaded()?.needs, accel))
+        let s = self.uploaded()?;
+        Ok((
+            s.textured,
+            shader::Specialization {
+                use_bvh: accel == Accel::Bvh,
+                cutouts: s.cutouts,
+                emission: s.emits,
+                mipmaps: s.mipmaps,
+            },
+        ))
     }
 
     /// The kernel of `entry` for the uploaded scene, its pipeline for `accel` compiled if need
@@ -180,15 +189,7 @@ impl GpuEngine {
     /// Compiles the image pipeline for the uploaded scene and `accel` now, so that the first
     /// render does not include it; returns the seconds it took (0 if it was compiled already).
     pub fn prepare(&mut self, accel: Accel) -> Result<f64> {
-        let needs = self.uploaded()?.needs;
-        self.prepare_for(needs, accel)
-    }
-
-    /// As [`GpuEngine::prepare`] for a scene not uploaded yet that will need `needs`
-    /// ([`PackedScene::predict_kernel_needs`]), e.g. while its BVH is built; returns the seconds
-    /// it took (0 if compiled already).
-    pub fn prepare_for(&mut self, needs: KernelNeeds, accel: Accel) -> Result<f64> {
-        let (textured, spec) = spec_of(needs, accel);
+        let (textured, spec) = self.scene_spec(accel)?;
         let k = self.kernel(textured, shader::Entry::Image)?;
         if k.find_pipeline(spec).is_some() {
             return Ok(0.0);
@@ -456,17 +457,4 @@ impl Drop for GpuEngine {
             let _ = self.ctx.device.device_wait_idle();
         }
     }
-}
-
-/// The kernel variant (textured) and specialisation of a scene's `needs` with `accel`.
-fn spec_of(needs: KernelNeeds, accel: Accel) -> (bool, shader::Specialization) {
-    (
-        needs.textured,
-        shader::Specialization {
-            use_bvh: accel == Accel::Bvh,
-            cutouts: needs.cutouts,
-            emission: needs.emission,
-            mipmaps: needs.mipmaps,
-        },
-    )
 }

@@ -9,7 +9,7 @@ use super::context::Context;
 use super::rows::{self, RowImage};
 use super::shader;
 use crate::error::{Error, Result};
-use crate::packed::{KernelNeeds, PackedScene};
+use crate::packed::PackedScene;
 
 /// The limits an upload is checked against: the device's, or lower ones forced by tests.
 #[derive(Clone, Copy, Debug)]
@@ -47,8 +47,13 @@ pub(crate) struct SceneImages {
     pub tri_count: u32,
     pub light_count: u32,
     pub background: Vec3,
-    /// The kernel variant and specialisations its renders use.
-    pub needs: KernelNeeds,
+    pub textured: bool,
+    /// [`PackedScene::may_cut_out`]: which pipelines its renders use.
+    pub cutouts: bool,
+    /// [`PackedScene::emits`]: whether its renders add emission.
+    pub emits: bool,
+    /// [`PackedScene::has_mips`]: whether its textures are read at a level of detail.
+    pub mipmaps: bool,
 }
 
 /// A row image's name, its records as words and the rows per record (the layouts are whole
@@ -132,7 +137,10 @@ impl SceneImages {
             tri_count: geom.triangles.len() as u32,
             light_count: geom.lights.len() as u32,
             background: geom.background,
-            needs: geom.kernel_needs(),
+            textured,
+            cutouts: geom.may_cut_out(),
+            emits: geom.emits(),
+            mipmaps: geom.has_mips(),
         };
         let stats = UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),

@@ -218,44 +218,6 @@ fn pipelines_compile_once_and_only_when_needed() {
     );
 }
 
-/// The kernel compiled before the BVH is built (from the scene alone) is the one its packed
-/// scene's renders use: predicted needs equal the packed scene's, and nothing compiles again.
-#[test]
-fn kernel_compiled_before_packing_is_the_one_the_render_uses() {
-    use eyerays::texture::TextureFilter;
-    let showcase = common::load_repo_scene("scenes/texture-showcase.gltf");
-    let mut emissive = Scene::cornell_box();
-    emissive.materials[0].emissive = [1.0, 0.5, 0.0];
-    for (name, scene) in [
-        ("cornell", Scene::cornell_box()),
-        ("emissive", emissive),
-        ("showcase", showcase),
-    ] {
-        for filter in [TextureFilter::Trilinear, TextureFilter::Bilinear] {
-            for cull in [false, true] {
-                let needs = PackedScene::predict_kernel_needs(&scene, filter, cull);
-                let mut geom = PackedScene::new_filtered(&scene, BvhPreset::Fast, filter);
-                if cull {
-                    geom = geom.with_backface_culling(&scene);
-                }
-                assert_eq!(needs, geom.kernel_needs(), "{name} {filter:?} cull {cull}");
-            }
-        }
-    }
-    let scene = common::load_repo_scene("scenes/texture-showcase.gltf");
-    let needs = PackedScene::predict_kernel_needs(&scene, TextureFilter::Trilinear, false);
-    assert!(needs.textured && needs.mipmaps && needs.cutouts);
-    let mut g = common::gpu();
-    assert!(g.prepare_for(needs, Accel::Bvh).unwrap() > 0.0);
-    g.set_scene(&PackedScene::new(&scene, BvhPreset::Fast))
-        .unwrap();
-    assert_eq!(
-        g.prepare(Accel::Bvh).unwrap(),
-        0.0,
-        "compiled before the upload"
-    );
-}
-
 #[test]
 fn gpu_analytic_triangle() {
     let s = 10.0;

@@ -291,28 +291,17 @@ pub fn run(args: RenderArgs) -> Result<()> {
             }
         }
     }
-    let filter = args.scene.load.options().texture_filter;
-    let needs = PackedScene::predict_kernel_needs(&scene, filter, args.cull_backfaces);
-    // The Vulkan kernel compiles on a thread of its own while the BVH and mip chains are built.
-    let (geom, compiled) = std::thread::scope(|s| {
-        let compile = gpu
-            .as_mut()
-            .map(|g| s.spawn(|| g.prepare_for(needs, settings.accel)));
-        let mut geom = PackedScene::new_taking_images(
-            &mut scene,
-            BvhBuild {
-                preset: args.bvh_preset,
-                max_leaf: args.bvh_max_leaf,
-            },
-            filter,
-        );
-        if args.cull_backfaces {
-            geom = geom.with_backface_culling(&scene);
-        }
-        let compiled = compile.map(|h| h.join().expect("the compile thread does not panic"));
-        (geom, compiled)
-    });
-    let compile_seconds = compiled.transpose()?;
+    let mut geom = PackedScene::new_taking_images(
+        &mut scene,
+        BvhBuild {
+            preset: args.bvh_preset,
+            max_leaf: args.bvh_max_leaf,
+        },
+        args.scene.load.options().texture_filter,
+    );
+    if args.cull_backfaces {
+        geom = geom.with_backface_culling(&scene);
+    }
     let (build_seconds, mip_seconds) = (geom.build_seconds, geom.textures.mip_seconds);
     let scene_bytes = SceneBytes::of(&geom);
     let mut fig = EngineFigures::default();
@@ -325,9 +314,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
         image = r.image;
     } else if let Some(g) = gpu.as_mut() {
         let up = g.set_scene(&geom)?;
-        // Compiled during the build unless the prediction missed (then compiled now).
-        let late = g.prepare(settings.accel)?;
-        fig.compile_seconds = compile_seconds.map(|c| c + late);
+        fig.compile_seconds = Some(g.prepare(settings.accel)?);
         t1 = Instant::now();
         let r = g.render(&settings, &camera)?;
         image = r.image;
