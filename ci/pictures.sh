@@ -20,9 +20,11 @@ r scenes/crytek-sponza.toml -o "$out/sponza-crytek.png" --size 640x360
 r scenes/crytek-sponza.toml -o "$out/sponza-crytek-vulkan.png" --size 640x360 --engine vulkan --device "$dev"
 r scenes/texture-showcase.gltf -o "$out/texture-showcase.png" --size 640x400
 r scenes/damaged-helmet.toml -o "$out/damaged-helmet.png" --size 400x300
-# The report's difference images, Dabrovic Sponza 640×400.
+# The report's difference images, Dabrovic Sponza 640×400: the engines as they render by default,
+# and the f32 CPU against the f64 reference with the reference's full-resolution textures.
 r scenes/sponza.toml --size 640x400 -o "$T/cpu.exr"
 r scenes/sponza.toml --size 640x400 --engine vulkan --device "$dev" -o "$T/gpu.exr"
+r scenes/sponza.toml --size 640x400 --filter bilinear -o "$T/cpu-level0.exr"
 r scenes/sponza.toml --size 640x400 --reference -o "$T/f64.exr"
 "$B" diff "$T/gpu.exr" "$T/cpu.exr" --heatmap "$out/diff-vulkan-vs-cpu.png"
-"$B" diff "$T/cpu.exr" "$T/f64.exr" --heatmap "$out/diff-cpu-vs-f64.png"
+"$B" diff "$T/cpu-level0.exr" "$T/f64.exr" --heatmap "$out/diff-cpu-vs-f64.png"

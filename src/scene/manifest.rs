@@ -17,7 +17,13 @@
 //! power = [10000.0, 10000.0, 10000.0]    # watts per channel
 //! spot_target = [-7.0, 0.0, 0.0]         # optional: a spot light aimed at this point …
 //! spot_half_angle = 0.6                  # … full power inside this half-angle (radians), zero outside
+//!
+//! [[lights]]                             # or a directional light:
+//! direction = [0.0, -1.0, 0.2]           # the direction it travels (any length but 0)
+//! irradiance = [2.0, 2.0, 2.0]           # W/m² per channel
 //! ```
+//!
+//! The README's manifest table lists every key with its default and unit.
 
 use std::path::{Path, PathBuf};
 
