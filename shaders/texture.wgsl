@@ -106,7 +106,8 @@ fn surface_lod(tri: GpuTriangle, t: f32, dir: vec3<f32>) -> f32 {
     }
     let n = cross(tri.v1 - tri.v0, tri.v2 - tri.v0);
     let nd = dot(n, dir);
-    let cos2 = max(nd * nd / (dot(n, n) * dot(dir, dir)), 1.0e-8);
+    let c = nd * nd / (dot(n, n) * dot(dir, dir));
+    let cos2 = select(1.0e-8, c, c >= 1.0e-8);
     return load_uv(tri.uv_index).lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2);
 }
 

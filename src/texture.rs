@@ -112,8 +112,10 @@ pub fn surface_lod(cone: RayCone, t: f32, tri: &GpuTriangle, uv: &GpuUv, dir: Ve
     let (v0, v1, v2) = (Vec3::from(tri.v0), Vec3::from(tri.v1), Vec3::from(tri.v2));
     let n = (v1 - v0).cross(v2 - v0);
     let nd = n.dot(dir);
-    // Grazing hits are capped at cos² = 10⁻⁸ (13.3 levels).
-    let cos2 = (nd * nd / (n.dot(n) * dir.dot(dir))).max(1.0e-8);
+    // Grazing hits are capped at cos² = 10⁻⁸ (13.3 levels); so is a NaN (a normal that
+    // overflows), by a compare that WGSL evaluates alike (its `max` of a NaN is not defined).
+    let c = nd * nd / (n.dot(n) * dir.dot(dir));
+    let cos2 = if c >= 1.0e-8 { c } else { 1.0e-8 };
     uv.lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2)
 }
 
