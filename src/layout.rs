@@ -104,8 +104,9 @@ pub struct GpuImage {
     pub height: u32,
     /// For an image's level 0: the table index of its level 1, levels 1, 2, … at consecutive
     /// indices down to 1 × 1 ([`crate::texture::mip_levels`] in all); [`INVALID_INDEX`] without
-    /// a mip chain. 0 in the entries of levels ≥ 1. A 4 × 2 image at index 3 of a table of 5
-    /// images has levels 2 × 1 and 1 × 1 at indices 5 and 6: `first_mip` 5.
+    /// a mip chain. 0 in the entries of levels ≥ 1. Chains follow the levels 0 in image order: with
+    /// five images of which only the one at index 3 is larger than 1 × 1, a 4 × 2 one, its
+    /// levels 2 × 1 and 1 × 1 are at indices 5 and 6: `first_mip` 5.
     pub first_mip: u32,
 }
 const _: () = assert!(std::mem::size_of::<GpuImage>() == 16);

@@ -47,12 +47,21 @@ impl PackedScene {
         how: impl Into<BvhBuild>,
         filter: TextureFilter,
     ) -> PackedScene {
-        // The texels (and their mip chains) are packed while the BVH is built.
-        let how: BvhBuild = how.into();
-        let (mut packed, textures) = rayon::join(
-            || Self::pack_geometry(scene, how, filter),
-            || Textures::new(&scene.images, filter),
-        );
+        Self::pack(scene, how.into(), filter, || {
+            Textures::new(&scene.images, filter)
+        })
+    }
+
+    /// The packed geometry of `scene` with the texels `textures` packs, the two built at once
+    /// (the texels and their mip chains while the BVH is built).
+    fn pack(
+        scene: &Scene,
+        how: BvhBuild,
+        filter: TextureFilter,
+        textures: impl FnOnce() -> Textures + Send,
+    ) -> PackedScene {
+        let (mut packed, textures) =
+            rayon::join(|| Self::pack_geometry(scene, how, filter), textures);
         packed.textures = textures;
         packed
     }
@@ -140,13 +149,9 @@ impl PackedScene {
         filter: TextureFilter,
     ) -> PackedScene {
         let images = std::mem::take(&mut scene.images);
-        let (scene, how): (&Scene, BvhBuild) = (scene, how.into());
-        let (mut packed, textures) = rayon::join(
-            || PackedScene::pack_geometry(scene, how, filter),
-            || Textures::from_images(images, filter),
-        );
-        packed.textures = textures;
-        packed
+        Self::pack(scene, how.into(), filter, || {
+            Textures::from_images(images, filter)
+        })
     }
 
     /// The triangles and BVH that closest-hit queries walk.
@@ -318,13 +323,14 @@ fn texture_bits(
     filter: TextureFilter,
 ) -> (u32, u32, [[f32; 3]; 2]) {
     match t {
-        Some(t) => (
-            t.image,
-            t.sampler.wrap_s as u32
+        Some(t) => {
+            let bilinear = t.sampler.filter == crate::scene::Filter::Linear
+                && filter != TextureFilter::Nearest;
+            let bits = t.sampler.wrap_s as u32
                 | ((t.sampler.wrap_t as u32) << 2)
-                | (((t.sampler.filter as u32) << 4) * (filter != TextureFilter::Nearest) as u32),
-            t.transform,
-        ),
+                | ((bilinear as u32) << 4);
+            (t.image, bits, t.transform)
+        }
         None => (INVALID_INDEX, 0, crate::scene::IDENTITY_UV_TRANSFORM),
     }
 }

@@ -110,18 +110,8 @@ fn stratified_samples_agree_across_engines_and_converge() {
 #[test]
 fn cli_reference_and_diff() {
     let tmp = common::TempDir::new("refcli");
-    let run = |args: &[&str]| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args(args)
-            .output()
-            .unwrap();
-        assert!(
-            o.status.success(),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        String::from_utf8_lossy(&o.stdout).into_owned()
-    };
+    let run =
+        |args: &[&str]| String::from_utf8_lossy(&common::eyerays_ok(args).stdout).into_owned();
     let (f32_exr, f64_exr) = (tmp.path("a.exr"), tmp.path("b.exr"));
     run(&["render", "--size", "40x25", "-o", f32_exr.to_str().unwrap()]);
     run(&[

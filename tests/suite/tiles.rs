@@ -104,13 +104,7 @@ fn eyerays(args: &[&str]) -> Output {
 }
 
 fn ok(args: &[&str]) -> String {
-    let o = eyerays(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    String::from_utf8_lossy(&crate::common::eyerays_ok(args).stderr).into_owned()
 }
 
 fn s(p: &Path) -> &str {

@@ -106,7 +106,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
                 preset: args.bvh_preset,
                 max_leaf: args.bvh_max_leaf,
             },
-            args.scene.load.options().texture_filter,
+            args.scene.load.filter.into(),
         );
         builds.push(g.build_seconds);
         geom = Some(g);

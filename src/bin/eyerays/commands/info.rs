@@ -24,8 +24,7 @@ pub struct InfoArgs {
 
 pub fn run(args: InfoArgs) -> Result<()> {
     let scene = args.load.load(&args.scene)?;
-    let geom =
-        PackedScene::new_filtered(&scene, BvhPreset::Fast, args.load.options().texture_filter);
+    let geom = PackedScene::new_filtered(&scene, BvhPreset::Fast, args.load.filter.into());
     let r = InfoReport::new(&scene, &geom);
     if args.json {
         return print_json(&r);

@@ -297,7 +297,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
             preset: args.bvh_preset,
             max_leaf: args.bvh_max_leaf,
         },
-        args.scene.load.options().texture_filter,
+        args.scene.load.filter.into(),
     );
     if args.cull_backfaces {
         geom = geom.with_backface_culling(&scene);
