@@ -174,7 +174,7 @@ impl PackedScene {
 
     /// The texture coordinates of `tri`, if it has any.
     #[inline]
-    fn uv(&self, tri: &GpuTriangle) -> Option<&GpuUv> {
+    pub fn uv(&self, tri: &GpuTriangle) -> Option<&GpuUv> {
         (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize])
     }
 
@@ -242,7 +242,8 @@ impl PackedScene {
     #[inline]
     pub fn alpha_passes(&self, tri: &GpuTriangle, b: [f32; 3]) -> bool {
         let m = &self.materials[tri.material as usize];
-        m.alpha_mode != ALPHA_MASK || self.base_color(tri, b, texture::NO_LOD).w >= m.alpha_cutoff
+        m.alpha_mode != ALPHA_MASK
+            || texture::base_alpha(&self.textures, m, self.uv(tri), b) >= m.alpha_cutoff
     }
 
     /// Whether some image has a mip chain (trilinear filtering reads levels of detail).

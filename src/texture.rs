@@ -68,7 +68,7 @@ pub const LOG2_POLY: [f32; 5] = [
 /// log2(x) within 2.2 × 10⁻⁵ from the float's exponent and a polynomial in its mantissa: plain
 /// f32 multiplies and adds, which WGSL evaluates to the same bits (a GPU's builtin `log2` need not
 /// round like Rust's). 0, negatives, subnormals and NaN give −128; +∞ gives 128.
-#[inline]
+#[inline(always)]
 pub fn log2_approx(x: f32) -> f32 {
     if x.is_nan() || x < f32::MIN_POSITIVE {
         return -128.0;
@@ -105,18 +105,40 @@ pub fn lod_bias(uv: [Vec2; 3], world: [Vec3; 3]) -> f32 {
 /// cone without width.
 #[inline]
 pub fn surface_lod(cone: RayCone, t: f32, tri: &GpuTriangle, uv: &GpuUv, dir: Vec3) -> f32 {
+    cone_lod(
+        cone,
+        t,
+        [tri.v0, tri.v1, tri.v2],
+        uv.lod_bias,
+        dir.to_array(),
+    )
+}
+
+/// [`surface_lod`] of the triangle with vertices `v` and Δ `lod_bias`, in plain f32 arithmetic
+/// (glam's operation order) so a loop over a packet's lanes vectorises; branch-free but for
+/// selects.
+#[inline(always)]
+pub fn cone_lod(cone: RayCone, t: f32, v: [[f32; 3]; 3], lod_bias: f32, dir: [f32; 3]) -> f32 {
     let w = cone.width + cone.spread * t;
-    if w.is_nan() || w <= 0.0 {
-        return NO_LOD;
-    }
-    let (v0, v1, v2) = (Vec3::from(tri.v0), Vec3::from(tri.v1), Vec3::from(tri.v2));
-    let n = (v1 - v0).cross(v2 - v0);
-    let nd = n.dot(dir);
+    let e1 = [v[1][0] - v[0][0], v[1][1] - v[0][1], v[1][2] - v[0][2]];
+    let e2 = [v[2][0] - v[0][0], v[2][1] - v[0][1], v[2][2] - v[0][2]];
+    let n = [
+        e1[1] * e2[2] - e2[1] * e1[2],
+        e1[2] * e2[0] - e2[2] * e1[0],
+        e1[0] * e2[1] - e2[0] * e1[1],
+    ];
+    let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let nd = dot(n, dir);
     // Grazing hits are capped at cos² = 10⁻⁸ (13.3 levels); so is a NaN (a normal that
     // overflows), by a compare that WGSL evaluates alike (its `max` of a NaN is not defined).
-    let c = nd * nd / (n.dot(n) * dir.dot(dir));
+    let c = nd * nd / (dot(n, n) * dot(dir, dir));
     let cos2 = if c >= 1.0e-8 { c } else { 1.0e-8 };
-    uv.lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2)
+    let lod = lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2);
+    if w.is_nan() || w <= 0.0 {
+        NO_LOD
+    } else {
+        lod
+    }
 }
 
 /// Levels of a `width` × `height` image's full chain down to 1 × 1 (each halves, rounding down).
@@ -314,7 +336,7 @@ pub const WRAP_CLAMP: u32 = 1;
 pub const WRAP_MIRROR: u32 = 2;
 
 /// Texel index along one axis of size `n` for integer coordinate `i`.
-#[inline]
+#[inline(always)]
 pub fn wrap(i: i32, n: i32, mode: u32) -> i32 {
     match mode {
         WRAP_CLAMP => i.clamp(0, n - 1),
@@ -326,12 +348,14 @@ pub fn wrap(i: i32, n: i32, mode: u32) -> i32 {
                 m
             }
         }
+        // A power of two (every level of most scenes' images) needs no division.
+        _ if n & (n - 1) == 0 => i & (n - 1),
         _ => i.rem_euclid(n),
     }
 }
 
 /// Texel coordinate as an integer, saturating far outside the texture (and 0 for NaN).
-#[inline]
+#[inline(always)]
 fn to_index(x: f32) -> i32 {
     let x = if x.is_nan() {
         0.0
@@ -341,70 +365,163 @@ fn to_index(x: f32) -> i32 {
     x as i32
 }
 
-#[inline]
-fn texel(tex: &Textures, img: &GpuImage, x: i32, y: i32) -> Vec4 {
-    let t = tex.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
-    let lut = &tex.srgb_lut;
-    Vec4::new(
-        lut[(t & 0xff) as usize],
-        lut[((t >> 8) & 0xff) as usize],
-        lut[((t >> 16) & 0xff) as usize],
-        // Alpha is linear in glTF.
-        ((t >> 24) & 0xff) as f32 / 255.0,
-    )
+/// The four texels one sample of one level reads and its bilinear weights: top-left, top-right,
+/// bottom-left, bottom-right, blended by (`tx`, `ty`) as [`Footprint::blend`] does. A nearest
+/// sample reads one texel four times with weights 0, which blends to that texel exactly.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Footprint {
+    pub texels: [u32; 4],
+    pub tx: f32,
+    pub ty: f32,
 }
 
-/// Linear RGBA of level `img` at texture coordinate `uv` (v = 0 is the image's top row) with
-/// the sampler's wrap modes and filter (bit 4: bilinear).
-fn sample_level(tex: &Textures, img: &GpuImage, sampler: u32, uv: Vec2) -> Vec4 {
-    let (w, h) = (img.width as i32, img.height as i32);
-    let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
-    let x = uv.x * img.width as f32;
-    let y = uv.y * img.height as f32;
-    if sampler & 16 == 0 {
-        let (ix, iy) = (to_index(x.floor()), to_index(y.floor()));
-        return texel(tex, img, wrap(ix, w, ws), wrap(iy, h, wt));
+impl Footprint {
+    /// The footprint of level `img` at texture coordinate `uv` (v = 0 is the image's top row)
+    /// with the sampler's wrap modes and filter (bit 4: bilinear).
+    #[inline(always)]
+    pub fn new(tex: &Textures, img: &GpuImage, sampler: u32, uv: Vec2) -> Footprint {
+        let (w, h) = (img.width as i32, img.height as i32);
+        let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
+        let x = uv.x * img.width as f32;
+        let y = uv.y * img.height as f32;
+        let at =
+            |x: i32, y: i32| tex.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
+        if sampler & 16 == 0 {
+            let (ix, iy) = (to_index(x.floor()), to_index(y.floor()));
+            let t = at(wrap(ix, w, ws), wrap(iy, h, wt));
+            return Footprint {
+                texels: [t; 4],
+                tx: 0.0,
+                ty: 0.0,
+            };
+        }
+        // Bilinear between the four texel centres around (x, y).
+        let (fx, fy) = (x - 0.5, y - 0.5);
+        let (x0f, y0f) = (fx.floor(), fy.floor());
+        let (x0, y0) = (to_index(x0f), to_index(y0f));
+        let (xa, xb) = (wrap(x0, w, ws), wrap(x0.saturating_add(1), w, ws));
+        let (ya, yb) = (wrap(y0, h, wt), wrap(y0.saturating_add(1), h, wt));
+        Footprint {
+            texels: [at(xa, ya), at(xb, ya), at(xa, yb), at(xb, yb)],
+            tx: fx - x0f,
+            ty: fy - y0f,
+        }
     }
-    // Bilinear between the four texel centres around (x, y).
-    let (fx, fy) = (x - 0.5, y - 0.5);
-    let (x0f, y0f) = (fx.floor(), fy.floor());
-    let (tx, ty) = (fx - x0f, fy - y0f);
-    let (x0, y0) = (to_index(x0f), to_index(y0f));
-    let (xa, xb) = (wrap(x0, w, ws), wrap(x0.saturating_add(1), w, ws));
-    let (ya, yb) = (wrap(y0, h, wt), wrap(y0.saturating_add(1), h, wt));
-    let top = texel(tex, img, xa, ya) * (1.0 - tx) + texel(tex, img, xb, ya) * tx;
-    let bottom = texel(tex, img, xa, yb) * (1.0 - tx) + texel(tex, img, xb, yb) * tx;
-    top * (1.0 - ty) + bottom * ty
+
+    /// Linear RGBA: the texels decoded through `lut` (sRGB → linear; alpha is linear in glTF)
+    /// and blended, first along x, then along y.
+    #[inline(always)]
+    pub fn blend(&self, lut: &[f32]) -> Vec4 {
+        let c = self.texels.map(|t| {
+            Vec4::new(
+                lut[(t & 0xff) as usize],
+                lut[((t >> 8) & 0xff) as usize],
+                lut[((t >> 16) & 0xff) as usize],
+                ((t >> 24) & 0xff) as f32 / 255.0,
+            )
+        });
+        let (tx, ty) = (self.tx, self.ty);
+        let top = c[0] * (1.0 - tx) + c[1] * tx;
+        let bottom = c[2] * (1.0 - tx) + c[3] * tx;
+        top * (1.0 - ty) + bottom * ty
+    }
+
+    /// The alpha of [`Footprint::blend`] alone (the same operations on that channel).
+    #[inline(always)]
+    pub fn alpha(&self) -> f32 {
+        let c = self.texels.map(|t| ((t >> 24) & 0xff) as f32 / 255.0);
+        let (tx, ty) = (self.tx, self.ty);
+        let top = c[0] * (1.0 - tx) + c[1] * tx;
+        let bottom = c[2] * (1.0 - tx) + c[3] * tx;
+        top * (1.0 - ty) + bottom * ty
+    }
+}
+
+/// What one texture lookup reads: the footprints of the two levels it blends and the weight of
+/// the second (`f`); a lookup of one level has `b == a` and `f == 0`, which blends to `a` exactly.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lookup {
+    pub a: Footprint,
+    pub b: Footprint,
+    pub f: f32,
+}
+
+impl Lookup {
+    /// The lookup of image `image` at texture coordinate `uv` for a footprint of level of detail
+    /// `lod` (the surface's terms and the transform's; the image adds its own ½·log2(texels)):
+    /// level 0 with the sampler's filter where λ ≤ 0 or without a mip chain, else bilinear on
+    /// levels ⌊λ⌋ and ⌊λ⌋ + 1 blended by the fraction (the last level for λ beyond it).
+    #[inline(always)]
+    pub fn new(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lod: f32) -> Lookup {
+        let img = &tex.images[image as usize];
+        let lambda = plus_half_log2(lod, texel_count(img));
+        Lookup::at_lambda(tex, image, sampler, uv, lambda)
+    }
+
+    /// [`Lookup::new`] given λ, the level of detail with the image's term added.
+    #[inline(always)]
+    pub fn at_lambda(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lambda: f32) -> Lookup {
+        let img = &tex.images[image as usize];
+        if img.first_mip == INVALID_INDEX || lambda.is_nan() || lambda <= 0.0 {
+            let a = Footprint::new(tex, img, sampler, uv);
+            return Lookup { a, b: a, f: 0.0 };
+        }
+        let top = mip_levels(img.width, img.height) - 1;
+        let l = lambda.min(top as f32);
+        let l0 = l.floor();
+        let level = |k: u32| match k {
+            0 => img,
+            _ => &tex.images[(img.first_mip + k - 1) as usize],
+        };
+        let k = l0 as u32;
+        Lookup {
+            a: Footprint::new(tex, level(k), sampler | 16, uv),
+            b: Footprint::new(tex, level((k + 1).min(top)), sampler | 16, uv),
+            f: l - l0,
+        }
+    }
+
+    /// Linear RGBA: the two levels blended, `a · (1 − f) + b · f`.
+    #[inline(always)]
+    pub fn blend(&self, lut: &[f32]) -> Vec4 {
+        let a = self.a.blend(lut);
+        // Exact: a · 1 + b · 0 = a (texels decode to finite values ≥ 0).
+        if self.f == 0.0 {
+            return a;
+        }
+        a * (1.0 - self.f) + self.b.blend(lut) * self.f
+    }
 }
 
 /// Linear RGBA of image `image` at texture coordinate `uv` for a footprint of level of detail
-/// `lod` (the surface's terms and the transform's; the image adds its own ½·log2(texels)):
-/// level 0 with the sampler's filter where λ ≤ 0 or without a mip chain, else bilinear on
-/// levels ⌊λ⌋ and ⌊λ⌋ + 1 blended by the fraction (the last level for λ beyond it).
+/// `lod` ([`Lookup::new`]).
+#[inline]
 pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lod: f32) -> Vec4 {
-    let img = &tex.images[image as usize];
-    let lambda = lod + 0.5 * log2_approx(img.width as f32 * img.height as f32);
-    if img.first_mip == INVALID_INDEX || lambda.is_nan() || lambda <= 0.0 {
-        return sample_level(tex, img, sampler, uv);
-    }
-    let top = mip_levels(img.width, img.height) - 1;
-    let l = lambda.min(top as f32);
-    let l0 = l.floor();
-    let f = l - l0;
-    let level = |k: u32| match k {
-        0 => img,
-        _ => &tex.images[(img.first_mip + k - 1) as usize],
-    };
-    let k = l0 as u32;
-    let a = sample_level(tex, level(k), sampler | 16, uv);
-    let b = sample_level(tex, level((k + 1).min(top)), sampler | 16, uv);
-    a * (1.0 - f) + b * f
+    Lookup::new(tex, image, sampler, uv, lod).blend(&tex.srgb_lut)
 }
 
 /// The transform's level-of-detail term ½·log2|det T| added to the surface's `lod`.
 #[inline]
 fn transformed_lod(lod: f32, r0: &[f32], r1: &[f32]) -> f32 {
-    lod + 0.5 * log2_approx((r0[0] * r1[1] - r0[1] * r1[0]).abs())
+    plus_half_log2(lod, transform_det(r0, r1))
+}
+
+/// |det T| of the 2×3 texture transform of rows `r0`, `r1`.
+#[inline(always)]
+fn transform_det(r0: &[f32], r1: &[f32]) -> f32 {
+    (r0[0] * r1[1] - r0[1] * r1[0]).abs()
+}
+
+/// Texels of level `img`, as the level-of-detail term ½·log2(texels) reads them.
+#[inline(always)]
+fn texel_count(img: &GpuImage) -> f32 {
+    img.width as f32 * img.height as f32
+}
+
+/// `lod` + ½·log2(`x`): each term a transform or an image adds to a level of detail.
+#[inline(always)]
+fn plus_half_log2(lod: f32, x: f32) -> f32 {
+    lod + 0.5 * log2_approx(x)
 }
 
 /// The transformed texture coordinate of a textured triangle at barycentrics `b`.
@@ -450,6 +567,20 @@ pub fn base_color(
     }
 }
 
+/// The alpha of [`base_color`] at level 0 (what the alpha-mask test reads), without decoding
+/// the colour.
+#[inline]
+pub fn base_alpha(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]) -> f32 {
+    match uv {
+        Some(uv) if m.texture != INVALID_INDEX => {
+            let img = &tex.images[m.texture as usize];
+            let st = interpolate_uv(m, uv, b);
+            m.base_color[3] * Footprint::new(tex, img, m.sampler_bits, st).alpha()
+        }
+        _ => m.base_color[3],
+    }
+}
+
 /// Linear emitted radiance of material `m` (factor × emissive texture RGB) at barycentrics `b`
 /// of a triangle with texture coordinates `uv` (the emissive texture shares the base colour's
 /// coordinate set; the loader sees to it), for a footprint of level of detail `lod`.
@@ -470,5 +601,120 @@ pub fn emission(
             factor * sample(tex, m.emissive_texture, m.emissive_sampler_bits, st, lod).truncate()
         }
         _ => factor,
+    }
+}
+
+/// The base colours of a packet's lanes, in three steps: each lane's material and texture
+/// coordinate one lane at a time ([`BaseColorLanes::set`]); then [`BaseColorLanes::resolve`]
+/// computes every lane's λ together (the logarithms vectorise), fetches each lane's texels, and
+/// decodes and blends them together (the sRGB table reads and the weights vectorise). Each
+/// lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the same order.
+pub struct BaseColorLanes<const N: usize> {
+    image: [u32; N],
+    sampler: [u32; N],
+    uv: [[f32; N]; 2],
+    /// |det T| and the image's texel count, the two terms λ adds to a lane's level of detail.
+    det: [f32; N],
+    count: [f32; N],
+    /// Texels per level (a, b), per footprint corner, per lane.
+    texels: [[[u32; N]; 4]; 2],
+    tx: [[f32; N]; 2],
+    ty: [[f32; N]; 2],
+    f: [f32; N],
+    factor: [[f32; N]; 3],
+    textured: [bool; N],
+}
+
+impl<const N: usize> Default for BaseColorLanes<N> {
+    fn default() -> Self {
+        BaseColorLanes {
+            image: [0; N],
+            sampler: [0; N],
+            uv: [[0.0; N]; 2],
+            det: [1.0; N],
+            count: [1.0; N],
+            texels: [[[0; N]; 4]; 2],
+            tx: [[0.0; N]; 2],
+            ty: [[0.0; N]; 2],
+            f: [0.0; N],
+            factor: [[0.0; N]; 3],
+            textured: [false; N],
+        }
+    }
+}
+
+impl<const N: usize> BaseColorLanes<N> {
+    /// Lane `i` looks up material `m` at barycentrics `b` of a triangle with texture
+    /// coordinates `uv`, as [`base_color`] does.
+    #[inline(always)]
+    pub fn set(
+        &mut self,
+        i: usize,
+        tex: &Textures,
+        m: &GpuMaterial,
+        uv: Option<&GpuUv>,
+        b: [f32; 3],
+    ) {
+        for c in 0..3 {
+            self.factor[c][i] = m.base_color[c];
+        }
+        self.textured[i] = false;
+        if let Some(uv) = uv.filter(|_| m.texture != INVALID_INDEX) {
+            let st = interpolate_uv(m, uv, b);
+            self.uv[0][i] = st.x;
+            self.uv[1][i] = st.y;
+            self.image[i] = m.texture;
+            self.sampler[i] = m.sampler_bits;
+            self.det[i] = transform_det(&m.uv_row0, &m.uv_row1);
+            self.count[i] = texel_count(&tex.images[m.texture as usize]);
+            self.textured[i] = true;
+        }
+    }
+
+    /// Linear RGB of every lane into `out` (per channel, per lane), lane `i` at level of
+    /// detail `lod[i]` ([`surface_lod`]).
+    #[inline(always)]
+    pub fn resolve(&mut self, tex: &Textures, lod: &[f32; N], out: &mut [[f32; N]; 3]) {
+        if !self.textured.iter().any(|&t| t) {
+            *out = self.factor;
+            return;
+        }
+        let mut lambda = [0.0f32; N];
+        for i in 0..N {
+            lambda[i] = plus_half_log2(plus_half_log2(lod[i], self.det[i]), self.count[i]);
+        }
+        for i in (0..N).filter(|&i| self.textured[i]) {
+            let st = Vec2::new(self.uv[0][i], self.uv[1][i]);
+            let l = Lookup::at_lambda(tex, self.image[i], self.sampler[i], st, lambda[i]);
+            for (p, fp) in [l.a, l.b].iter().enumerate() {
+                for k in 0..4 {
+                    self.texels[p][k][i] = fp.texels[k];
+                }
+                self.tx[p][i] = fp.tx;
+                self.ty[p][i] = fp.ty;
+            }
+            self.f[i] = l.f;
+        }
+        let lut: &[f32; 256] = tex.srgb_lut[..]
+            .try_into()
+            .expect("a textured scene's sRGB table has 256 entries");
+        for i in 0..N {
+            let mut s = [[0.0f32; 3]; 2];
+            for (p, level) in s.iter_mut().enumerate() {
+                let (tx, ty) = (self.tx[p][i], self.ty[p][i]);
+                for (c, v) in level.iter_mut().enumerate() {
+                    let d = |k: usize| lut[((self.texels[p][k][i] >> (8 * c)) & 0xff) as usize];
+                    let top = d(0) * (1.0 - tx) + d(1) * tx;
+                    let bottom = d(2) * (1.0 - tx) + d(3) * tx;
+                    *v = top * (1.0 - ty) + bottom * ty;
+                }
+            }
+            let f = self.f[i];
+            for c in 0..3 {
+                let v = s[0][c] * (1.0 - f) + s[1][c] * f;
+                let k = self.factor[c][i];
+                out[c][i] = if self.textured[i] { k * v } else { k };
+            }
+        }
     }
 }

@@ -15,7 +15,7 @@ use crate::camera::Ray;
 use crate::lights::LightModel;
 use crate::packed::PackedScene;
 use crate::shading;
-use crate::texture::RayCone;
+use crate::texture::{self, RayCone};
 
 /// Radiance of each ray of a packet: direct light at its hit, or the background for a miss.
 pub fn shade(
@@ -88,9 +88,13 @@ fn shade_lanes(
     let mut nv = [[[0.0f32; N]; 3]; 3];
     let mut b = [[0.0f32; N]; 3];
     let mut dir: Lanes3 = [[0.0; N]; 3];
-    let mut albedo: Lanes3 = [[0.0; N]; 3];
+    let mut colors = crate::texture::BaseColorLanes::<N>::default();
     // Each lane's sum starts from its emission (L = L_e + Σ lights, as shading::shade).
     let mut acc: Lanes3 = [[0.0; N]; 3];
+    // Each lane's Δ, or a marker for a triangle without texture coordinates (level 0).
+    let mut t = [0.0f32; N];
+    let mut bias = [0.0f32; N];
+    let mut has_uv = [false; N];
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         let Some(h) = hit else { continue };
         let tri = &geom.triangles[h.slot as usize];
@@ -108,14 +112,44 @@ fn shade_lanes(
             b[c][i] = h.bary[c];
             dir[c][i] = ray.dir[c];
         }
-        let lod = geom.surface_lod(tri, h.t, ray.dir, cone);
-        let a = geom.base_color(tri, h.bary, lod);
-        let e = geom.emission(tri, h.bary, lod);
-        for c in 0..3 {
-            albedo[c][i] = a[c];
-            acc[c][i] = e[c];
+        t[i] = h.t;
+        let uv = geom.uv(tri);
+        if let Some(uv) = uv {
+            bias[i] = uv.lod_bias;
+            has_uv[i] = true;
+        }
+        colors.set(
+            i,
+            &geom.textures,
+            &geom.materials[tri.material as usize],
+            uv,
+            h.bary,
+        );
+    }
+    // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane).
+    let mut lod = [texture::NO_LOD; N];
+    for i in 0..N {
+        let at = |x: &Lanes3| [x[0][i], x[1][i], x[2][i]];
+        let l = texture::cone_lod(
+            cone,
+            t[i],
+            [at(&v[0]), at(&v[1]), at(&v[2])],
+            bias[i],
+            at(&dir),
+        );
+        lod[i] = if has_uv[i] { l } else { texture::NO_LOD };
+    }
+    if geom.emits() {
+        for (i, hit) in hits.iter().enumerate() {
+            let Some(h) = hit else { continue };
+            let e = geom.emission(&geom.triangles[h.slot as usize], h.bary, lod[i]);
+            for c in 0..3 {
+                acc[c][i] = e[c];
+            }
         }
     }
+    let mut albedo: Lanes3 = [[0.0; N]; 3];
+    colors.resolve(&geom.textures, &lod, &mut albedo);
     // Position and normal: b0·x0 + b1·x1 + b2·x2, then normalise and face the ray.
     let mut pos: Lanes3 = [[0.0; N]; 3];
     let mut nrm: Lanes3 = [[0.0; N]; 3];

@@ -210,3 +210,49 @@ fn trilinear_beats_bilinear_against_the_supersampled_truth_on_both_engines() {
         "GPU = CPU, trilinear"
     );
 }
+
+/// Packets decode, filter and blend their lanes' textures together
+/// (`texture::BaseColorLanes`), the scalar path one ray at a time: with every filter, the
+/// showcase's wrap modes and nearest sampler, a texture transform and an emissive texture, both
+/// give the same bits.
+#[test]
+fn packet_texturing_equals_the_scalar_path_for_every_filter() {
+    let mut scene = common::load_repo_scene("scenes/texture-showcase.gltf");
+    let lit = scene.materials[1].base_color_texture.clone().unwrap();
+    let t = scene.materials[0].base_color_texture.as_mut().unwrap();
+    t.transform = [[2.0, 0.5, 0.1], [-0.3, 1.5, 0.2]];
+    scene.materials[1].emissive = [0.2, 0.1, 0.05];
+    scene.materials[1].emissive_texture = Some(TextureRef {
+        transform: [[0.5, 0.0, 0.25], [0.0, 3.0, 0.0]],
+        ..lit
+    });
+    let cam = scene.camera(None).unwrap();
+    let (w, h) = (64, 40);
+    let settings = RenderSettings::new(w, h, 2, Accel::Bvh);
+    let frame = cam.frame(w, h);
+    for filter in [
+        TextureFilter::Nearest,
+        TextureFilter::Bilinear,
+        TextureFilter::Trilinear,
+    ] {
+        let geom = PackedScene::new_filtered(&scene, BvhPreset::Fast, filter);
+        let mut rt = RayTracer::new();
+        rt.set_geometry(geom.clone());
+        let img = rt.render(&settings, &cam, None).unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                let scalar = eyerays::cpu::trace_pixel(&geom, &frame, Accel::Bvh, 1, x, y);
+                assert_eq!(img.get(x, y), scalar, "{filter:?}: pixel ({x}, {y})");
+            }
+        }
+        // The emissive texture is in view (so the emission path was compared too).
+        let mut dark = scene.clone();
+        dark.materials[1].emissive = [0.0; 3];
+        let mut rt = RayTracer::new();
+        rt.set_geometry(PackedScene::new_filtered(&dark, BvhPreset::Fast, filter));
+        assert!(
+            rt.render(&settings, &cam, None).unwrap() != img,
+            "{filter:?}"
+        );
+    }
+}
