@@ -218,7 +218,7 @@ fn trilinear_beats_bilinear_against_the_supersampled_truth_on_both_engines() {
 #[test]
 fn packet_texturing_equals_the_scalar_path_for_every_filter() {
     let mut scene = common::load_repo_scene("scenes/texture-showcase.gltf");
-    let lit = scene.materials[1].base_color_texture.clone().unwrap();
+    let lit = scene.materials[1].base_color_texture.unwrap();
     let t = scene.materials[0].base_color_texture.as_mut().unwrap();
     t.transform = [[2.0, 0.5, 0.1], [-0.3, 1.5, 0.2]];
     scene.materials[1].emissive = [0.2, 0.1, 0.05];
