@@ -340,8 +340,23 @@ fn slab_lanes(l: &Lanes, min: [f32; 3], max: [f32; 3], mask: &mut [bool; N]) -> 
         cand[i] = if hit { near } else { f32::INFINITY };
     }
     // A separate pass: a float min-reduction inside the loop above would not vectorise.
-    cand.iter()
-        .fold(f32::INFINITY, |m, &c| if c < m { c } else { m })
+    reduce_lanes(cand, |a, b| if b < a { b } else { a })
+}
+
+/// The lanes folded pairwise by `pick` (a min or a max): halves of the packet at a time, so
+/// each step is one vector operation, where a left-to-right fold is N dependent compares (it
+/// was a third of the walk's time). Exact: the values reduced here (entry distances, closest
+/// hits) are never NaN, and a min or max of those picks the same value in any order.
+#[inline(always)]
+fn reduce_lanes(mut v: [f32; N], pick: impl Fn(f32, f32) -> f32) -> f32 {
+    let mut n = N;
+    while n > 1 {
+        n /= 2;
+        for i in 0..n {
+            v[i] = pick(v[i], v[i + n]);
+        }
+    }
+    v[0]
 }
 
 /// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
@@ -516,10 +531,7 @@ fn traverse(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
                         triangle_lanes(geom, l, sheared, slot as usize, &mask);
                     }
                 }
-                farthest = l
-                    .best_t
-                    .iter()
-                    .fold(0.0f32, |m, &t| if t > m { t } else { m });
+                farthest = reduce_lanes(l.best_t, |a, b| if b > a { b } else { a });
             } else {
                 next[count] = child;
                 next_t[count] = near;
