@@ -141,6 +141,16 @@ pub fn cone_lod(cone: RayCone, t: f32, v: [[f32; 3]; 3], lod_bias: f32, dir: [f3
     }
 }
 
+/// Texels of the levels ≥ 1 of a `width` × `height` image's chain.
+fn chain_texels(width: u32, height: u32) -> usize {
+    let (mut w, mut h, mut sum) = (width, height, 0);
+    for _ in 1..mip_levels(width, height) {
+        (w, h) = ((w / 2).max(1), (h / 2).max(1));
+        sum += (w * h) as usize;
+    }
+    sum
+}
+
 /// Levels of a `width` × `height` image's full chain down to 1 × 1 (each halves, rounding down).
 #[inline]
 pub fn mip_levels(width: u32, height: u32) -> u32 {
@@ -150,7 +160,7 @@ pub fn mip_levels(width: u32, height: u32) -> u32 {
 /// The texels of one level below the `w` × `h` level `src`, averaged in linear light: texel
 /// (x, y) covers (2x, 2y) to (2x + 1, 2y + 1), and the last one of an odd row or column also its
 /// third neighbour, so every source texel counts.
-fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8]) -> Vec<u32> {
+fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut [u32]) {
     let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
     let spans = |n: u32, nn: u32| -> Vec<(usize, usize)> {
         (0..nn)
@@ -163,7 +173,8 @@ fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8]) -> Vec<u3
     };
     let (xs, ys) = (spans(w, nw), spans(h, nh));
     let scale = (ENCODE_STEPS - 1) as f32;
-    let mut out = Vec::with_capacity((nw * nh) as usize);
+    assert_eq!(out.len(), (nw * nh) as usize, "the level below {w} × {h}");
+    let mut out = out.iter_mut();
     for &(y0, y1) in &ys {
         for &(x0, x1) in &xs {
             let (mut r, mut g, mut b, mut a) = (0f32, 0f32, 0f32, 0u32);
@@ -179,10 +190,9 @@ fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8]) -> Vec<u3
             let k = scale / count as f32;
             let enc = |v: f32| encode[(v * k + 0.5) as usize] as u32;
             let a = (2 * a + count) / (2 * count);
-            out.push(enc(r) | enc(g) << 8 | enc(b) << 16 | a << 24);
+            *out.next().unwrap() = enc(r) | enc(g) << 8 | enc(b) << 16 | a << 24;
         }
     }
-    out
 }
 
 /// Entries of the linear → sRGB8 table of [`downsample`]: fine enough that the darkest sRGB
@@ -229,9 +239,12 @@ impl Textures {
         }
         let mut table = Vec::with_capacity(images.len());
         let total: usize = images.iter().map(|i| i.borrow().texels.len()).sum();
-        // Room for the mip chains too (about a third more), so they are appended in place.
+        // Room for the mip chains too (about a third more), so they are written in place.
         let mips = if filter == TextureFilter::Trilinear {
-            total / 3 + 64 * images.len()
+            images
+                .iter()
+                .map(|i| chain_texels(i.borrow().width, i.borrow().height))
+                .sum()
         } else {
             0
         };
@@ -259,47 +272,61 @@ impl Textures {
     }
 
     /// Appends every image's mip chain (levels ≥ 1, built in parallel) and links it from the
-    /// image's level 0.
+    /// image's level 0. The levels are written in place: the table and the texel array are
+    /// sized first, then each chain fills its own slice of the array.
     fn build_mips(&mut self) {
         let t0 = std::time::Instant::now();
         let encode = srgb_encode_table();
-        let (texels, lut) = (&self.texels, &self.srgb_lut);
-        let chains: Vec<Vec<(u32, u32, Vec<u32>)>> = self
-            .images
-            .par_iter()
-            .map(|img| {
-                let (mut w, mut h) = (img.width, img.height);
-                let start = img.offset as usize;
-                let mut chain: Vec<(u32, u32, Vec<u32>)> = Vec::new();
-                for _ in 1..mip_levels(w, h) {
-                    let src = match chain.last() {
-                        None => &texels[start..start + (w * h) as usize],
-                        Some((_, _, t)) => &t[..],
-                    };
-                    let next = downsample(src, w, h, lut, &encode);
-                    (w, h) = ((w / 2).max(1), (h / 2).max(1));
-                    chain.push((w, h, next));
-                }
-                chain
-            })
-            .collect();
-        let extra: usize = chains.iter().flatten().map(|l| l.2.len()).sum();
-        self.texels.reserve_exact(extra);
-        for (i, chain) in chains.into_iter().enumerate() {
-            if chain.is_empty() {
-                continue;
+        let base = self.texels.len();
+        let level0 = self.images.len();
+        // The table entries of every level ≥ 1, chain after chain, back to back after the
+        // levels 0.
+        let mut next = base;
+        for i in 0..level0 {
+            let (mut w, mut h) = (self.images[i].width, self.images[i].height);
+            let levels = mip_levels(w, h);
+            if levels > 1 {
+                self.images[i].first_mip = self.images.len() as u32;
             }
-            self.images[i].first_mip = self.images.len() as u32;
-            for (w, h, t) in chain {
+            for _ in 1..levels {
+                (w, h) = ((w / 2).max(1), (h / 2).max(1));
                 self.images.push(GpuImage {
-                    offset: self.texels.len() as u32,
+                    offset: next as u32,
                     width: w,
                     height: h,
                     first_mip: 0,
                 });
-                self.texels.extend_from_slice(&t);
+                next += (w * h) as usize;
             }
         }
+        self.texels.resize(next, 0);
+        let (levels0, mut rest) = self.texels.split_at_mut(base);
+        let mut jobs = Vec::new();
+        for img in &self.images[..level0] {
+            if img.first_mip == INVALID_INDEX {
+                continue;
+            }
+            let first = img.first_mip as usize;
+            let chain = &self.images[first..first + mip_levels(img.width, img.height) as usize - 1];
+            let len: usize = chain.iter().map(|l| (l.width * l.height) as usize).sum();
+            let (mine, tail) = rest.split_at_mut(len);
+            rest = tail;
+            jobs.push((img, chain, mine));
+        }
+        let lut = &self.srgb_lut;
+        jobs.into_par_iter().for_each(|(img, chain, mut dst)| {
+            // Each level reads the one above it, written just before in the same slice.
+            let start = img.offset as usize;
+            let mut src: &[u32] = &levels0[start..start + (img.width * img.height) as usize];
+            let (mut w, mut h) = (img.width, img.height);
+            for level in chain {
+                let (out, tail) =
+                    std::mem::take(&mut dst).split_at_mut((level.width * level.height) as usize);
+                downsample(src, w, h, lut, &encode, out);
+                (src, dst) = (out, tail);
+                (w, h) = (level.width, level.height);
+            }
+        });
         self.mip_seconds = t0.elapsed().as_secs_f64();
     }
 
