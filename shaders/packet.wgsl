@@ -34,9 +34,6 @@ struct PacketRay {
     best: Closest,
     todo: bool,
     result: Hit,
-    // With ALPHA_CUTOUTS, the base colour at `result`, found by its alpha test and used again
-    // to shade it.
-    albedo: vec3<f32>,
 }
 
 // Rays a, b, c, d draw pixels (0,0), (1,0), (0,1), (1,1) of the block. Every packet operation
@@ -76,7 +73,6 @@ fn ready(q: PacketRay, origin: vec3<f32>, dir: vec3<f32>) -> PacketRay {
     r.lo_prim = INVALID_INDEX;
     r.todo = q.live;
     r.result = no_hit();
-    r.albedo = vec3<f32>(0.0);
     return r;
 }
 
@@ -313,16 +309,12 @@ fn settle(q: PacketRay) -> PacketRay {
     if q.todo {
         let tri = load_triangle(q.best.slot);
         let h = hit_record(q.r, q.best, tri);
-        // With cut-outs, the base colour of the alpha test is kept to shade the hit with.
-        var color = vec4<f32>(0.0);
         var passes = true;
         if ALPHA_CUTOUTS && h.found {
-            color = base_color_level0(tri, h.bary);
-            passes = color_passes(tri, color) && faces(tri, q.dir);
+            passes = alpha_passes(tri, h.bary) && faces(tri, q.dir);
         }
         if passes {
             r.result = h;
-            r.albedo = color.xyz;
             r.todo = false;
         } else {
             r.lo_t = h.t;
@@ -336,10 +328,10 @@ fn settle(q: PacketRay) -> PacketRay {
 // once for the packet, so each light is fetched once for its four rays; each ray still sums its
 // lights in the CPU engine's order (L_e + L_0 + L_1 + ...).
 fn store_packet(p: ptr<function, Packet>, samples: u32) {
-    let sa = surface_point((*p).a.result, (*p).a.dir, (*p).a.albedo);
-    let sb = surface_point((*p).b.result, (*p).b.dir, (*p).b.albedo);
-    let sc = surface_point((*p).c.result, (*p).c.dir, (*p).c.albedo);
-    let sd = surface_point((*p).d.result, (*p).d.dir, (*p).d.albedo);
+    let sa = surface_point((*p).a.result, (*p).a.dir);
+    let sb = surface_point((*p).b.result, (*p).b.dir);
+    let sc = surface_point((*p).c.result, (*p).c.dir);
+    let sd = surface_point((*p).d.result, (*p).d.dir);
     var la = sa.emission;
     var lb = sb.emission;
     var lc = sc.emission;

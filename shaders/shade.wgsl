@@ -25,13 +25,8 @@ fn spot_factor(l: GpuLight, to_point: vec3<f32>) -> f32 {
 
 // False when an alpha-masked material is cut out at this point: the ray passes through.
 fn alpha_passes(tri: GpuTriangle, b: vec3<f32>) -> bool {
-    return color_passes(tri, base_color_level0(tri, b));
-}
-
-// The alpha test of a hit whose base colour is `color`.
-fn color_passes(tri: GpuTriangle, color: vec4<f32>) -> bool {
     let m = load_material(tri.material);
-    return m.alpha_mode != ALPHA_MASK || color.w >= m.alpha_cutoff;
+    return m.alpha_mode != ALPHA_MASK || alpha_level0(tri, b) >= m.alpha_cutoff;
 }
 
 // The surface point and frame that shading uses (SurfacePoint in src/shading.rs).
@@ -45,9 +40,9 @@ struct SurfacePoint {
     emission: vec3<f32>,
 }
 
-// `albedo`: the hit's base colour as the alpha test found it at level 0 (ALPHA_CUTOUTS), else
-// unused; a textured hit with a footprint samples its texture again at its level of detail.
-fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
+// The shading point of a hit along `dir`: its base colour sampled at the hit's level of detail
+// (the alpha test read only level 0's alpha).
+fn surface_point(hit: Hit, dir: vec3<f32>) -> SurfacePoint {
     let tri = load_triangle(hit.slot);
     let sh = load_shading(hit.slot);
     let b = hit.bary;
@@ -65,10 +60,7 @@ fn surface_point(hit: Hit, dir: vec3<f32>, albedo: vec3<f32>) -> SurfacePoint {
         n = -n;
     }
     let lod = surface_lod(tri, hit.t, dir);
-    var k = albedo;
-    if !ALPHA_CUTOUTS || lod != NO_LOD {
-        k = base_color(tri, b, lod).xyz;
-    }
+    let k = base_color(tri, b, lod).xyz;
     var e = vec3<f32>(0.0);
     if EMISSION {
         e = emission(tri, b, lod);

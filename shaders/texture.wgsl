@@ -66,6 +66,11 @@ fn fetch_texel(img: GpuImage, x: i32, y: i32) -> vec4<f32> {
     );
 }
 
+fn fetch_alpha(img: GpuImage, x: i32, y: i32) -> f32 {
+    let t = packed_word(texel_rows, img.offset + u32(y) * img.width + u32(x));
+    return f32((t >> 24u) & 0xffu) / 255.0;
+}
+
 // LOG2_POLY of src/texture.rs: log2(1 + y) ~ y (c1 + y (c2 + y (c3 + y (c4 + y c5)))) on [0, 1).
 const LOG2_C1: f32 = 1.4417403;
 const LOG2_C2: f32 = -0.7077702;
@@ -148,14 +153,18 @@ fn sample_texture(image: u32, smp: u32, uv: vec2<f32>, lod: f32) -> vec4<f32> {
     return a * (1.0 - f) + b * f;
 }
 
-// The base colour at level 0, as the alpha test reads it (base_color with NO_LOD).
-fn base_color_level0(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
+// The alpha of the base colour at level 0 alone, as the alpha test reads it (base_alpha in
+// src/texture.rs): no colour decoded, a quarter of the texture reads of the whole sample.
+fn alpha_level0(tri: GpuTriangle, b: vec3<f32>) -> f32 {
     let m = load_material(tri.material);
     if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
-        return m.base_color;
+        return m.base_color.w;
     }
     let uv = uv_at(tri.uv_index, b, m.uv_row0.xyz, m.uv_row1.xyz);
-    return m.base_color * sample_level(load_image(m.texture), m.sampler_bits, uv);
+    let f = footprint(load_image(m.texture), m.sampler_bits, uv);
+    let top = fetch_alpha(f.img, f.xa, f.ya) * (1.0 - f.tx) + fetch_alpha(f.img, f.xb, f.ya) * f.tx;
+    let bottom = fetch_alpha(f.img, f.xa, f.yb) * (1.0 - f.tx) + fetch_alpha(f.img, f.xb, f.yb) * f.tx;
+    return m.base_color.w * (top * (1.0 - f.ty) + bottom * f.ty);
 }
 
 // The transform's level-of-detail term added to the surface's.
@@ -163,7 +172,19 @@ fn transformed_lod(lod: f32, r0: vec3<f32>, r1: vec3<f32>) -> f32 {
     return lod + 0.5 * log2_approx(abs(r0.x * r1.y - r0.y * r1.x));
 }
 
-fn sample_level(img: GpuImage, smp: u32, uv: vec2<f32>) -> vec4<f32> {
+// The four texels one sample of level `img` reads and its bilinear weights (Footprint in
+// src/texture.rs).
+struct Footprint {
+    img: GpuImage,
+    xa: i32,
+    xb: i32,
+    ya: i32,
+    yb: i32,
+    tx: f32,
+    ty: f32,
+}
+
+fn footprint(img: GpuImage, smp: u32, uv: vec2<f32>) -> Footprint {
     let w = i32(img.width);
     let h = i32(img.height);
     let ws = smp & 3u;
@@ -186,9 +207,14 @@ fn sample_level(img: GpuImage, smp: u32, uv: vec2<f32>) -> vec4<f32> {
     let xb = wrap_texel(x0 + 1, w, ws);
     let ya = wrap_texel(y0, h, wt);
     let yb = wrap_texel(y0 + 1, h, wt);
-    let top = fetch_texel(img, xa, ya) * (1.0 - tx) + fetch_texel(img, xb, ya) * tx;
-    let bottom = fetch_texel(img, xa, yb) * (1.0 - tx) + fetch_texel(img, xb, yb) * tx;
-    return top * (1.0 - ty) + bottom * ty;
+    return Footprint(img, xa, xb, ya, yb, tx, ty);
+}
+
+fn sample_level(img: GpuImage, smp: u32, uv: vec2<f32>) -> vec4<f32> {
+    let f = footprint(img, smp, uv);
+    let top = fetch_texel(img, f.xa, f.ya) * (1.0 - f.tx) + fetch_texel(img, f.xb, f.ya) * f.tx;
+    let bottom = fetch_texel(img, f.xa, f.yb) * (1.0 - f.tx) + fetch_texel(img, f.xb, f.yb) * f.tx;
+    return top * (1.0 - f.ty) + bottom * f.ty;
 }
 
 // The texture coordinate at barycentrics `b` through the 2x3 transform of rows r0, r1.

@@ -9,8 +9,8 @@ fn emission(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec3<f32> {
     return load_material(tri.material).emissive;
 }
 
-fn base_color_level0(tri: GpuTriangle, b: vec3<f32>) -> vec4<f32> {
-    return load_material(tri.material).base_color;
+fn alpha_level0(tri: GpuTriangle, b: vec3<f32>) -> f32 {
+    return load_material(tri.material).base_color.w;
 }
 
 fn surface_lod(tri: GpuTriangle, t: f32, dir: vec3<f32>) -> f32 {
