@@ -90,9 +90,11 @@ mod tests {
                         assert_eq!(b.len(), if textured { 11 } else { 7 }, "{v:?} {spec:?}");
                         assert!(!b.contains_key("rays"));
                         // Ray lists need no shading data: nodes, triangles, materials, rays,
-                        // hits.
+                        // hits (+ UVs, images and texels for the alpha test, which reads alpha
+                        // alone: no sRGB table).
                         let (_, b) = compile(spec, v, Entry::Rays, 8).unwrap();
-                        assert_eq!(b.len(), if textured { 9 } else { 5 }, "{v:?} {spec:?}");
+                        assert_eq!(b.len(), if textured { 8 } else { 5 }, "{v:?} {spec:?}");
+                        assert!(!b.contains_key("srgb_rows"));
                         assert!(b.contains_key("rays") && !b.contains_key("radiance"));
                     }
                 }

@@ -71,6 +71,8 @@ fn choose(h: &mut Harness<'static, ViewerApp>, combo: &str, entry: &str) {
 }
 
 fn render(h: &mut Harness<'static, ViewerApp>) {
+    // The Render button waits for the scene: under a loaded machine the load may still run.
+    wait(h, "the scene to load", |a| !a.is_loading());
     let before = h.state().result.as_ref().map(|r| r.seconds);
     h.get_by_label("Render").click();
     h.step();
