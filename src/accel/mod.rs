@@ -125,15 +125,18 @@ pub const SLAB_FAR_SCALE: f32 =
 /// on that (its min and max are plain compares, shaders/intersect.wgsl).
 #[inline]
 pub fn safe_inverse(d: Vec3) -> Vec3 {
-    let inv = |c: f32| {
-        let r = 1.0 / c;
-        if r.is_infinite() {
-            f32::MAX.copysign(r)
-        } else {
-            r
-        }
-    };
-    Vec3::new(inv(d.x), inv(d.y), inv(d.z))
+    Vec3::new(safe_recip(d.x), safe_recip(d.y), safe_recip(d.z))
+}
+
+/// One component of [`safe_inverse`].
+#[inline(always)]
+pub fn safe_recip(c: f32) -> f32 {
+    let r = 1.0 / c;
+    if r.is_infinite() {
+        f32::MAX.copysign(r)
+    } else {
+        r
+    }
 }
 
 impl<'a> Geometry<'a> {

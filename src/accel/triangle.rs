@@ -23,27 +23,35 @@ pub struct ShearedRay {
     pub sz: f32,
 }
 
+/// The shear's axes (kx, ky, kz) for direction `d`: kz the dominant axis, kx and ky the next
+/// two, swapped where d points down kz so the sheared winding does not depend on the sign.
+#[inline]
+pub fn shear_axes(d: Vec3) -> (usize, usize, usize) {
+    let a = d.abs();
+    let kz = if a.x > a.y {
+        if a.x > a.z {
+            0
+        } else {
+            2
+        }
+    } else if a.y > a.z {
+        1
+    } else {
+        2
+    };
+    let mut kx = (kz + 1) % 3;
+    let mut ky = (kx + 1) % 3;
+    // Keep the winding of the sheared triangle independent of the direction's sign.
+    if d[kz] < 0.0 {
+        std::mem::swap(&mut kx, &mut ky);
+    }
+    (kx, ky, kz)
+}
+
 impl ShearedRay {
     pub fn new(ray: &Ray) -> Self {
         let d = ray.dir;
-        let a = d.abs();
-        let kz = if a.x > a.y {
-            if a.x > a.z {
-                0
-            } else {
-                2
-            }
-        } else if a.y > a.z {
-            1
-        } else {
-            2
-        };
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
-        // Keep the winding of the sheared triangle independent of the direction's sign.
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
+        let (kx, ky, kz) = shear_axes(d);
         ShearedRay {
             origin: ray.origin,
             kx,

@@ -12,8 +12,8 @@
 use glam::Vec3;
 
 use crate::accel::bvh::MAX_DEPTH;
-use crate::accel::triangle::ShearedRay;
-use crate::accel::{safe_inverse, Hit, SLAB_FAR_SCALE};
+use crate::accel::triangle::{shear_axes, ShearedRay};
+use crate::accel::{safe_recip, Hit, SLAB_FAR_SCALE};
 use crate::camera::Ray;
 use crate::layout::INVALID_INDEX;
 use crate::packed::PackedScene;
@@ -65,56 +65,21 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
     if rays.is_empty() {
         return;
     }
-    let s0 = ShearedRay::new(&rays[0]);
-    let mut buf = [s0; N];
-    for (b, r) in buf.iter_mut().zip(rays) {
-        *b = ShearedRay::new(r);
-    }
-    let sheared = &buf[..rays.len()];
-    let s0 = &sheared[0];
-    let coherent = sheared
+    let origin = rays[0].origin;
+    let axes = shear_axes(rays[0].dir);
+    if !rays
         .iter()
-        .all(|s| s.origin == s0.origin && (s.kx, s.ky, s.kz) == (s0.kx, s0.ky, s0.kz));
-    if !coherent {
-        // Split into groups of one origin and one shear permutation (a wide view's edge
-        // packets straddle the 45° between two dominant axes); small groups go one ray at a time.
-        let mut done = [false; N];
-        for first in 0..rays.len() {
-            if done[first] {
-                continue;
-            }
-            let key = &sheared[first];
-            let members: Vec<usize> = (first..rays.len())
-                .filter(|&i| {
-                    let s = &sheared[i];
-                    !done[i]
-                        && s.origin == key.origin
-                        && (s.kx, s.ky, s.kz) == (key.kx, key.ky, key.kz)
-                })
-                .collect();
-            if members.len() <= SPARSE_LANES {
-                for &i in &members {
-                    out[i] = geom.closest_hit(&rays[i], accel);
-                }
-            } else {
-                let group: Vec<Ray> = members.iter().map(|&i| rays[i]).collect();
-                let mut hits = vec![None; group.len()];
-                closest_hits_with(geom, &group, &mut hits, accel);
-                for (&i, h) in members.iter().zip(hits) {
-                    out[i] = h;
-                }
-            }
-            for &i in &members {
-                done[i] = true;
-            }
-        }
+        .all(|r| r.origin == origin && shear_axes(r.dir) == axes)
+    {
+        trace_groups(geom, rays, out, accel);
         return;
     }
+    let (kx, ky, kz) = axes;
     let mut l = Lanes {
-        origin: s0.origin,
-        kx: s0.kx,
-        ky: s0.ky,
-        kz: s0.kz,
+        origin,
+        kx,
+        ky,
+        kz,
         inv: [[0.0; N]; 3],
         inv_min: [0.0; 3],
         inv_max: [0.0; 3],
@@ -128,17 +93,24 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
         bary: [[0.0; N]; 3],
         dir: [[0.0; 3]; N],
     };
+    // Directions by axis; unused lanes repeat ray 0 (their results are dropped).
+    let mut d = [[0.0f32; N]; 3];
     for i in 0..N {
-        // Unused lanes repeat ray 0; their results are dropped.
-        let k = if i < rays.len() { i } else { 0 };
-        let inv = safe_inverse(rays[k].dir);
-        l.dir[i] = rays[k].dir.to_array();
-        l.inv[0][i] = inv.x;
-        l.inv[1][i] = inv.y;
-        l.inv[2][i] = inv.z;
-        l.sx[i] = sheared[k].sx;
-        l.sy[i] = sheared[k].sy;
-        l.sz[i] = sheared[k].sz;
+        let r = &rays[if i < rays.len() { i } else { 0 }];
+        l.dir[i] = r.dir.to_array();
+        for (axis, c) in d.iter_mut().zip(l.dir[i]) {
+            axis[i] = c;
+        }
+    }
+    // The shear of ShearedRay::new and safe_inverse, lane by lane in one vector loop.
+    let (dx, dy, dz) = (&d[kx], &d[ky], &d[kz]);
+    for i in 0..N {
+        l.sx[i] = dx[i] / dz[i];
+        l.sy[i] = dy[i] / dz[i];
+        l.sz[i] = 1.0 / dz[i];
+        for (inv, axis) in l.inv.iter_mut().zip(&d) {
+            inv[i] = safe_recip(axis[i]);
+        }
     }
     for a in 0..3 {
         l.inv_min[a] = l.inv[a].iter().fold(f32::INFINITY, |m, &v| m.min(v));
@@ -150,16 +122,16 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
         let simd = simd_level();
         if simd >= 2 {
             // SAFETY: the CPU supports AVX-512F (checked by simd_level).
-            unsafe { walk_avx512(accel, geom, &mut l, sheared) };
+            unsafe { walk_avx512(accel, geom, &mut l) };
         } else if simd == 1 {
             // SAFETY: the CPU supports AVX2 (checked by simd_level).
-            unsafe { walk_avx2(accel, geom, &mut l, sheared) };
+            unsafe { walk_avx2(accel, geom, &mut l) };
         } else {
-            walk(accel, geom, &mut l, sheared);
+            walk(accel, geom, &mut l);
         }
     }
     #[cfg(not(target_arch = "x86_64"))]
-    walk(accel, geom, &mut l, sheared);
+    walk(accel, geom, &mut l);
     for (i, o) in out.iter_mut().enumerate() {
         *o = (l.best_prim[i] != u32::MAX).then(|| Hit {
             t: l.best_t[i],
@@ -167,6 +139,38 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
             slot: l.best_slot[i],
             bary: [l.bary[0][i], l.bary[1][i], l.bary[2][i]],
         });
+    }
+}
+
+/// A packet whose rays do not share an origin and shear axes, split into groups that do (a wide
+/// view's edge packets straddle the 45° between two dominant axes); small groups go one ray at
+/// a time.
+fn trace_groups(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>], accel: Accel) {
+    let key = |r: &Ray| (r.origin, shear_axes(r.dir));
+    let mut done = [false; N];
+    for first in 0..rays.len() {
+        if done[first] {
+            continue;
+        }
+        let k = key(&rays[first]);
+        let members: Vec<usize> = (first..rays.len())
+            .filter(|&i| !done[i] && key(&rays[i]) == k)
+            .collect();
+        if members.len() <= SPARSE_LANES {
+            for &i in &members {
+                out[i] = geom.closest_hit(&rays[i], accel);
+            }
+        } else {
+            let group: Vec<Ray> = members.iter().map(|&i| rays[i]).collect();
+            let mut hits = vec![None; group.len()];
+            closest_hits_with(geom, &group, &mut hits, accel);
+            for (&i, h) in members.iter().zip(hits) {
+                out[i] = h;
+            }
+        }
+        for &i in &members {
+            done[i] = true;
+        }
     }
 }
 
@@ -207,10 +211,10 @@ pub(super) fn simd_level() -> u8 {
 /// The BVH walk or the array loop; both are `inline(always)`, so each caller below gets its
 /// own copy compiled with its vector extension.
 #[inline(always)]
-fn walk(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+fn walk(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
     match accel {
-        Accel::Bvh => traverse(geom, l, sheared),
-        Accel::Array => every_triangle(geom, l, sheared),
+        Accel::Bvh => traverse(geom, l),
+        Accel::Array => every_triangle(geom, l),
     }
 }
 
@@ -220,8 +224,8 @@ fn walk(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay])
 /// # Safety
 /// The CPU must support AVX-512F.
 #[target_feature(enable = "avx512f")]
-unsafe fn walk_avx512(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
-    walk(accel, geom, l, sheared)
+unsafe fn walk_avx512(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
+    walk(accel, geom, l)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -230,19 +234,19 @@ unsafe fn walk_avx512(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: 
 /// # Safety
 /// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
-unsafe fn walk_avx2(accel: Accel, geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
-    walk(accel, geom, l, sheared)
+unsafe fn walk_avx2(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
+    walk(accel, geom, l)
 }
 
 /// The array loop for a packet: every triangle against every lane. Almost every triangle misses
 /// every lane, so a first pass computes only the edge functions and the full test runs where
 /// some lane is inside or on an edge (the only lanes the full test can commit or redo).
 #[inline(always)]
-fn every_triangle(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+fn every_triangle(geom: &PackedScene, l: &mut Lanes) {
     let all = [true; N];
     for slot in 0..geom.triangles.len() {
         if any_lane_inside(geom, l, slot) {
-            triangle_lanes(geom, l, sheared, slot, &all);
+            triangle_lanes(geom, l, slot, &all);
         }
     }
 }
@@ -361,20 +365,14 @@ fn reduce_lanes(mut v: [f32; N], pick: impl Fn(f32, f32) -> f32) -> f32 {
 
 /// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
 #[inline(always)]
-fn triangle_lanes(
-    geom: &PackedScene,
-    l: &mut Lanes,
-    sheared: &[ShearedRay],
-    slot: usize,
-    mask: &[bool; N],
-) {
+fn triangle_lanes(geom: &PackedScene, l: &mut Lanes, slot: usize, mask: &[bool; N]) {
     let tri = &geom.triangles[slot];
     let m = &geom.materials[tri.material as usize];
     if m.alpha_mode == crate::layout::ALPHA_MASK || m.flags & crate::layout::MATERIAL_CULL_BACK != 0
     {
-        triangle_lanes_impl::<true>(geom, l, sheared, slot, mask);
+        triangle_lanes_impl::<true>(geom, l, slot, mask);
     } else {
-        triangle_lanes_impl::<false>(geom, l, sheared, slot, mask);
+        triangle_lanes_impl::<false>(geom, l, slot, mask);
     }
 }
 
@@ -385,7 +383,6 @@ fn triangle_lanes(
 fn triangle_lanes_impl<const MASKED: bool>(
     geom: &PackedScene,
     l: &mut Lanes,
-    sheared: &[ShearedRay],
     slot: usize,
     mask: &[bool; N],
 ) {
@@ -442,12 +439,7 @@ fn triangle_lanes_impl<const MASKED: bool>(
         }
     }
     for i in (0..N).filter(|&i| redo[i]) {
-        let s = if i < sheared.len() {
-            &sheared[i]
-        } else {
-            &sheared[0]
-        };
-        scalar_lane(geom, l, s, slot, i);
+        scalar_lane(geom, l, slot, i);
     }
 }
 
@@ -456,7 +448,17 @@ const SPARSE_LANES: usize = 4;
 
 /// The scalar test of one lane against one triangle, with the tie-break and alpha mask.
 #[inline(always)]
-fn scalar_lane(geom: &PackedScene, l: &mut Lanes, s: &ShearedRay, slot: usize, i: usize) {
+fn scalar_lane(geom: &PackedScene, l: &mut Lanes, slot: usize, i: usize) {
+    // Lane i's ShearedRay::new, from the values the lanes hold.
+    let s = &ShearedRay {
+        origin: l.origin,
+        kx: l.kx,
+        ky: l.ky,
+        kz: l.kz,
+        sx: l.sx[i],
+        sy: l.sy[i],
+        sz: l.sz[i],
+    };
     let mut best = (l.best_prim[i] != u32::MAX).then(|| Hit {
         t: l.best_t[i],
         prim: l.best_prim[i],
@@ -489,7 +491,7 @@ fn scalar_lane(geom: &PackedScene, l: &mut Lanes, s: &ShearedRay, slot: usize, i
 /// taking the stack by reference was 3–8 % slower in three alternating runs (likely the stack
 /// pointer leaving its register; within this machine's run-to-run noise, so not certain).
 #[inline(always)]
-fn traverse(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
+fn traverse(geom: &PackedScene, l: &mut Lanes) {
     // Each entry keeps the packet's nearest entry distance into it, so a popped subtree that
     // starts beyond every lane's closest hit is skipped without reading it.
     let mut stack = [(0u32, 0.0f32); MAX_DEPTH];
@@ -517,18 +519,13 @@ fn traverse(geom: &PackedScene, l: &mut Lanes, sheared: &[ShearedRay]) {
                 if active <= SPARSE_LANES {
                     // Few rays reach this leaf: the scalar test per ray is cheaper than all lanes.
                     for i in (0..N).filter(|&i| mask[i]) {
-                        let s = if i < sheared.len() {
-                            &sheared[i]
-                        } else {
-                            &sheared[0]
-                        };
                         for slot in child..child + cnt {
-                            scalar_lane(geom, l, s, slot as usize, i);
+                            scalar_lane(geom, l, slot as usize, i);
                         }
                     }
                 } else {
                     for slot in child..child + cnt {
-                        triangle_lanes(geom, l, sheared, slot as usize, &mask);
+                        triangle_lanes(geom, l, slot as usize, &mask);
                     }
                 }
                 farthest = reduce_lanes(l.best_t, |a, b| if b > a { b } else { a });
