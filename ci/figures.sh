@@ -47,13 +47,16 @@ bash ci/pictures.sh
   "$B" bench --size 640x400 --accel array --threads 1,2 --engine cpu,vulkan --repeats 5
   echo; echo "### \`eyerays bench scenes/crytek-sponza.toml --size 64x36 --accel array --threads 2 --engine cpu,vulkan --repeats 3 --no-textures\`"; echo
   "$B" bench scenes/crytek-sponza.toml --size 64x36 --accel array --threads 2 --engine cpu,vulkan --repeats 3 --no-textures
-  echo; echo "### Time to image and peak memory: \`eyerays render SCENE --size 1280x720 --engine E --json\` (textured, files cached; one run each)"; echo
+  echo; echo "### Time to image and peak memory: \`eyerays render SCENE --size 1280x720 --engine E --json\` (textured, files cached; the median of 3 runs by time to image)"; echo
   echo "| scene | engine | load s (decode) | mips s | BVH s | upload s | compile s | render s | PNG s | time to image s | peak RSS MB |"
   echo "|---|---|---|---|---|---|---|---|---|---|---|"
   for s in sponza crytek-sponza; do for e in cpu vulkan; do
-    "$B" render "scenes/$s.toml" --size 1280x720 --engine "$e" --json -o "$T/t.png" 2>/dev/null | python3 -c "
+    for _ in 1 2 3; do
+      "$B" render "scenes/$s.toml" --size 1280x720 --engine "$e" --json -o "$T/t.png" 2>/dev/null
+    done | python3 -c "
 import json, sys
-d = json.loads(sys.stdin.read())
+runs = sorted((json.loads(l) for l in sys.stdin if l.startswith('{')), key=lambda d: d['time_to_image_seconds'])
+d = runs[len(runs) // 2]
 f = lambda k: '–' if d.get(k) is None else f'{d[k]:.3f}'
 print(f\"| $s | $e | {f('load_seconds')} ({f('decode_seconds')}) | {f('mip_seconds')} | {f('build_seconds')} | {f('upload_seconds')} | {f('compile_seconds')} | {f('render_seconds')} | {f('write_seconds')} | {f('time_to_image_seconds')} | {(d.get('peak_memory_bytes') or 0) / 1e6:.0f} |\")"
   done; done
