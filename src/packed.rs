@@ -75,6 +75,8 @@ impl PackedScene {
         let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
         let bvh: FlatBvh = bvh::build(&verts, how);
         debug_assert_eq!(bvh.validate(&verts), Ok(()));
+        // Freed before the arrays below grow (the texels grow beside them).
+        drop(verts);
         let mut uvs = Vec::new();
         let triangles = bvh
             .leaf_order

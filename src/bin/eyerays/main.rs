@@ -54,7 +54,20 @@ enum Command {
     Merge(commands::merge::MergeArgs),
 }
 
+/// glibc's malloc raises its mmap threshold to the size of each large block freed, so the
+/// decoded images and the BVH build's working arrays, once freed, stay in its heap and the
+/// next large arrays come on top of them: a fixed 1 MiB threshold returns every large block
+/// to the system when it is freed (the peak RSS of a textured Crytek Sponza render).
+fn return_large_blocks_to_the_system() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only sets a malloc tunable; it is called before any other thread exists.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
+    }
+}
+
 fn main() {
+    return_large_blocks_to_the_system();
     std::panic::set_hook(Box::new(|info| {
         eprintln!("eyerays: internal error (please report): {info}");
     }));
