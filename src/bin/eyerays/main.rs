@@ -57,7 +57,10 @@ enum Command {
 /// glibc's malloc raises its mmap threshold to the size of each large block freed, so the
 /// decoded images and the BVH build's working arrays, once freed, stay in its heap and the
 /// next large arrays come on top of them: a fixed 1 MiB threshold returns every large block
-/// to the system when it is freed (the peak RSS of a textured Crytek Sponza render).
+/// to the system when it is freed (the peak RSS of a textured Crytek Sponza render, 264–290 →
+/// 254 MB). Only for `render`, which allocates each large array once: the viewer's and the
+/// benchmarks' frames reuse their buffers from the heap (the threshold cost a 640×400 preview
+/// frame 1.7 ms of page faults).
 fn return_large_blocks_to_the_system() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets a malloc tunable; it is called before any other thread exists.
@@ -67,11 +70,13 @@ fn return_large_blocks_to_the_system() {
 }
 
 fn main() {
-    return_large_blocks_to_the_system();
     std::panic::set_hook(Box::new(|info| {
         eprintln!("eyerays: internal error (please report): {info}");
     }));
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Render(_)) {
+        return_large_blocks_to_the_system();
+    }
     if let Some(cap) = cli.simd {
         use eyerays::cpu::packet::{set_simd_cap, Simd};
         set_simd_cap(match cap {
