@@ -46,23 +46,7 @@ struct Sheared {
 }
 
 fn shear(o: DVec3, d: DVec3) -> Sheared {
-    let a = d.abs();
-    let kz = if a.x > a.y {
-        if a.x > a.z {
-            0
-        } else {
-            2
-        }
-    } else if a.y > a.z {
-        1
-    } else {
-        2
-    };
-    let mut kx = (kz + 1) % 3;
-    let mut ky = (kx + 1) % 3;
-    if d[kz] < 0.0 {
-        std::mem::swap(&mut kx, &mut ky);
-    }
+    let (kx, ky, kz) = crate::accel::triangle::shear_axes(d.to_array());
     Sheared {
         o,
         d,

@@ -7,6 +7,8 @@
 //! function rounds to zero it is recomputed in f64, where the products are exact (as in the
 //! paper). No backface culling.
 
+use std::ops::Neg;
+
 use glam::Vec3;
 
 use crate::camera::Ray;
@@ -25,16 +27,21 @@ pub struct ShearedRay {
 
 /// The shear's axes (kx, ky, kz) for direction `d`: kz the dominant axis, kx and ky the next
 /// two, swapped where d points down kz so the sheared winding does not depend on the sign.
+/// Generic so the f64 reference (`crate::reference`) chooses its axes by the same rule.
 #[inline]
-pub fn shear_axes(d: Vec3) -> (usize, usize, usize) {
-    let a = d.abs();
-    let kz = if a.x > a.y {
-        if a.x > a.z {
+pub fn shear_axes<T: Copy + PartialOrd + Neg<Output = T> + Default>(
+    d: [T; 3],
+) -> (usize, usize, usize) {
+    let zero = T::default();
+    // |c| by a compare: a −0 stays −0, which compares equal to +0 as `abs` would make it.
+    let a = d.map(|c| if c < zero { -c } else { c });
+    let kz = if a[0] > a[1] {
+        if a[0] > a[2] {
             0
         } else {
             2
         }
-    } else if a.y > a.z {
+    } else if a[1] > a[2] {
         1
     } else {
         2
@@ -42,7 +49,7 @@ pub fn shear_axes(d: Vec3) -> (usize, usize, usize) {
     let mut kx = (kz + 1) % 3;
     let mut ky = (kx + 1) % 3;
     // Keep the winding of the sheared triangle independent of the direction's sign.
-    if d[kz] < 0.0 {
+    if d[kz] < zero {
         std::mem::swap(&mut kx, &mut ky);
     }
     (kx, ky, kz)
@@ -51,7 +58,7 @@ pub fn shear_axes(d: Vec3) -> (usize, usize, usize) {
 impl ShearedRay {
     pub fn new(ray: &Ray) -> Self {
         let d = ray.dir;
-        let (kx, ky, kz) = shear_axes(d);
+        let (kx, ky, kz) = shear_axes(d.to_array());
         ShearedRay {
             origin: ray.origin,
             kx,

@@ -66,10 +66,10 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
         return;
     }
     let origin = rays[0].origin;
-    let axes = shear_axes(rays[0].dir);
+    let axes = shear_axes(rays[0].dir.to_array());
     if !rays
         .iter()
-        .all(|r| r.origin == origin && shear_axes(r.dir) == axes)
+        .all(|r| r.origin == origin && shear_axes(r.dir.to_array()) == axes)
     {
         trace_groups(geom, rays, out, accel);
         return;
@@ -146,7 +146,7 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
 /// view's edge packets straddle the 45° between two dominant axes); small groups go one ray at
 /// a time.
 fn trace_groups(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>], accel: Accel) {
-    let key = |r: &Ray| (r.origin, shear_axes(r.dir));
+    let key = |r: &Ray| (r.origin, shear_axes(r.dir.to_array()));
     let mut done = [false; N];
     for first in 0..rays.len() {
         if done[first] {
