@@ -88,7 +88,7 @@ fn shade_lanes(
     let mut nv = [[[0.0f32; N]; 3]; 3];
     let mut b = [[0.0f32; N]; 3];
     let mut dir: Lanes3 = [[0.0; N]; 3];
-    let mut colors = crate::texture::BaseColorLanes::<N>::default();
+    let mut colors = texture::BaseColorLanes::<N>::default();
     // Each lane's sum starts from its emission (L = L_e + Σ lights, as shading::shade).
     let mut acc: Lanes3 = [[0.0; N]; 3];
     // Each lane's Δ, or a marker for a triangle without texture coordinates (level 0).
