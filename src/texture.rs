@@ -14,6 +14,8 @@
 //! the images a scene samples, only with [`TextureFilter::Trilinear`]. Alpha tests read level 0
 //! whatever the filter, so what a ray hits never depends on it.
 
+use std::ops::{Add, Mul};
+
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
@@ -392,6 +394,20 @@ fn to_index(x: f32) -> i32 {
     x as i32
 }
 
+/// `a · (1 − f) + b · f`: the one blend every filter step uses (per channel, or on a Vec4 of
+/// channels: the same f32 operations), so the scalar and the packet paths cannot drift.
+#[inline(always)]
+fn lerp<T: Copy + Mul<f32, Output = T> + Add<Output = T>>(a: T, b: T, f: f32) -> T {
+    a * (1.0 - f) + b * f
+}
+
+/// The bilinear blend of footprint corners `c` (top-left, top-right, bottom-left,
+/// bottom-right): first along x by `tx`, then along y by `ty`.
+#[inline(always)]
+fn bilerp<T: Copy + Mul<f32, Output = T> + Add<Output = T>>(c: [T; 4], tx: f32, ty: f32) -> T {
+    lerp(lerp(c[0], c[1], tx), lerp(c[2], c[3], tx), ty)
+}
+
 /// The four texels one sample of one level reads and its bilinear weights: top-left, top-right,
 /// bottom-left, bottom-right, blended by (`tx`, `ty`) as [`Footprint::blend`] does. A nearest
 /// sample reads one texel four times with weights 0, which blends to that texel exactly.
@@ -447,20 +463,14 @@ impl Footprint {
                 ((t >> 24) & 0xff) as f32 / 255.0,
             )
         });
-        let (tx, ty) = (self.tx, self.ty);
-        let top = c[0] * (1.0 - tx) + c[1] * tx;
-        let bottom = c[2] * (1.0 - tx) + c[3] * tx;
-        top * (1.0 - ty) + bottom * ty
+        bilerp(c, self.tx, self.ty)
     }
 
     /// The alpha of [`Footprint::blend`] alone (the same operations on that channel).
     #[inline(always)]
     pub fn alpha(&self) -> f32 {
         let c = self.texels.map(|t| ((t >> 24) & 0xff) as f32 / 255.0);
-        let (tx, ty) = (self.tx, self.ty);
-        let top = c[0] * (1.0 - tx) + c[1] * tx;
-        let bottom = c[2] * (1.0 - tx) + c[3] * tx;
-        top * (1.0 - ty) + bottom * ty
+        bilerp(c, self.tx, self.ty)
     }
 }
 
@@ -516,7 +526,7 @@ impl Lookup {
         if self.f == 0.0 {
             return a;
         }
-        a * (1.0 - self.f) + self.b.blend(lut) * self.f
+        lerp(a, self.b.blend(lut), self.f)
     }
 }
 
@@ -643,7 +653,8 @@ pub struct BaseColorLanes<const N: usize> {
     /// |det T| and the image's texel count, the two terms λ adds to a lane's level of detail.
     det: [f32; N],
     count: [f32; N],
-    /// Texels per level (a, b), per footprint corner, per lane.
+    /// Scratch of `resolve`: texels per level (a, b), per footprint corner, per lane, their
+    /// weights and the level blend (as locals of `resolve` they measured 3–5 % slower).
     texels: [[[u32; N]; 4]; 2],
     tx: [[f32; N]; 2],
     ty: [[f32; N]; 2],
@@ -731,14 +742,12 @@ impl<const N: usize> BaseColorLanes<N> {
                 let (tx, ty) = (self.tx[p][i], self.ty[p][i]);
                 for (c, v) in level.iter_mut().enumerate() {
                     let d = |k: usize| lut[((self.texels[p][k][i] >> (8 * c)) & 0xff) as usize];
-                    let top = d(0) * (1.0 - tx) + d(1) * tx;
-                    let bottom = d(2) * (1.0 - tx) + d(3) * tx;
-                    *v = top * (1.0 - ty) + bottom * ty;
+                    *v = bilerp([d(0), d(1), d(2), d(3)], tx, ty);
                 }
             }
             let f = self.f[i];
             for c in 0..3 {
-                let v = s[0][c] * (1.0 - f) + s[1][c] * f;
+                let v = lerp(s[0][c], s[1][c], f);
                 let k = self.factor[c][i];
                 out[c][i] = if self.textured[i] { k * v } else { k };
             }
