@@ -72,11 +72,24 @@ fn choose(h: &mut Harness<'static, ViewerApp>, combo: &str, entry: &str) {
 
 fn render(h: &mut Harness<'static, ViewerApp>) {
     // The Render button waits for the scene: under a loaded machine the load may still run.
-    wait(h, "the scene to load", |a| !a.is_loading());
+    wait(h, "the scene to load", |a| {
+        !a.is_loading() && a.scene.is_some()
+    });
     let before = h.state().result.as_ref().map(|r| r.seconds);
-    h.get_by_label("Render").click();
-    h.step();
-    assert!(h.state().is_rendering() || h.state().result.is_some());
+    // A click goes where the button was last drawn; under load a click was seen to miss it (an
+    // asynchronous preview frame or load changing the layout between frames), so click until a
+    // render has started or finished: a button that never starts one still fails here.
+    let started =
+        |a: &ViewerApp| a.is_rendering() || a.result.as_ref().map(|r| r.seconds) != before;
+    let start = Instant::now();
+    while !started(h.state()) {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the Render button never started a render"
+        );
+        h.get_by_label("Render").click();
+        h.step();
+    }
     wait(h, "the render", |a| {
         !a.is_rendering() && a.result.as_ref().map(|r| r.seconds) != before
     });
