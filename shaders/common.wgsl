@@ -19,15 +19,7 @@ struct GpuTriangle {
     v1: vec3<f32>,
     material: u32,
     v2: vec3<f32>,
-    uv_index: u32,
-}
-
-struct GpuUv {
-    uv0: vec2<f32>,
-    uv1: vec2<f32>,
-    uv2: vec2<f32>,
     lod_bias: f32,
-    _pad: f32,
 }
 
 struct GpuImage {
@@ -37,13 +29,9 @@ struct GpuImage {
     first_mip: u32,
 }
 
-struct GpuShading {
-    n0: vec3<f32>,
-    _pad0: u32,
-    n1: vec3<f32>,
-    _pad1: u32,
-    n2: vec3<f32>,
-    _pad2: u32,
+struct GpuCorners {
+    vertex: vec3<u32>,
+    _pad: u32,
 }
 
 struct GpuMaterial {
@@ -109,7 +97,7 @@ const ROW_IMAGE_WIDTH: u32 = 4096u;
 // tests/suite/layout.rs).
 const NODE_ROWS: u32 = 4u;
 const TRIANGLE_ROWS: u32 = 3u;
-const SHADING_ROWS: u32 = 3u;
+const CORNER_ROWS: u32 = 1u;
 const MATERIAL_ROWS: u32 = 7u;
 const LIGHT_ROWS: u32 = 3u;
 
@@ -139,19 +127,37 @@ fn load_triangle(i: u32) -> GpuTriangle {
     return GpuTriangle(
         bitcast<vec3<f32>>(r0.xyz), r0.w,
         bitcast<vec3<f32>>(r1.xyz), r1.w,
-        bitcast<vec3<f32>>(r2.xyz), r2.w,
+        bitcast<vec3<f32>>(r2.xyz), bitcast<f32>(r2.w),
     );
 }
 
-fn load_shading(i: u32) -> GpuShading {
-    let r0 = row_texel(shading_rows, i, SHADING_ROWS, 0u);
-    let r1 = row_texel(shading_rows, i, SHADING_ROWS, 1u);
-    let r2 = row_texel(shading_rows, i, SHADING_ROWS, 2u);
-    return GpuShading(
-        bitcast<vec3<f32>>(r0.xyz), r0.w,
-        bitcast<vec3<f32>>(r1.xyz), r1.w,
-        bitcast<vec3<f32>>(r2.xyz), r2.w,
-    );
+// Word i of an array packed four 32-bit words to a texel.
+fn packed_word(img: texture_storage_2d<rgba32uint, read>, i: u32) -> u32 {
+    let t = row_texel(img, i / 4u, 1u, 0u);
+    let k = i % 4u;
+    return select(select(t.w, t.z, k == 2u), select(t.y, t.x, k == 0u), k < 2u);
+}
+
+// The shading vertices of scene triangle `prim`'s corners (GpuCorners).
+fn load_corners(prim: u32) -> vec3<u32> {
+    return row_texel(corner_rows, prim, CORNER_ROWS, 0u).xyz;
+}
+
+// The "no normal" bits (src/octahedral.rs): they decode to zero.
+const NO_NORMAL: u32 = 0x80008000u;
+
+// The unit normal of shading vertex v: octahedral::decode in src/octahedral.rs, step for step.
+fn vertex_normal(v: u32) -> vec3<f32> {
+    let bits = packed_word(normal_rows, v);
+    let x = max(f32(bitcast<i32>(bits << 16u) >> 16u) / 32767.0, -1.0);
+    let y = max(f32(bitcast<i32>(bits) >> 16u) / 32767.0, -1.0);
+    let z = 1.0 - abs(x) - abs(y);
+    var p = vec2<f32>(x, y);
+    if z < 0.0 {
+        p = (1.0 - abs(p.yx)) * select(vec2<f32>(-1.0), vec2<f32>(1.0), p >= vec2<f32>(0.0));
+    }
+    let len = sqrt(p.x * p.x + p.y * p.y + z * z);
+    return select(vec3<f32>(p, z) / len, vec3<f32>(0.0), bits == NO_NORMAL);
 }
 
 fn load_material(i: u32) -> GpuMaterial {
@@ -213,7 +219,8 @@ const NO_LOD: f32 = -1.0e30;
 // images): a record of k rows is texels x..x+k-1 of one image row.
 @group(0) @binding(0) var node_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(1) var triangle_rows: texture_storage_2d<rgba32uint, read>;
-@group(0) @binding(2) var shading_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(2) var corner_rows: texture_storage_2d<rgba32uint, read>;
+@group(0) @binding(13) var normal_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(3) var material_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(4) var light_rows: texture_storage_2d<rgba32uint, read>;
 @group(0) @binding(5) var<storage, read_write> radiance: array<vec4<f32>>;

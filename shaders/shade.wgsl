@@ -44,10 +44,10 @@ struct SurfacePoint {
 // (the alpha test read only level 0's alpha).
 fn surface_point(hit: Hit, dir: vec3<f32>) -> SurfacePoint {
     let tri = load_triangle(hit.slot);
-    let sh = load_shading(hit.slot);
+    let c = load_corners(tri.prim);
     let b = hit.bary;
     let p = b.x * tri.v0 + b.y * tri.v1 + b.z * tri.v2;
-    var n = b.x * sh.n0 + b.y * sh.n1 + b.z * sh.n2;
+    var n = b.x * vertex_normal(c.x) + b.y * vertex_normal(c.y) + b.z * vertex_normal(c.z);
     let len = length(n);
     if len > 0.0 && len <= F32_MAX {
         n = n / len;

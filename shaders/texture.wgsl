@@ -10,16 +10,10 @@
 @group(0) @binding(10) var srgb_rows: texture_storage_2d<rgba32uint, read>;
 
 // Word i of an array packed four to a texel.
-fn packed_word(img: texture_storage_2d<rgba32uint, read>, i: u32) -> u32 {
-    let t = row_texel(img, i / 4u, 1u, 0u);
-    let k = i % 4u;
-    return select(select(t.w, t.z, k == 2u), select(t.y, t.x, k == 0u), k < 2u);
-}
-
-fn load_uv(i: u32) -> GpuUv {
-    let r0 = bitcast<vec4<f32>>(row_texel(uv_rows, i, 2u, 0u));
-    let r1 = bitcast<vec4<f32>>(row_texel(uv_rows, i, 2u, 1u));
-    return GpuUv(r0.xy, r0.zw, r1.xy, r1.z, r1.w);
+// The texture coordinate of shading vertex v (two to a texel).
+fn vertex_uv(v: u32) -> vec2<f32> {
+    let t = row_texel(uv_rows, v / 2u, 1u, 0u);
+    return bitcast<vec2<f32>>(select(t.xy, t.zw, (v & 1u) != 0u));
 }
 
 fn load_image(i: u32) -> GpuImage {
@@ -94,9 +88,6 @@ fn log2_approx(x: f32) -> f32 {
 // (surface_lod in src/texture.rs), for the camera's ray cone (CameraFrame::cone in
 // src/camera.rs, from this dispatch's parameters).
 fn surface_lod(tri: GpuTriangle, t: f32, dir: vec3<f32>) -> f32 {
-    if tri.uv_index == INVALID_INDEX {
-        return NO_LOD;
-    }
     let h = f32(params.height);
     let k = f32(max(params.spp_side, 1u));
     var width = 0.0;
@@ -113,7 +104,7 @@ fn surface_lod(tri: GpuTriangle, t: f32, dir: vec3<f32>) -> f32 {
     let nd = dot(n, dir);
     let c = nd * nd / (dot(n, n) * dot(dir, dir));
     let cos2 = select(1.0e-8, c, c >= 1.0e-8);
-    return load_uv(tri.uv_index).lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2);
+    return tri.lod_bias + log2_approx(w) - 0.5 * log2_approx(cos2);
 }
 
 // Level k of the image whose level 0 is img (its mip levels follow img.first_mip).
@@ -157,10 +148,10 @@ fn sample_texture(image: u32, smp: u32, uv: vec2<f32>, lod: f32) -> vec4<f32> {
 // src/texture.rs): no colour decoded, a quarter of the texture reads of the whole sample.
 fn alpha_level0(tri: GpuTriangle, b: vec3<f32>) -> f32 {
     let m = load_material(tri.material);
-    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+    if m.texture == INVALID_INDEX {
         return m.base_color.w;
     }
-    let uv = uv_at(tri.uv_index, b, m.uv_row0.xyz, m.uv_row1.xyz);
+    let uv = uv_at(tri.prim, b, m.uv_row0.xyz, m.uv_row1.xyz);
     let f = footprint(load_image(m.texture), m.sampler_bits, uv);
     let top = fetch_alpha(f.img, f.xa, f.ya) * (1.0 - f.tx) + fetch_alpha(f.img, f.xb, f.ya) * f.tx;
     let bottom = fetch_alpha(f.img, f.xa, f.yb) * (1.0 - f.tx) + fetch_alpha(f.img, f.xb, f.yb) * f.tx;
@@ -218,19 +209,19 @@ fn sample_level(img: GpuImage, smp: u32, uv: vec2<f32>) -> vec4<f32> {
 }
 
 // The texture coordinate at barycentrics `b` through the 2x3 transform of rows r0, r1.
-fn uv_at(uv_index: u32, b: vec3<f32>, r0: vec3<f32>, r1: vec3<f32>) -> vec2<f32> {
-    let t = load_uv(uv_index);
-    let p = b.x * t.uv0 + b.y * t.uv1 + b.z * t.uv2;
+fn uv_at(prim: u32, b: vec3<f32>, r0: vec3<f32>, r1: vec3<f32>) -> vec2<f32> {
+    let c = load_corners(prim);
+    let p = b.x * vertex_uv(c.x) + b.y * vertex_uv(c.y) + b.z * vertex_uv(c.z);
     return vec2<f32>(r0.x * p.x + r0.y * p.y + r0.z, r1.x * p.x + r1.y * p.y + r1.z);
 }
 
 // Linear RGBA base colour for a footprint of level of detail `lod` (NO_LOD: level 0).
 fn base_color(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec4<f32> {
     let m = load_material(tri.material);
-    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+    if m.texture == INVALID_INDEX {
         return m.base_color;
     }
-    let uv = uv_at(tri.uv_index, b, m.uv_row0.xyz, m.uv_row1.xyz);
+    let uv = uv_at(tri.prim, b, m.uv_row0.xyz, m.uv_row1.xyz);
     let l = transformed_lod(lod, m.uv_row0.xyz, m.uv_row1.xyz);
     return m.base_color * sample_texture(m.texture, m.sampler_bits, uv, l);
 }
@@ -238,10 +229,10 @@ fn base_color(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec4<f32> {
 // Linear emitted radiance (factor x emissive texture RGB), as `emission` in src/texture.rs.
 fn emission(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec3<f32> {
     let m = load_material(tri.material);
-    if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+    if m.emissive_texture == INVALID_INDEX {
         return m.emissive;
     }
-    let uv = uv_at(tri.uv_index, b, m.emissive_uv_row0, m.emissive_uv_row1);
+    let uv = uv_at(tri.prim, b, m.emissive_uv_row0, m.emissive_uv_row1);
     let l = transformed_lod(lod, m.emissive_uv_row0, m.emissive_uv_row1);
     return m.emissive * sample_texture(m.emissive_texture, m.emissive_sampler_bits, uv, l).xyz;
 }

@@ -75,25 +75,12 @@ pub struct GpuTriangle {
     pub v1: [f32; 3],
     pub material: u32,
     pub v2: [f32; 3],
-    /// Index into the texture-coordinate array, or [`INVALID_INDEX`] when untextured.
-    pub uv_index: u32,
+    /// The triangle's texture level-of-detail constant Δ = ½·log2(uv area / world area)
+    /// ([`crate::texture::lod_bias`]; 0 when its material samples no texture): a triangle of
+    /// 2 m² whose UVs cover ½ of the unit square has Δ = ½·log2(0.25) = −1.
+    pub lod_bias: f32,
 }
 const _: () = assert!(std::mem::size_of::<GpuTriangle>() == 48);
-
-/// Texture coordinates of one textured triangle (32 bytes).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
-pub struct GpuUv {
-    pub uv0: [f32; 2],
-    pub uv1: [f32; 2],
-    pub uv2: [f32; 2],
-    /// The triangle's texture level-of-detail constant Δ = ½·log2(uv area / world area)
-    /// ([`crate::texture::lod_bias`]): a triangle of 2 m² whose UVs cover ½ of the unit square
-    /// has Δ = ½·log2(0.25) = −1.
-    pub lod_bias: f32,
-    pub _pad: f32,
-}
-const _: () = assert!(std::mem::size_of::<GpuUv>() == 32);
 
 /// Where one image's texels live in the texel array (16 bytes).
 #[repr(C)]
@@ -111,18 +98,21 @@ pub struct GpuImage {
 }
 const _: () = assert!(std::mem::size_of::<GpuImage>() == 16);
 
-/// Per-vertex shading normals of one triangle (48 bytes), in the same order as the triangles.
+/// The shading vertices of one scene triangle's corners (16 bytes), indexed by
+/// [`GpuTriangle::prim`] (the copies of a triangle a BVH split made share it).
+///
+/// A shading vertex is a normal ([`crate::octahedral`], 4 bytes in the normal array) and a
+/// texture coordinate (2 × f32 in the coordinate array, which is empty when no material samples
+/// a texture); corners with equal normal and coordinate share one vertex wherever they are in
+/// the scene. A quad of triangles (0, 1, 2) and (2, 1, 3) whose corners all differ has
+/// `vertex` [0, 1, 2] and [2, 1, 3]: four vertices for six corners.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
-pub struct GpuShading {
-    pub n0: [f32; 3],
-    pub _pad0: u32,
-    pub n1: [f32; 3],
-    pub _pad1: u32,
-    pub n2: [f32; 3],
-    pub _pad2: u32,
+pub struct GpuCorners {
+    pub vertex: [u32; 3],
+    pub _pad: u32,
 }
-const _: () = assert!(std::mem::size_of::<GpuShading>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuCorners>() == 16);
 
 /// Alpha modes as stored in [`GpuMaterial::alpha_mode`].
 pub const ALPHA_OPAQUE: u32 = 0;

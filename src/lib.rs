@@ -25,6 +25,7 @@ pub mod image;
 pub mod layout;
 pub mod lights;
 pub mod metrics;
+pub mod octahedral;
 pub mod packed;
 pub mod reference;
 pub mod scene;

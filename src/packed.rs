@@ -8,23 +8,27 @@ use crate::accel::bvh::{self, BvhBuild, FlatBvh, MAX_DEPTH};
 use crate::accel::{Geometry, Hit};
 use crate::camera::Ray;
 use crate::layout::{
-    self, BvhNode, GpuLight, GpuMaterial, GpuShading, GpuTriangle, GpuUv, ALPHA_MASK, INVALID_INDEX,
+    self, BvhNode, GpuCorners, GpuLight, GpuMaterial, GpuTriangle, ALPHA_MASK, INVALID_INDEX,
 };
+use crate::octahedral;
 use crate::scene::{AlphaMode, Scene};
 use crate::settings::Accel;
-use crate::texture::{self, RayCone, TextureFilter, Textures};
+use crate::texture::{self, RayCone, TextureFilter, Textures, TriangleUv};
 
 /// The scene as both engines consume it: triangles and shading data in BVH leaf order, the
 /// flattened BVH, materials and lights.
 #[derive(Clone, Debug)]
 pub struct PackedScene {
     pub triangles: Vec<GpuTriangle>,
-    pub shading: Vec<GpuShading>,
+    /// Each scene triangle's shading vertices, by [`GpuTriangle::prim`].
+    pub corners: Vec<GpuCorners>,
+    /// The shading vertices' normals ([`octahedral`] bits).
+    pub normals: Vec<u32>,
     pub nodes: Vec<BvhNode>,
     pub materials: Vec<GpuMaterial>,
     pub lights: Vec<GpuLight>,
-    /// Texture coordinates of textured triangles only (indexed by `GpuTriangle::uv_index`).
-    pub uvs: Vec<GpuUv>,
+    /// The shading vertices' texture coordinates; empty when no material samples a texture.
+    pub uvs: Vec<[f32; 2]>,
     /// Base-colour images; empty for untextured scenes.
     pub textures: Textures,
     pub background: Vec3,
@@ -77,61 +81,39 @@ impl PackedScene {
         debug_assert_eq!(bvh.validate(&verts), Ok(()));
         // Freed before the arrays below grow (the texels grow beside them).
         drop(verts);
-        let mut uvs = Vec::new();
+        let materials: Vec<GpuMaterial> = scene
+            .materials
+            .iter()
+            .map(|m| gpu_material(m, filter))
+            .collect();
+        // Coordinates where the material samples a texture ((0, 0) if the triangle has none:
+        // the loader never makes such a triangle).
+        let uv_of = |t: &crate::scene::Triangle| {
+            samples_texture(&materials[t.material as usize]).then(|| t.uvs.unwrap_or_default())
+        };
         let triangles = bvh
             .leaf_order
             .iter()
             .map(|&p| {
                 let t = &scene.triangles[p as usize];
-                let m = &scene.materials[t.material as usize];
-                let textured = m.base_color_texture.is_some() || m.emissive_texture.is_some();
-                let uv_index = match t.uvs {
-                    Some(uv) if textured => {
-                        uvs.push(GpuUv {
-                            uv0: uv[0].into(),
-                            uv1: uv[1].into(),
-                            uv2: uv[2].into(),
-                            lod_bias: texture::lod_bias(uv, t.positions),
-                            _pad: 0.0,
-                        });
-                        (uvs.len() - 1) as u32
-                    }
-                    _ => INVALID_INDEX,
-                };
                 GpuTriangle {
                     v0: t.positions[0].into(),
                     prim: p,
                     v1: t.positions[1].into(),
                     material: t.material,
                     v2: t.positions[2].into(),
-                    uv_index,
+                    lod_bias: uv_of(t).map_or(0.0, |uv| texture::lod_bias(uv, t.positions)),
                 }
             })
             .collect();
-        let shading = bvh
-            .leaf_order
-            .iter()
-            .map(|&p| {
-                let n = scene.triangles[p as usize].normals;
-                GpuShading {
-                    n0: n[0].into(),
-                    _pad0: 0,
-                    n1: n[1].into(),
-                    _pad1: 0,
-                    n2: n[2].into(),
-                    _pad2: 0,
-                }
-            })
-            .collect();
+        let with_uvs = scene.triangles.iter().any(|t| uv_of(t).is_some());
+        let (corners, normals, uvs) = shading_vertices(scene, uv_of, with_uvs);
         PackedScene {
             triangles,
-            shading,
+            corners,
+            normals,
             nodes: bvh.nodes,
-            materials: scene
-                .materials
-                .iter()
-                .map(|m| gpu_material(m, filter))
-                .collect(),
+            materials,
             lights: scene.lights.iter().map(crate::lights::pack_light).collect(),
             uvs,
             textures: Textures::default(),
@@ -174,10 +156,22 @@ impl PackedScene {
             })
     }
 
-    /// The texture coordinates of `tri`, if it has any.
+    /// The texture coordinates of `tri`'s corners where its material samples a texture.
     #[inline]
-    pub fn uv(&self, tri: &GpuTriangle) -> Option<&GpuUv> {
-        (tri.uv_index != INVALID_INDEX).then(|| &self.uvs[tri.uv_index as usize])
+    pub fn uv(&self, tri: &GpuTriangle) -> Option<TriangleUv> {
+        if !samples_texture(&self.materials[tri.material as usize]) {
+            return None;
+        }
+        let c = &self.corners[tri.prim as usize];
+        Some(TriangleUv(c.vertex.map(|v| self.uvs[v as usize])))
+    }
+
+    /// The unit shading normals of `tri`'s corners (zero where a corner has none).
+    #[inline]
+    pub fn shading_normals(&self, tri: &GpuTriangle) -> [[f32; 3]; 3] {
+        let c = &self.corners[tri.prim as usize];
+        c.vertex
+            .map(|v| octahedral::decode(self.normals[v as usize]))
     }
 
     /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`, for a
@@ -186,14 +180,14 @@ impl PackedScene {
     #[inline]
     pub fn base_color(&self, tri: &GpuTriangle, b: [f32; 3], lod: f32) -> Vec4 {
         let m = &self.materials[tri.material as usize];
-        texture::base_color(&self.textures, m, self.uv(tri), b, lod)
+        texture::base_color(&self.textures, m, self.uv(tri).as_ref(), b, lod)
     }
 
     /// Linear emitted radiance of triangle `tri` at barycentrics `b` (factor × texture).
     #[inline]
     pub fn emission(&self, tri: &GpuTriangle, b: [f32; 3], lod: f32) -> Vec3 {
         let m = &self.materials[tri.material as usize];
-        texture::emission(&self.textures, m, self.uv(tri), b, lod)
+        texture::emission(&self.textures, m, self.uv(tri).as_ref(), b, lod)
     }
 
     /// The level of detail of a hit at distance `t` along `dir` on `tri` by a ray of `cone`
@@ -201,7 +195,7 @@ impl PackedScene {
     #[inline]
     pub fn surface_lod(&self, tri: &GpuTriangle, t: f32, dir: Vec3, cone: RayCone) -> f32 {
         match self.uv(tri) {
-            Some(uv) => texture::surface_lod(cone, t, tri, uv, dir),
+            Some(_) => texture::surface_lod(cone, t, tri, dir),
             None => texture::NO_LOD,
         }
     }
@@ -245,7 +239,7 @@ impl PackedScene {
     pub fn alpha_passes(&self, tri: &GpuTriangle, b: [f32; 3]) -> bool {
         let m = &self.materials[tri.material as usize];
         m.alpha_mode != ALPHA_MASK
-            || texture::base_alpha(&self.textures, m, self.uv(tri), b) >= m.alpha_cutoff
+            || texture::base_alpha(&self.textures, m, self.uv(tri).as_ref(), b) >= m.alpha_cutoff
     }
 
     /// Whether some image has a mip chain (trilinear filtering reads levels of detail).
@@ -284,7 +278,8 @@ impl PackedScene {
         use std::mem::size_of_val;
         PackedBytes {
             triangles: size_of_val(self.triangles.as_slice()) as u64,
-            shading: size_of_val(self.shading.as_slice()) as u64,
+            shading: (size_of_val(self.corners.as_slice()) + size_of_val(self.normals.as_slice()))
+                as u64,
             bvh: size_of_val(self.nodes.as_slice()) as u64,
             materials: size_of_val(self.materials.as_slice()) as u64,
             lights: size_of_val(self.lights.as_slice()) as u64,
@@ -298,10 +293,12 @@ impl PackedScene {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PackedBytes {
     pub triangles: u64,
+    /// Corners (16 bytes a scene triangle) and shading-vertex normals (4 bytes a vertex).
     pub shading: u64,
     pub bvh: u64,
     pub materials: u64,
     pub lights: u64,
+    /// Shading-vertex texture coordinates (8 bytes a vertex).
     pub uvs: u64,
     /// Texels, image table and sRGB table.
     pub texels: u64,
@@ -317,6 +314,105 @@ impl PackedBytes {
             + self.uvs
             + self.texels
     }
+}
+
+/// Whether material `m` samples a texture at its triangles' coordinates (base colour or
+/// emission).
+fn samples_texture(m: &GpuMaterial) -> bool {
+    m.texture != INVALID_INDEX || m.emissive_texture != INVALID_INDEX
+}
+
+/// One triangle corner's shading attributes, compared bit for bit when corners are merged.
+#[derive(Clone, Copy, PartialEq)]
+struct Corner {
+    normal: [u32; 3],
+    uv: [u32; 2],
+}
+
+impl Corner {
+    /// A multiplicative hash of the five words (FxHash's constant).
+    fn hash(&self) -> u32 {
+        let mut h = 0u32;
+        for w in self.normal.into_iter().chain(self.uv) {
+            h = (h.rotate_left(5) ^ w).wrapping_mul(0x9e37_79b9);
+        }
+        h
+    }
+}
+
+/// Slots of [`shading_vertices`]'s table of recent vertices, and the triangles that share one
+/// table.
+const RECENT: usize = 1 << 14;
+const CHUNK: usize = 1 << 15;
+
+/// The shading vertices of `scene`'s triangles: each triangle's corners (scene order), and the
+/// normals and (with `with_uvs`) texture coordinates of its vertices, in the order they first
+/// appear. `uv_of` gives a triangle's coordinates where its material samples a texture; others
+/// get (0, 0).
+///
+/// A corner reuses a vertex when one equal to it is in a table of recent vertices (hashed, one
+/// per slot, the newest kept), so corners that meet a few triangles apart, as a mesh's do,
+/// share one; runs of [`CHUNK`] triangles have their own tables and run in parallel. On the
+/// Crytek Sponza (786 261 corners) this finds 112 038 vertices in 15–19 ms inside a render;
+/// exact merging by meshoptimizer's remap found 82 604 in 28–30 ms.
+fn shading_vertices(
+    scene: &Scene,
+    uv_of: impl Fn(&crate::scene::Triangle) -> Option<[glam::Vec2; 3]> + Sync,
+    with_uvs: bool,
+) -> (Vec<GpuCorners>, Vec<u32>, Vec<[f32; 2]>) {
+    use rayon::prelude::*;
+    let runs: Vec<(Vec<GpuCorners>, Vec<Corner>)> = scene
+        .triangles
+        .par_chunks(CHUNK)
+        .map(|run| {
+            let mut recent = vec![u32::MAX; RECENT];
+            let mut distinct: Vec<Corner> = Vec::with_capacity(run.len());
+            let corners = run
+                .iter()
+                .map(|t| {
+                    let uv = uv_of(t).filter(|_| with_uvs).unwrap_or_default();
+                    let vertex = std::array::from_fn(|k| {
+                        // + 0.0: −0.0 and 0.0 (normals of one plane) are one key.
+                        let c = Corner {
+                            normal: (t.normals[k] + 0.0).to_array().map(f32::to_bits),
+                            uv: uv[k].to_array().map(f32::to_bits),
+                        };
+                        let slot = &mut recent[c.hash() as usize % RECENT];
+                        match distinct.get(*slot as usize) {
+                            Some(d) if *d == c => *slot,
+                            _ => {
+                                *slot = distinct.len() as u32;
+                                distinct.push(c);
+                                *slot
+                            }
+                        }
+                    });
+                    GpuCorners { vertex, _pad: 0 }
+                })
+                .collect();
+            (corners, distinct)
+        })
+        .collect();
+    let mut corners = Vec::with_capacity(scene.triangles.len());
+    let mut distinct = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
+    for (run, vertices) in runs {
+        let base = distinct.len() as u32;
+        corners.extend(run.into_iter().map(|c| GpuCorners {
+            vertex: c.vertex.map(|v| v + base),
+            _pad: 0,
+        }));
+        distinct.extend(vertices);
+    }
+    let normals = distinct
+        .par_iter()
+        .map(|c| octahedral::encode(glam::Vec3::from(c.normal.map(f32::from_bits))))
+        .collect();
+    let uvs = if with_uvs {
+        distinct.iter().map(|c| c.uv.map(f32::from_bits)).collect()
+    } else {
+        Vec::new()
+    };
+    (corners, normals, uvs)
 }
 
 /// A texture's image, sampler bits and transform rows (`INVALID_INDEX` and identity without).
@@ -364,11 +460,33 @@ fn gpu_material(m: &crate::scene::Material, filter: TextureFilter) -> GpuMateria
 }
 
 impl PackedScene {
-    /// Checks every index the kernels follow: node children, leaf ranges, material ids, and
-    /// that the per-triangle arrays agree in length.
+    /// Checks every index the kernels follow: node children, leaf ranges, material ids, each
+    /// triangle's corners and their shading vertices, and that textured triangles have
+    /// coordinates.
     pub fn validate(&self) -> Result<(), String> {
-        if self.shading.len() != self.triangles.len() {
-            return Err("shading and triangle arrays differ in length".into());
+        if let Some(t) = self
+            .triangles
+            .iter()
+            .find(|t| t.prim as usize >= self.corners.len())
+        {
+            return Err(format!(
+                "triangle {} has no corners ({} scene triangles)",
+                t.prim,
+                self.corners.len()
+            ));
+        }
+        if let Some(i) = self
+            .corners
+            .iter()
+            .position(|c| c.vertex.iter().any(|&v| v as usize >= self.normals.len()))
+        {
+            return Err(format!(
+                "triangle {i} has a corner outside the {} shading vertices",
+                self.normals.len()
+            ));
+        }
+        if !self.uvs.is_empty() && self.uvs.len() != self.normals.len() {
+            return Err("texture coordinates and normals differ in length".into());
         }
         if self.nodes.is_empty() {
             return Err("BVH has no root".into());
@@ -402,6 +520,17 @@ impl PackedScene {
                 t.material,
                 self.materials.len()
             ));
+        }
+        if self.uvs.is_empty()
+            && self
+                .triangles
+                .iter()
+                .any(|t| samples_texture(&self.materials[t.material as usize]))
+        {
+            return Err(
+                "a triangle's material samples a texture but there are no texture coordinates"
+                    .into(),
+            );
         }
         Ok(())
     }

@@ -19,6 +19,7 @@ use crate::camera::Camera;
 use crate::image::RadianceImage;
 use crate::layout::{GpuTriangle, ALPHA_MASK, INVALID_INDEX, MATERIAL_CULL_BACK};
 use crate::lights::LightModel;
+use crate::octahedral;
 use crate::packed::PackedScene;
 
 /// A hit in f64.
@@ -199,7 +200,7 @@ fn sample(geom: &PackedScene, image: u32, sampler: u32, uv: DVec2) -> DVec4 {
 fn base_color(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
     let m = &geom.materials[tri.material as usize];
     let factor = DVec4::from(m.base_color.map(f64::from));
-    if m.texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+    if m.texture == INVALID_INDEX {
         return factor;
     }
     let uv = uv_at(geom, tri, b, &m.uv_row0, &m.uv_row1);
@@ -209,10 +210,9 @@ fn base_color(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec4 {
 /// The texture coordinate of a textured triangle at barycentrics `b` through the 2×3 transform
 /// of rows `r0`, `r1`, in f64.
 fn uv_at(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3], r0: &[f32], r1: &[f32]) -> DVec2 {
-    let t = &geom.uvs[tri.uv_index as usize];
-    let p = b[0] * DVec2::from(t.uv0.map(f64::from))
-        + b[1] * DVec2::from(t.uv1.map(f64::from))
-        + b[2] * DVec2::from(t.uv2.map(f64::from));
+    let t = geom.uv(tri).expect("called for textured materials only").0;
+    let [u0, u1, u2] = t.map(|u| DVec2::from(u.map(f64::from)));
+    let p = b[0] * u0 + b[1] * u1 + b[2] * u2;
     let (r, s) = (|i: usize| r0[i] as f64, |i: usize| r1[i] as f64);
     DVec2::new(
         r(0) * p.x + r(1) * p.y + r(2),
@@ -224,7 +224,7 @@ fn uv_at(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3], r0: &[f32], r1: &[f
 fn emission(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> DVec3 {
     let m = &geom.materials[tri.material as usize];
     let factor = DVec3::from(m.emissive.map(f64::from));
-    if m.emissive_texture == INVALID_INDEX || tri.uv_index == INVALID_INDEX {
+    if m.emissive_texture == INVALID_INDEX {
         return factor;
     }
     let uv = uv_at(geom, tri, b, &m.emissive_uv_row0, &m.emissive_uv_row1);
@@ -248,11 +248,13 @@ fn alpha_passes(geom: &PackedScene, tri: &GpuTriangle, b: [f64; 3]) -> bool {
 /// Direct radiance at a hit, in f64.
 pub fn shade(geom: &PackedScene, h: &Hit64, dir: DVec3) -> DVec3 {
     let tri = &geom.triangles[h.slot as usize];
-    let sh = &geom.shading[h.slot as usize];
     let [b0, b1, b2] = h.bary;
     let v = |p: [f32; 3]| DVec3::from(p.map(f64::from));
     let p = b0 * v(tri.v0) + b1 * v(tri.v1) + b2 * v(tri.v2);
-    let mut n = b0 * v(sh.n0) + b1 * v(sh.n1) + b2 * v(sh.n2);
+    let [n0, n1, n2] = geom.corners[tri.prim as usize]
+        .vertex
+        .map(|i| DVec3::from(octahedral::decode_f64(geom.normals[i as usize])));
+    let mut n = b0 * n0 + b1 * n1 + b2 * n2;
     let len = n.length();
     n = if len > 0.0 && len.is_finite() {
         n / len

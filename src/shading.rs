@@ -35,12 +35,12 @@ pub struct SurfacePoint {
 pub fn surface_point(geom: &PackedScene, hit: &Hit, ray: &Ray, cone: RayCone) -> SurfacePoint {
     let slot = hit.slot as usize;
     let tri = &geom.triangles[slot];
-    let sh = &geom.shading[slot];
     let [b0, b1, b2] = hit.bary;
     let (v0, v1, v2) = (Vec3::from(tri.v0), Vec3::from(tri.v1), Vec3::from(tri.v2));
     // Interpolating the vertices is exact to the triangle far from the origin, where o + t·d is not.
     let position = b0 * v0 + b1 * v1 + b2 * v2;
-    let mut n = b0 * Vec3::from(sh.n0) + b1 * Vec3::from(sh.n1) + b2 * Vec3::from(sh.n2);
+    let [n0, n1, n2] = geom.shading_normals(tri).map(Vec3::from);
+    let mut n = b0 * n0 + b1 * n1 + b2 * n2;
     let len = n.length();
     if len > 0.0 && len.is_finite() {
         n /= len;

@@ -19,7 +19,7 @@ use std::ops::{Add, Mul};
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
-use crate::layout::{GpuImage, GpuMaterial, GpuTriangle, GpuUv, INVALID_INDEX};
+use crate::layout::{GpuImage, GpuMaterial, GpuTriangle, INVALID_INDEX};
 use crate::scene::Image;
 
 /// How textures are filtered.
@@ -102,16 +102,20 @@ pub fn lod_bias(uv: [Vec2; 3], world: [Vec3; 3]) -> f32 {
     (0.5 * (uv_area / world_area).log2()).clamp(-64.0, 64.0) as f32
 }
 
-/// The level-of-detail terms a hit at distance `t` along `dir` on `tri` (texture coordinates
-/// `uv`) shares among its textures: Δ + log2(width at t) − ½·log2(cos² θ). [`NO_LOD`] for a
-/// cone without width.
+/// The texture coordinates of a triangle's three corners (read through its shading vertices).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriangleUv(pub [[f32; 2]; 3]);
+
+/// The level-of-detail terms a hit at distance `t` along `dir` on textured triangle `tri`
+/// shares among its textures: Δ + log2(width at t) − ½·log2(cos² θ). [`NO_LOD`] for a cone
+/// without width.
 #[inline]
-pub fn surface_lod(cone: RayCone, t: f32, tri: &GpuTriangle, uv: &GpuUv, dir: Vec3) -> f32 {
+pub fn surface_lod(cone: RayCone, t: f32, tri: &GpuTriangle, dir: Vec3) -> f32 {
     cone_lod(
         cone,
         t,
         [tri.v0, tri.v1, tri.v2],
-        uv.lod_bias,
+        tri.lod_bias,
         dir.to_array(),
     )
 }
@@ -563,14 +567,15 @@ fn plus_half_log2(lod: f32, x: f32) -> f32 {
 
 /// The transformed texture coordinate of a textured triangle at barycentrics `b`.
 #[inline]
-pub fn interpolate_uv(m: &GpuMaterial, uv: &GpuUv, b: [f32; 3]) -> Vec2 {
+pub fn interpolate_uv(m: &GpuMaterial, uv: &TriangleUv, b: [f32; 3]) -> Vec2 {
     uv_at(uv, b, &m.uv_row0[..3], &m.uv_row1[..3])
 }
 
 /// The texture coordinate at barycentrics `b` through the 2×3 transform of rows `r0`, `r1`.
 #[inline]
-fn uv_at(uv: &GpuUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
-    let p = b[0] * Vec2::from(uv.uv0) + b[1] * Vec2::from(uv.uv1) + b[2] * Vec2::from(uv.uv2);
+fn uv_at(uv: &TriangleUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
+    let [u0, u1, u2] = uv.0.map(Vec2::from);
+    let p = b[0] * u0 + b[1] * u1 + b[2] * u2;
     Vec2::new(
         r0[0] * p.x + r0[1] * p.y + r0[2],
         r1[0] * p.x + r1[1] * p.y + r1[2],
@@ -583,7 +588,7 @@ fn uv_at(uv: &GpuUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
 pub fn base_color(
     tex: &Textures,
     m: &GpuMaterial,
-    uv: Option<&GpuUv>,
+    uv: Option<&TriangleUv>,
     b: [f32; 3],
     lod: f32,
 ) -> Vec4 {
@@ -607,7 +612,7 @@ pub fn base_color(
 /// The alpha of [`base_color`] at level 0 (what the alpha-mask test reads), without decoding
 /// the colour.
 #[inline]
-pub fn base_alpha(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 3]) -> f32 {
+pub fn base_alpha(tex: &Textures, m: &GpuMaterial, uv: Option<&TriangleUv>, b: [f32; 3]) -> f32 {
     match uv {
         Some(uv) if m.texture != INVALID_INDEX => {
             let img = &tex.images[m.texture as usize];
@@ -625,7 +630,7 @@ pub fn base_alpha(tex: &Textures, m: &GpuMaterial, uv: Option<&GpuUv>, b: [f32; 
 pub fn emission(
     tex: &Textures,
     m: &GpuMaterial,
-    uv: Option<&GpuUv>,
+    uv: Option<&TriangleUv>,
     b: [f32; 3],
     lod: f32,
 ) -> Vec3 {
@@ -690,7 +695,7 @@ impl<const N: usize> BaseColorLanes<N> {
         i: usize,
         tex: &Textures,
         m: &GpuMaterial,
-        uv: Option<&GpuUv>,
+        uv: Option<&TriangleUv>,
         b: [f32; 3],
     ) {
         for c in 0..3 {

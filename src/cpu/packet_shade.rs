@@ -13,6 +13,7 @@ use super::packet::N;
 use crate::accel::Hit;
 use crate::camera::Ray;
 use crate::lights::LightModel;
+use crate::octahedral;
 use crate::packed::PackedScene;
 use crate::shading;
 use crate::texture::{self, RayCone};
@@ -95,18 +96,18 @@ fn shade_lanes(
     let mut t = [0.0f32; N];
     let mut bias = [0.0f32; N];
     let mut has_uv = [false; N];
+    // Each lane's corner normals, decoded below all lanes at once (the unused lanes' zero
+    // bits decode to (0, 0, 1), never read).
+    let mut normal_bits = [[0u32; N]; 3];
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         let Some(h) = hit else { continue };
         let tri = &geom.triangles[h.slot as usize];
-        let sh = &geom.shading[h.slot as usize];
-        for (k, (p, n)) in [(tri.v0, sh.n0), (tri.v1, sh.n1), (tri.v2, sh.n2)]
-            .into_iter()
-            .enumerate()
-        {
+        let corners = geom.corners[tri.prim as usize].vertex;
+        for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
             for c in 0..3 {
                 v[k][c][i] = p[c];
-                nv[k][c][i] = n[c];
             }
+            normal_bits[k][i] = geom.normals[corners[k] as usize];
         }
         for c in 0..3 {
             b[c][i] = h.bary[c];
@@ -114,17 +115,25 @@ fn shade_lanes(
         }
         t[i] = h.t;
         let uv = geom.uv(tri);
-        if let Some(uv) = uv {
-            bias[i] = uv.lod_bias;
+        if uv.is_some() {
+            bias[i] = tri.lod_bias;
             has_uv[i] = true;
         }
         colors.set(
             i,
             &geom.textures,
             &geom.materials[tri.material as usize],
-            uv,
+            uv.as_ref(),
             h.bary,
         );
+    }
+    for (k, bits) in normal_bits.iter().enumerate() {
+        for (i, &b) in bits.iter().enumerate() {
+            let n = octahedral::decode(b);
+            for c in 0..3 {
+                nv[k][c][i] = n[c];
+            }
+        }
     }
     // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane).
     let mut lod = [texture::NO_LOD; N];

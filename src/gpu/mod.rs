@@ -85,15 +85,17 @@ mod tests {
                         };
                         let (spirv, b) = compile(spec, v, Entry::Image, 8).unwrap();
                         assert!(spirv.len() > 100);
-                        // Scene arrays + radiance and hit ids (+ the 4 texture arrays), for
-                        // every specialization (a kernel has one descriptor set layout).
-                        assert_eq!(b.len(), if textured { 11 } else { 7 }, "{v:?} {spec:?}");
+                        // Scene arrays (nodes, triangles, corners, normals, materials,
+                        // lights) + radiance and hit ids (+ the 4 texture arrays), for every
+                        // specialization (a kernel has one descriptor set layout).
+                        assert_eq!(b.len(), if textured { 12 } else { 8 }, "{v:?} {spec:?}");
                         assert!(!b.contains_key("rays"));
                         // Ray lists need no shading data: nodes, triangles, materials, rays,
-                        // hits (+ UVs, images and texels for the alpha test, which reads alpha
-                        // alone: no sRGB table).
+                        // hits (+ corners, UVs, images and texels for the alpha test, which
+                        // reads alpha alone: no normals, no sRGB table).
                         let (_, b) = compile(spec, v, Entry::Rays, 8).unwrap();
-                        assert_eq!(b.len(), if textured { 8 } else { 5 }, "{v:?} {spec:?}");
+                        assert_eq!(b.len(), if textured { 9 } else { 5 }, "{v:?} {spec:?}");
+                        assert!(!b.contains_key("normal_rows"));
                         assert!(!b.contains_key("srgb_rows"));
                         assert!(b.contains_key("rays") && !b.contains_key("radiance"));
                     }

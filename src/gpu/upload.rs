@@ -104,13 +104,16 @@ impl SceneImages {
         let mut arrays = vec![
             row_array("node_rows", &geom.nodes),
             row_array("triangle_rows", &geom.triangles),
-            row_array("shading_rows", &geom.shading),
+            row_array("corner_rows", &geom.corners),
+            // Four normals to a 16-byte row.
+            ("normal_rows", geom.normals.as_slice(), 1),
             row_array("material_rows", &geom.materials),
             row_array("light_rows", &geom.lights),
         ];
         if textured {
             arrays.extend([
-                row_array("uv_rows", &geom.uvs),
+                // Two texture coordinates to a 16-byte row.
+                ("uv_rows", bytemuck::cast_slice(&geom.uvs), 1),
                 row_array("image_rows", &geom.textures.images),
                 // Four packed texels or table entries to a 16-byte row.
                 ("texel_rows", bytemuck::cast_slice(&geom.textures.texels), 1),

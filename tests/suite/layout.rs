@@ -4,9 +4,7 @@
 use std::mem::{offset_of, size_of};
 
 use eyerays::layout::Params;
-use eyerays::layout::{
-    BvhNode, GpuImage, GpuLight, GpuMaterial, GpuRay, GpuShading, GpuTriangle, GpuUv,
-};
+use eyerays::layout::{BvhNode, GpuCorners, GpuImage, GpuLight, GpuMaterial, GpuRay, GpuTriangle};
 
 macro_rules! rust_layout {
     ($t:ty { $($f:ident),* $(,)? }) => {
@@ -20,11 +18,10 @@ fn wgsl_structs_match_rust_structs() {
     #[rustfmt::skip]
     let expected = vec![
         rust_layout!(BvhNode { left_min, left_child, left_max, left_count, right_min, right_child, right_max, right_count }),
-        rust_layout!(GpuTriangle { v0, prim, v1, material, v2, uv_index }),
-        rust_layout!(GpuUv { uv0, uv1, uv2, lod_bias, _pad }),
+        rust_layout!(GpuTriangle { v0, prim, v1, material, v2, lod_bias }),
+        rust_layout!(GpuCorners { vertex, _pad }),
         rust_layout!(GpuRay { origin, _pad0, dir, _pad1 }),
         rust_layout!(GpuImage { offset, width, height, first_mip }),
-        rust_layout!(GpuShading { n0, _pad0, n1, _pad1, n2, _pad2 }),
         rust_layout!(GpuMaterial { base_color, alpha_cutoff, alpha_mode, texture, sampler_bits, uv_row0, uv_row1, emissive, emissive_texture, emissive_uv_row0, emissive_sampler_bits, emissive_uv_row1, flags }),
         rust_layout!(GpuLight { position, kind, power, cos_outer, direction, cos_inner }),
         rust_layout!(Params { eye, width, forward, height, right, tan_half, true_up, aspect, background, tri_count, tile_x, tile_y, tile_w, tile_h, light_count, spp_side, row_step, sample, out_x, out_y, out_w, ortho_half_height }),
@@ -65,7 +62,7 @@ fn bindings_are_storage_buffers_and_row_images_in_group_0() {
     let b = eyerays::gpu::shader::bindings(&module);
     let names: Vec<&str> = b.keys().map(|s| s.as_str()).collect();
     #[rustfmt::skip]
-    let expected = ["hit_ids", "image_rows", "light_rows", "material_rows", "node_rows", "radiance", "ray_hits", "rays", "shading_rows", "srgb_rows", "texel_rows", "triangle_rows", "uv_rows"];
+    let expected = ["corner_rows", "hit_ids", "image_rows", "light_rows", "material_rows", "node_rows", "normal_rows", "radiance", "ray_hits", "rays", "srgb_rows", "texel_rows", "triangle_rows", "uv_rows"];
     assert_eq!(names, expected);
     for (name, info) in &b {
         let image = name.ends_with("_rows");
@@ -85,6 +82,7 @@ fn bindings_are_storage_buffers_and_row_images_in_group_0() {
 fn row_image_records_are_whole_16_byte_rows() {
     assert_eq!(size_of::<BvhNode>() % 16, 0);
     assert_eq!(size_of::<GpuTriangle>() % 16, 0);
+    assert_eq!(size_of::<GpuCorners>() % 16, 0);
     let w = eyerays::gpu::shader::row_image_width();
     assert!(
         (64..=4096).contains(&w),
@@ -112,7 +110,8 @@ fn wgsl_constants_match_rust_constants() {
         ("WRAP_MIRROR", eyerays::texture::WRAP_MIRROR),
         ("NODE_ROWS", rows(size_of::<BvhNode>())),
         ("TRIANGLE_ROWS", rows(size_of::<GpuTriangle>())),
-        ("SHADING_ROWS", rows(size_of::<GpuShading>())),
+        ("CORNER_ROWS", rows(size_of::<GpuCorners>())),
+        ("NO_NORMAL", eyerays::octahedral::NO_NORMAL),
         ("MATERIAL_ROWS", rows(size_of::<GpuMaterial>())),
         ("LIGHT_ROWS", rows(size_of::<GpuLight>())),
     ];

@@ -9,6 +9,7 @@ mod gpu_engine;
 mod layout;
 mod lights_and_display;
 mod loading;
+mod octahedral;
 mod pictures;
 mod reference;
 mod robustness;
