@@ -76,11 +76,18 @@ impl PackedScene {
         how: impl Into<BvhBuild>,
         filter: TextureFilter,
     ) -> PackedScene {
-        let verts: Vec<[Vec3; 3]> = scene.triangles.iter().map(|t| t.positions).collect();
-        let bvh: FlatBvh = bvh::build(&verts, how);
-        debug_assert_eq!(bvh.validate(&verts), Ok(()));
-        // Freed before the arrays below grow (the texels grow beside them).
-        drop(verts);
+        let bvh: FlatBvh =
+            bvh::build_from(scene.triangles.len(), |i| scene.triangles[i].positions, how);
+        debug_assert_eq!(
+            bvh.validate(
+                &scene
+                    .triangles
+                    .iter()
+                    .map(|t| t.positions)
+                    .collect::<Vec<_>>()
+            ),
+            Ok(())
+        );
         let materials: Vec<GpuMaterial> = scene
             .materials
             .iter()

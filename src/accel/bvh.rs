@@ -106,15 +106,17 @@ const EMPTY_MAX: [f32; 3] = [f32::NEG_INFINITY; 3];
 
 /// obvhs's `build_bvh2_from_tris`, step for step, except that each box is first grown by a tiny
 /// amount of its own ([`break_ties`]).
-fn build_bvh2(tris: &[obvhs::triangle::Triangle], config: BvhBuildParams) -> Bvh2 {
+/// The triangles are freed once their boxes (and splits) are made: PLOC needs only the boxes.
+fn build_bvh2(tris: Vec<obvhs::triangle::Triangle>, config: BvhBuildParams) -> Bvh2 {
     let mut aabbs: Vec<Aabb> = tris.iter().map(|t| t.aabb()).collect();
     let mut indices: Vec<u32> = (0..tris.len() as u32).collect();
     if config.pre_split {
         let areas = aabbs.iter().map(|b| b.half_area());
         let largest = areas.clone().fold(0.0f32, f32::max);
         let average = areas.sum::<f32>() / tris.len() as f32;
-        split_aabbs_preset(&mut aabbs, &mut indices, tris, average, largest);
+        split_aabbs_preset(&mut aabbs, &mut indices, &tris, average, largest);
     }
+    drop(tris);
     break_ties(&mut aabbs);
     let mut bvh2 = PlocBuilder::with_capacity(aabbs.len()).build(
         config.ploc_search_distance,
@@ -167,16 +169,18 @@ fn break_ties(aabbs: &mut [Aabb]) {
 /// A BVH2 of object-median splits along the longest centroid axis: depth at most
 /// ⌈log₂(n / `max_leaf`)⌉ + 1, whatever the triangles. The fallback when a preset's tree would
 /// be deeper than [`MAX_DEPTH`] (PLOC on exponentially spaced triangles builds a chain).
-fn build_median_bvh2(tris: &[obvhs::triangle::Triangle], max_leaf: u32) -> Bvh2 {
+fn build_median_bvh2(tris: Vec<obvhs::triangle::Triangle>, max_leaf: u32) -> Bvh2 {
     let aabbs: Vec<Aabb> = tris.iter().map(|t| t.aabb()).collect();
+    let count = tris.len();
+    drop(tris);
     let mut bvh = Bvh2 {
-        primitive_indices: (0..tris.len() as u32).collect(),
+        primitive_indices: (0..count as u32).collect(),
         ..Default::default()
     };
     bvh.nodes
         .push(obvhs::bvh2::node::Bvh2Node::new(Aabb::INVALID, 0, 0));
     // (node, first primitive, primitive count)
-    let mut todo = vec![(0usize, 0usize, tris.len())];
+    let mut todo = vec![(0usize, 0usize, count)];
     while let Some((node, first, count)) = todo.pop() {
         let prims = &mut bvh.primitive_indices[first..first + count];
         let mut bounds = Aabb::INVALID;
@@ -210,11 +214,23 @@ fn build_median_bvh2(tris: &[obvhs::triangle::Triangle], max_leaf: u32) -> Bvh2 
 /// Builds a BVH over triangles given by their vertices. Its depth is at most [`MAX_DEPTH`]:
 /// a preset's tree that is deeper is replaced by an object-median tree.
 pub fn build(tris: &[[glam::Vec3; 3]], how: impl Into<BvhBuild>) -> FlatBvh {
+    build_from(tris.len(), |i| tris[i], how)
+}
+
+/// As [`build`], over `count` triangles read through `tri` (no copy of the caller's positions
+/// needs to outlive the call: the build keeps one only until the boxes are made).
+pub fn build_from(
+    count: usize,
+    tri: impl Fn(usize) -> [glam::Vec3; 3] + Sync,
+    how: impl Into<BvhBuild>,
+) -> FlatBvh {
     let how = how.into();
     let start = Instant::now();
-    let mut flat = build_with(tris, |t| build_bvh2(t, how.preset.params(how.max_leaf)));
+    let mut flat = build_with(count, &tri, |t| {
+        build_bvh2(t, how.preset.params(how.max_leaf))
+    });
     if flat.depth > MAX_DEPTH {
-        flat = build_with(tris, |t| build_median_bvh2(t, how.max_leaf));
+        flat = build_with(count, &tri, |t| build_median_bvh2(t, how.max_leaf));
         flat.median_fallback = true;
     }
     assert!(
@@ -226,12 +242,14 @@ pub fn build(tris: &[[glam::Vec3; 3]], how: impl Into<BvhBuild>) -> FlatBvh {
     flat
 }
 
-/// Flattens the BVH2 that `bvh2_of` builds over `tris`.
+/// Flattens the BVH2 that `bvh2_of` builds over the `count` triangles of `tri`.
 fn build_with(
-    tris: &[[glam::Vec3; 3]],
-    bvh2_of: impl FnOnce(&[obvhs::triangle::Triangle]) -> Bvh2,
+    count: usize,
+    tri: &(impl Fn(usize) -> [glam::Vec3; 3] + Sync),
+    bvh2_of: impl FnOnce(Vec<obvhs::triangle::Triangle>) -> Bvh2,
 ) -> FlatBvh {
-    if tris.is_empty() {
+    use rayon::prelude::*;
+    if count == 0 {
         return FlatBvh {
             nodes: vec![BvhNode {
                 left_min: EMPTY_MIN,
@@ -249,18 +267,21 @@ fn build_with(
             build_seconds: 0.0,
         };
     }
-    let ob_tris: Vec<obvhs::triangle::Triangle> = tris
-        .iter()
-        .map(|t| obvhs::triangle::Triangle {
-            v0: t[0].into(),
-            v1: t[1].into(),
-            v2: t[2].into(),
+    let ob_tris: Vec<obvhs::triangle::Triangle> = (0..count)
+        .into_par_iter()
+        .map(|i| {
+            let t = tri(i);
+            obvhs::triangle::Triangle {
+                v0: t[0].into(),
+                v1: t[1].into(),
+                v2: t[2].into(),
+            }
         })
         .collect();
-    let bvh2 = bvh2_of(&ob_tris);
+    let bvh2 = bvh2_of(ob_tris);
 
     let mut nodes: Vec<BvhNode> = Vec::with_capacity(bvh2.nodes.len() / 2 + 1);
-    let mut leaf_order: Vec<u32> = Vec::with_capacity(tris.len());
+    let mut leaf_order: Vec<u32> = Vec::with_capacity(count);
     let src = &bvh2.nodes;
     let mut depth = 1;
     // (obvhs inner node, our node index, depth); children are written when the node is visited.
