@@ -134,3 +134,21 @@ fn equal_corners_share_one_shading_vertex() {
     }
     assert!(textured > 0);
 }
+
+/// `validate` (which the Vulkan upload runs) refuses corners that point past the shading
+/// vertices, triangles without corners, and coordinates that do not match the vertices.
+#[test]
+fn validate_refuses_broken_corners() {
+    let scene = crate::common::scene_from(&[[Vec3::ZERO, Vec3::X, Vec3::Y]]);
+    let good = PackedScene::new(&scene, BvhPreset::Fast);
+    good.validate().unwrap();
+    let mut g = good.clone();
+    g.corners[0].vertex[2] = g.normals.len() as u32;
+    assert!(g.validate().unwrap_err().contains("shading vertices"));
+    let mut g = good.clone();
+    g.corners.clear();
+    assert!(g.validate().unwrap_err().contains("has no corners"));
+    let mut g = good;
+    g.uvs = vec![[0.0; 2]; g.normals.len() + 1];
+    assert!(g.validate().unwrap_err().contains("differ in length"));
+}
