@@ -1,6 +1,7 @@
-//! The packed scene: what both engines read. Triangles and shading data in BVH leaf order, the
-//! flattened BVH, materials, lights, texture coordinates and texels, in the `#[repr(C)]` layouts
-//! of [`crate::layout`] that the GPU engine uploads as they are.
+//! The packed scene: what both engines read. Triangles in BVH leaf order, each scene triangle's
+//! corners and the shading vertices they share, the flattened BVH, materials, lights and
+//! texels, in the `#[repr(C)]` layouts of [`crate::layout`] that the GPU engine uploads as they
+//! are.
 
 use glam::{Vec3, Vec4};
 
@@ -15,7 +16,7 @@ use crate::scene::{AlphaMode, Scene};
 use crate::settings::Accel;
 use crate::texture::{self, RayCone, TextureFilter, Textures, TriangleUv};
 
-/// The scene as both engines consume it: triangles and shading data in BVH leaf order, the
+/// The scene as both engines consume it: triangles in BVH leaf order, their shading data, the
 /// flattened BVH, materials and lights.
 #[derive(Clone, Debug)]
 pub struct PackedScene {
