@@ -60,10 +60,10 @@ fn surface_point(hit: Hit, dir: vec3<f32>) -> SurfacePoint {
         n = -n;
     }
     let lod = surface_lod(tri, hit.t, dir);
-    let k = base_color(tri, b, lod).xyz;
+    let k = base_color(tri, c, b, lod).xyz;
     var e = vec3<f32>(0.0);
     if EMISSION {
-        e = emission(tri, b, lod);
+        e = emission(tri, c, b, lod);
     }
     return SurfacePoint(p, n, k, e);
 }

@@ -151,7 +151,7 @@ fn alpha_level0(tri: GpuTriangle, b: vec3<f32>) -> f32 {
     if m.texture == INVALID_INDEX {
         return m.base_color.w;
     }
-    let uv = uv_at(tri.prim, b, m.uv_row0.xyz, m.uv_row1.xyz);
+    let uv = uv_at(load_corners(tri.prim), b, m.uv_row0.xyz, m.uv_row1.xyz);
     let f = footprint(load_image(m.texture), m.sampler_bits, uv);
     let top = fetch_alpha(f.img, f.xa, f.ya) * (1.0 - f.tx) + fetch_alpha(f.img, f.xb, f.ya) * f.tx;
     let bottom = fetch_alpha(f.img, f.xa, f.yb) * (1.0 - f.tx) + fetch_alpha(f.img, f.xb, f.yb) * f.tx;
@@ -208,31 +208,32 @@ fn sample_level(img: GpuImage, smp: u32, uv: vec2<f32>) -> vec4<f32> {
     return top * (1.0 - f.ty) + bottom * f.ty;
 }
 
-// The texture coordinate at barycentrics `b` through the 2x3 transform of rows r0, r1.
-fn uv_at(prim: u32, b: vec3<f32>, r0: vec3<f32>, r1: vec3<f32>) -> vec2<f32> {
-    let c = load_corners(prim);
+// The texture coordinate at barycentrics `b` of the triangle whose corners are the shading
+// vertices `c`, through the 2x3 transform of rows r0, r1.
+fn uv_at(c: vec3<u32>, b: vec3<f32>, r0: vec3<f32>, r1: vec3<f32>) -> vec2<f32> {
     let p = b.x * vertex_uv(c.x) + b.y * vertex_uv(c.y) + b.z * vertex_uv(c.z);
     return vec2<f32>(r0.x * p.x + r0.y * p.y + r0.z, r1.x * p.x + r1.y * p.y + r1.z);
 }
 
-// Linear RGBA base colour for a footprint of level of detail `lod` (NO_LOD: level 0).
-fn base_color(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec4<f32> {
+// Linear RGBA base colour of `tri` (corners `c`) for a footprint of level of detail `lod`
+// (NO_LOD: level 0).
+fn base_color(tri: GpuTriangle, c: vec3<u32>, b: vec3<f32>, lod: f32) -> vec4<f32> {
     let m = load_material(tri.material);
     if m.texture == INVALID_INDEX {
         return m.base_color;
     }
-    let uv = uv_at(tri.prim, b, m.uv_row0.xyz, m.uv_row1.xyz);
+    let uv = uv_at(c, b, m.uv_row0.xyz, m.uv_row1.xyz);
     let l = transformed_lod(lod, m.uv_row0.xyz, m.uv_row1.xyz);
     return m.base_color * sample_texture(m.texture, m.sampler_bits, uv, l);
 }
 
 // Linear emitted radiance (factor x emissive texture RGB), as `emission` in src/texture.rs.
-fn emission(tri: GpuTriangle, b: vec3<f32>, lod: f32) -> vec3<f32> {
+fn emission(tri: GpuTriangle, c: vec3<u32>, b: vec3<f32>, lod: f32) -> vec3<f32> {
     let m = load_material(tri.material);
     if m.emissive_texture == INVALID_INDEX {
         return m.emissive;
     }
-    let uv = uv_at(tri.prim, b, m.emissive_uv_row0, m.emissive_uv_row1);
+    let uv = uv_at(c, b, m.emissive_uv_row0, m.emissive_uv_row1);
     let l = transformed_lod(lod, m.emissive_uv_row0, m.emissive_uv_row1);
     return m.emissive * sample_texture(m.emissive_texture, m.emissive_sampler_bits, uv, l).xyz;
 }

@@ -17,7 +17,8 @@ use glam::Vec3;
 use crate::layout::{self, GpuLight, LIGHT_DIRECTIONAL, LIGHT_HARD_SPOT, LIGHT_SMOOTH_SPOT};
 use crate::scene::{Light, LightKind};
 
-/// The arithmetic the light model needs: f32 for the engines, f64 for the reference.
+/// The arithmetic the light model (and [`crate::octahedral::decode_as`]) needs: f32 for the
+/// engines, f64 for the reference.
 pub trait Real:
     Copy
     + PartialOrd

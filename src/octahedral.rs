@@ -14,6 +14,8 @@
 
 use glam::{DVec3, Vec3};
 
+use crate::lights::Real;
+
 /// The bits of "no normal": a zero vector (a degenerate triangle's geometric normal). It decodes
 /// to zero, so shading falls back as it does for any normal of zero length. The encoder never
 /// produces it (its coordinates stay within ±32767).
@@ -29,15 +31,6 @@ fn pack(x: i16, y: i16) -> u32 {
     (x as u16 as u32) | ((y as u16 as u32) << 16)
 }
 
-/// 1 for x ≥ 0, else −1 (0 counts as positive, as in the shader).
-fn sign_not_zero(x: f64) -> f64 {
-    if x >= 0.0 {
-        1.0
-    } else {
-        -1.0
-    }
-}
-
 /// The 32 bits of unit vector `n` (any length > 0 is normalised first; zero or non-finite gives
 /// [`NO_NORMAL`]).
 pub fn encode(n: Vec3) -> u32 {
@@ -47,11 +40,9 @@ pub fn encode(n: Vec3) -> u32 {
         return NO_NORMAL;
     }
     let (x, y) = (n.x / l1, n.y / l1);
+    let sign = |c: f64| if c >= 0.0 { 1.0 } else { -1.0 };
     let (x, y) = if n.z < 0.0 {
-        (
-            (1.0 - y.abs()) * sign_not_zero(x),
-            (1.0 - x.abs()) * sign_not_zero(y),
-        )
+        ((1.0 - y.abs()) * sign(x), (1.0 - x.abs()) * sign(y))
     } else {
         (x, y)
     };
@@ -59,7 +50,9 @@ pub fn encode(n: Vec3) -> u32 {
     let mut best = (f64::NEG_INFINITY, 0);
     for (ux, uy) in [(false, false), (true, false), (false, true), (true, true)] {
         let bits = pack(snorm(x, ux), snorm(y, uy));
-        let cos = DVec3::from(decode_f64(bits)).dot(unit);
+        let cos = DVec3::from(octahedron_point::<f64>(bits))
+            .normalize()
+            .dot(unit);
         if cos > best.0 {
             best = (cos, bits);
         }
@@ -68,40 +61,36 @@ pub fn encode(n: Vec3) -> u32 {
 }
 
 /// The unit vector of `bits` (zero for [`NO_NORMAL`]), in the f32 steps the shader takes.
-/// Branch-free (selects only), so a loop over a packet's lanes vectorises.
 #[inline(always)]
 pub fn decode(bits: u32) -> [f32; 3] {
-    let x = ((((bits << 16) as i32) >> 16) as f32 / 32767.0).max(-1.0);
-    let y = (((bits as i32) >> 16) as f32 / 32767.0).max(-1.0);
-    let z = 1.0 - x.abs() - y.abs();
-    let sx = if x >= 0.0 { 1.0 } else { -1.0 };
-    let sy = if y >= 0.0 { 1.0 } else { -1.0 };
-    let (fx, fy) = ((1.0 - y.abs()) * sx, (1.0 - x.abs()) * sy);
-    let (x, y) = if z < 0.0 { (fx, fy) } else { (x, y) };
+    decode_as(bits)
+}
+
+/// [`decode`] in the precision `R` (f64: the f64 reference's normals). Branch-free (selects
+/// only), so a loop over a packet's lanes vectorises.
+#[inline(always)]
+pub fn decode_as<R: Real>(bits: u32) -> [R; 3] {
+    let [x, y, z] = octahedron_point::<R>(bits);
     let len = (x * x + y * y + z * z).sqrt();
     let n = [x / len, y / len, z / len];
     if bits == NO_NORMAL {
-        [0.0; 3]
+        [R::ZERO; 3]
     } else {
         n
     }
 }
 
-/// [`decode`] in f64 (the f64 reference's normals).
-pub fn decode_f64(bits: u32) -> [f64; 3] {
-    if bits == NO_NORMAL {
-        return [0.0; 3];
-    }
-    let x = ((bits as u16 as i16) as f64 / 32767.0).max(-1.0);
-    let y = (((bits >> 16) as u16 as i16) as f64 / 32767.0).max(-1.0);
-    let z = 1.0 - x.abs() - y.abs();
-    let (x, y) = if z < 0.0 {
-        (
-            (1.0 - y.abs()) * sign_not_zero(x),
-            (1.0 - x.abs()) * sign_not_zero(y),
-        )
-    } else {
-        (x, y)
-    };
-    DVec3::new(x, y, z).normalize().to_array()
+/// The point of the octahedron |x| + |y| + |z| = 1 that `bits` store (before normalising).
+#[inline(always)]
+fn octahedron_point<R: Real>(bits: u32) -> [R; 3] {
+    // Each half as a signed 16-bit snorm; −32768 (only in NO_NORMAL) clamps to −1.
+    let snorm = |half: i32| (R::of(half as f32) / R::of(32767.0)).max(-R::ONE);
+    let abs = |c: R| if c < R::ZERO { -c } else { c };
+    let sign = |c: R| if c >= R::ZERO { R::ONE } else { -R::ONE };
+    let x = snorm(((bits << 16) as i32) >> 16);
+    let y = snorm((bits as i32) >> 16);
+    let z = R::ONE - abs(x) - abs(y);
+    let (fx, fy) = ((R::ONE - abs(y)) * sign(x), (R::ONE - abs(x)) * sign(y));
+    let (x, y) = if z < R::ZERO { (fx, fy) } else { (x, y) };
+    [x, y, z]
 }

@@ -114,8 +114,7 @@ impl PackedScene {
                 }
             })
             .collect();
-        let with_uvs = scene.triangles.iter().any(|t| uv_of(t).is_some());
-        let (corners, normals, uvs) = shading_vertices(scene, uv_of, with_uvs);
+        let (corners, normals, uvs) = shading_vertices(scene, uv_of);
         PackedScene {
             triangles,
             corners,
@@ -174,12 +173,18 @@ impl PackedScene {
         Some(TriangleUv(c.vertex.map(|v| self.uvs[v as usize])))
     }
 
+    /// The [`octahedral`] bits of `tri`'s corner normals.
+    #[inline]
+    pub fn normal_bits(&self, tri: &GpuTriangle) -> [u32; 3] {
+        self.corners[tri.prim as usize]
+            .vertex
+            .map(|v| self.normals[v as usize])
+    }
+
     /// The unit shading normals of `tri`'s corners (zero where a corner has none).
     #[inline]
     pub fn shading_normals(&self, tri: &GpuTriangle) -> [[f32; 3]; 3] {
-        let c = &self.corners[tri.prim as usize];
-        c.vertex
-            .map(|v| octahedral::decode(self.normals[v as usize]))
+        self.normal_bits(tri).map(octahedral::decode)
     }
 
     /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`, for a
@@ -354,31 +359,36 @@ const RECENT: usize = 1 << 14;
 const CHUNK: usize = 1 << 15;
 
 /// The shading vertices of `scene`'s triangles: each triangle's corners (scene order), and the
-/// normals and (with `with_uvs`) texture coordinates of its vertices, in the order they first
-/// appear. `uv_of` gives a triangle's coordinates where its material samples a texture; others
-/// get (0, 0).
+/// normals and texture coordinates of its vertices, in the order they first appear. `uv_of`
+/// gives a triangle's coordinates where its material samples a texture; others get (0, 0), and
+/// no coordinates are kept when no triangle has any.
 ///
 /// A corner reuses a vertex when one equal to it is in a table of recent vertices (hashed, one
 /// per slot, the newest kept), so corners that meet a few triangles apart, as a mesh's do,
-/// share one; runs of [`CHUNK`] triangles have their own tables and run in parallel. On the
-/// Crytek Sponza (786 261 corners) this finds 112 038 vertices in 15–19 ms inside a render;
-/// exact merging by meshoptimizer's remap found 82 604 in 28–30 ms.
+/// share one; runs of [`CHUNK`] triangles have their own tables and run in parallel. The
+/// Crytek Sponza's 786 261 corners need 112 038 vertices (`eyerays info`: coordinate bytes / 8);
+/// exact merging (meshoptimizer's remap, one thread) finds fewer but took longer
+/// (docs/experiments.md).
 fn shading_vertices(
     scene: &Scene,
     uv_of: impl Fn(&crate::scene::Triangle) -> Option<[glam::Vec2; 3]> + Sync,
-    with_uvs: bool,
 ) -> (Vec<GpuCorners>, Vec<u32>, Vec<[f32; 2]>) {
     use rayon::prelude::*;
-    let runs: Vec<(Vec<GpuCorners>, Vec<Corner>)> = scene
+    // Per run: its corners, its distinct vertices, and whether any of its triangles has
+    // coordinates.
+    let runs: Vec<(Vec<GpuCorners>, Vec<Corner>, bool)> = scene
         .triangles
         .par_chunks(CHUNK)
         .map(|run| {
             let mut recent = vec![u32::MAX; RECENT];
             let mut distinct: Vec<Corner> = Vec::with_capacity(run.len());
+            let mut with_uvs = false;
             let corners = run
                 .iter()
                 .map(|t| {
-                    let uv = uv_of(t).filter(|_| with_uvs).unwrap_or_default();
+                    let uv = uv_of(t);
+                    with_uvs |= uv.is_some();
+                    let uv = uv.unwrap_or_default();
                     let vertex = std::array::from_fn(|k| {
                         // + 0.0: −0.0 and 0.0 (normals of one plane) are one key.
                         let c = Corner {
@@ -398,12 +408,13 @@ fn shading_vertices(
                     GpuCorners { vertex, _pad: 0 }
                 })
                 .collect();
-            (corners, distinct)
+            (corners, distinct, with_uvs)
         })
         .collect();
+    let with_uvs = runs.iter().any(|r| r.2);
     let mut corners = Vec::with_capacity(scene.triangles.len());
     let mut distinct = Vec::with_capacity(runs.iter().map(|r| r.1.len()).sum());
-    for (run, vertices) in runs {
+    for (run, vertices, _) in runs {
         let base = distinct.len() as u32;
         corners.extend(run.into_iter().map(|c| GpuCorners {
             vertex: c.vertex.map(|v| v + base),

@@ -251,9 +251,9 @@ pub fn shade(geom: &PackedScene, h: &Hit64, dir: DVec3) -> DVec3 {
     let [b0, b1, b2] = h.bary;
     let v = |p: [f32; 3]| DVec3::from(p.map(f64::from));
     let p = b0 * v(tri.v0) + b1 * v(tri.v1) + b2 * v(tri.v2);
-    let [n0, n1, n2] = geom.corners[tri.prim as usize]
-        .vertex
-        .map(|i| DVec3::from(octahedral::decode_f64(geom.normals[i as usize])));
+    let [n0, n1, n2] = geom
+        .normal_bits(tri)
+        .map(|b| DVec3::from(octahedral::decode_as::<f64>(b)));
     let mut n = b0 * n0 + b1 * n1 + b2 * n2;
     let len = n.length();
     n = if len > 0.0 && len.is_finite() {

@@ -102,12 +102,12 @@ fn shade_lanes(
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         let Some(h) = hit else { continue };
         let tri = &geom.triangles[h.slot as usize];
-        let corners = geom.corners[tri.prim as usize].vertex;
+        let bits = geom.normal_bits(tri);
         for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
             for c in 0..3 {
                 v[k][c][i] = p[c];
             }
-            normal_bits[k][i] = geom.normals[corners[k] as usize];
+            normal_bits[k][i] = bits[k];
         }
         for c in 0..3 {
             b[c][i] = h.bary[c];

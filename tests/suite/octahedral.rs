@@ -1,7 +1,7 @@
 //! Shading normals in 32 bits (`eyerays::octahedral`) and the shading vertices that share them.
 
 use eyerays::accel::bvh::BvhPreset;
-use eyerays::octahedral::{decode, decode_f64, encode, NO_NORMAL};
+use eyerays::octahedral::{decode, decode_as, encode, NO_NORMAL};
 use eyerays::packed::PackedScene;
 use glam::{DVec3, Vec2, Vec3};
 
@@ -53,7 +53,7 @@ fn every_direction_comes_back_within_a_quarter_of_a_hundredth_of_a_degree() {
         assert!((len - 1.0).abs() < 1e-6, "{n:?}: decoded length {len}");
         worst = worst.max(angle_degrees(n, d));
         // The f64 decode is the f32 one before rounding.
-        let d64 = DVec3::from(decode_f64(bits));
+        let d64 = DVec3::from(decode_as::<f64>(bits));
         assert!((d64 - Vec3::from(d).as_dvec3()).length() < 3e-7, "{n:?}");
     }
     assert!(worst < 0.0025, "worst angle {worst}°");
@@ -65,7 +65,7 @@ fn every_direction_comes_back_within_a_quarter_of_a_hundredth_of_a_degree() {
 fn axes_are_exact_and_a_missing_normal_stays_missing() {
     for axis in [Vec3::X, Vec3::Y, Vec3::Z, -Vec3::X, -Vec3::Y, -Vec3::Z] {
         assert_eq!(decode(encode(axis)), axis.to_array(), "{axis:?}");
-        assert_eq!(decode_f64(encode(axis)), axis.as_dvec3().to_array());
+        assert_eq!(decode_as::<f64>(encode(axis)), axis.as_dvec3().to_array());
     }
     assert_eq!(encode(Vec3::Z), 0, "the square's centre");
     assert_eq!(encode(-Vec3::Z), 0x7fff_7fff, "a corner of the square");
@@ -73,7 +73,7 @@ fn axes_are_exact_and_a_missing_normal_stays_missing() {
         assert_eq!(encode(none), NO_NORMAL);
     }
     assert_eq!(decode(NO_NORMAL), [0.0; 3]);
-    assert_eq!(decode_f64(NO_NORMAL), [0.0; 3]);
+    assert_eq!(decode_as::<f64>(NO_NORMAL), [0.0; 3]);
     // Length does not matter.
     assert_eq!(
         encode(Vec3::new(0.0, 3.0, 4.0)),
