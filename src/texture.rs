@@ -398,6 +398,16 @@ fn to_index(x: f32) -> i32 {
     x as i32
 }
 
+/// The first texel a sample at texel coordinate `x` reads along one axis (before wrapping) and
+/// the weight of the next: bilinear between the two texel centres around `x`; nearest, the
+/// texel holding `x` at weight 0 (its footprint reads it four times).
+#[inline(always)]
+fn first_texel(x: f32, bilinear: bool) -> (i32, f32) {
+    let fx = if bilinear { x - 0.5 } else { x };
+    let x0 = fx.floor();
+    (to_index(x0), if bilinear { fx - x0 } else { 0.0 })
+}
+
 /// `a · (1 − f) + b · f`: the one blend every filter step uses (per channel, or on a Vec4 of
 /// channels: the same f32 operations), so the scalar and the packet paths cannot drift.
 #[inline(always)]
@@ -429,29 +439,21 @@ impl Footprint {
     pub fn new(tex: &Textures, img: &GpuImage, sampler: u32, uv: Vec2) -> Footprint {
         let (w, h) = (img.width as i32, img.height as i32);
         let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
-        let x = uv.x * img.width as f32;
-        let y = uv.y * img.height as f32;
+        let bilinear = sampler & 16 != 0;
+        let (x0, tx) = first_texel(uv.x * img.width as f32, bilinear);
+        let (y0, ty) = first_texel(uv.y * img.height as f32, bilinear);
         let at =
             |x: i32, y: i32| tex.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
-        if sampler & 16 == 0 {
-            let (ix, iy) = (to_index(x.floor()), to_index(y.floor()));
-            let t = at(wrap(ix, w, ws), wrap(iy, h, wt));
-            return Footprint {
-                texels: [t; 4],
-                tx: 0.0,
-                ty: 0.0,
-            };
-        }
-        // Bilinear between the four texel centres around (x, y).
-        let (fx, fy) = (x - 0.5, y - 0.5);
-        let (x0f, y0f) = (fx.floor(), fy.floor());
-        let (x0, y0) = (to_index(x0f), to_index(y0f));
-        let (xa, xb) = (wrap(x0, w, ws), wrap(x0.saturating_add(1), w, ws));
-        let (ya, yb) = (wrap(y0, h, wt), wrap(y0.saturating_add(1), h, wt));
+        let (xa, ya) = (wrap(x0, w, ws), wrap(y0, h, wt));
+        let (xb, yb) = if bilinear {
+            (wrap(x0.saturating_add(1), w, ws), wrap(y0.saturating_add(1), h, wt))
+        } else {
+            (xa, ya)
+        };
         Footprint {
             texels: [at(xa, ya), at(xb, ya), at(xa, yb), at(xb, yb)],
-            tx: fx - x0f,
-            ty: fy - y0f,
+            tx,
+            ty,
         }
     }
 
@@ -475,6 +477,46 @@ impl Footprint {
     pub fn alpha(&self) -> f32 {
         let c = self.texels.map(|t| ((t >> 24) & 0xff) as f32 / 255.0);
         bilerp(c, self.tx, self.ty)
+    }
+}
+
+/// The two levels one lookup blends, the sampler it reads them with and the weight of the
+/// second: level 0 with the sampler's filter where λ ≤ 0 or without a mip chain (`b` is `a`,
+/// `f` 0), else bilinear on levels ⌊λ⌋ and ⌊λ⌋ + 1 blended by the fraction (the last level for
+/// λ beyond it).
+struct Levels<'a> {
+    a: &'a GpuImage,
+    b: &'a GpuImage,
+    sampler: u32,
+    f: f32,
+}
+
+impl<'a> Levels<'a> {
+    #[inline(always)]
+    fn at_lambda(tex: &'a Textures, image: u32, sampler: u32, lambda: f32) -> Levels<'a> {
+        let img = &tex.images[image as usize];
+        if img.first_mip == INVALID_INDEX || lambda.is_nan() || lambda <= 0.0 {
+            return Levels {
+                a: img,
+                b: img,
+                sampler,
+                f: 0.0,
+            };
+        }
+        let top = mip_levels(img.width, img.height) - 1;
+        let l = lambda.min(top as f32);
+        let l0 = l.floor();
+        let level = |k: u32| match k {
+            0 => img,
+            _ => &tex.images[(img.first_mip + k - 1) as usize],
+        };
+        let k = l0 as u32;
+        Levels {
+            a: level(k),
+            b: level((k + 1).min(top)),
+            sampler: sampler | 16,
+            f: l - l0,
+        }
     }
 }
 
@@ -502,24 +544,14 @@ impl Lookup {
     /// [`Lookup::new`] given λ, the level of detail with the image's term added.
     #[inline(always)]
     pub fn at_lambda(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lambda: f32) -> Lookup {
-        let img = &tex.images[image as usize];
-        if img.first_mip == INVALID_INDEX || lambda.is_nan() || lambda <= 0.0 {
-            let a = Footprint::new(tex, img, sampler, uv);
-            return Lookup { a, b: a, f: 0.0 };
-        }
-        let top = mip_levels(img.width, img.height) - 1;
-        let l = lambda.min(top as f32);
-        let l0 = l.floor();
-        let level = |k: u32| match k {
-            0 => img,
-            _ => &tex.images[(img.first_mip + k - 1) as usize],
+        let l = Levels::at_lambda(tex, image, sampler, lambda);
+        let a = Footprint::new(tex, l.a, l.sampler, uv);
+        let b = if std::ptr::eq(l.a, l.b) {
+            a
+        } else {
+            Footprint::new(tex, l.b, l.sampler, uv)
         };
-        let k = l0 as u32;
-        Lookup {
-            a: Footprint::new(tex, level(k), sampler | 16, uv),
-            b: Footprint::new(tex, level((k + 1).min(top)), sampler | 16, uv),
-            f: l - l0,
-        }
+        Lookup { a, b, f: l.f }
     }
 
     /// Linear RGBA: the two levels blended, `a · (1 − f) + b · f`.
@@ -648,9 +680,10 @@ pub fn emission(
 
 /// The base colours of a packet's lanes, in three steps: each lane's material and texture
 /// coordinate one lane at a time ([`BaseColorLanes::set`]); then [`BaseColorLanes::resolve`]
-/// computes every lane's λ together (the logarithms vectorise), fetches each lane's texels, and
-/// decodes and blends them together (the sRGB table reads and the weights vectorise). Each
-/// lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the same order.
+/// computes every lane's λ together (the logarithms vectorise), picks each lane's two levels,
+/// computes every lane's texel indices and weights together, fetches the texels, and decodes and
+/// blends them together (the sRGB table reads and the weights vectorise). Each lane gets the
+/// bits of [`base_color`]'s RGB: the same f32 operations in the same order.
 pub struct BaseColorLanes<const N: usize> {
     image: [u32; N],
     sampler: [u32; N],
@@ -658,8 +691,15 @@ pub struct BaseColorLanes<const N: usize> {
     /// |det T| and the image's texel count, the two terms λ adds to a lane's level of detail.
     det: [f32; N],
     count: [f32; N],
-    /// Scratch of `resolve`: texels per level (a, b), per footprint corner, per lane, their
-    /// weights and the level blend (as locals of `resolve` they measured 3–5 % slower).
+    /// Scratch of `resolve` (as its locals they measured 3–5 % slower): per level (a, b) and
+    /// lane, the level's first texel and size, whether the lane filters bilinearly; per level,
+    /// footprint corner and lane, the texel's index and value; the lanes whose wrap modes need
+    /// the scalar footprint; the weights and the level blend.
+    offset: [[u32; N]; 2],
+    size: [[[u32; N]; 2]; 2],
+    bilinear: [bool; N],
+    index: [[[u32; N]; 4]; 2],
+    slow: [bool; N],
     texels: [[[u32; N]; 4]; 2],
     tx: [[f32; N]; 2],
     ty: [[f32; N]; 2],
@@ -676,6 +716,12 @@ impl<const N: usize> Default for BaseColorLanes<N> {
             uv: [[0.0; N]; 2],
             det: [1.0; N],
             count: [1.0; N],
+            offset: [[0; N]; 2],
+            // 1 × 1 for the lanes without a texture: their index is 0, always in the array.
+            size: [[[1; N]; 2]; 2],
+            bilinear: [false; N],
+            index: [[[0; N]; 4]; 2],
+            slow: [false; N],
             texels: [[[0; N]; 4]; 2],
             tx: [[0.0; N]; 2],
             ty: [[0.0; N]; 2],
@@ -684,6 +730,25 @@ impl<const N: usize> Default for BaseColorLanes<N> {
             textured: [false; N],
         }
     }
+}
+
+/// [`wrap`] for the modes that need no division (clamp, and repeat on a power of two), as
+/// selects that vectorise; [`wraps_by_select`] says which.
+#[inline(always)]
+fn wrap_by_select(i: i32, n: i32, mode: u32) -> i32 {
+    // Not `clamp`: its assertion (n ≥ 1) would stop the loop from vectorising.
+    if mode == WRAP_CLAMP {
+        i.max(0).min(n - 1)
+    } else {
+        i & (n - 1)
+    }
+}
+
+/// Whether [`wrap_by_select`] equals [`wrap`] for this mode and size (else it still returns an
+/// index in 0..n, which the caller replaces).
+#[inline(always)]
+fn wraps_by_select(n: u32, mode: u32) -> bool {
+    mode == WRAP_CLAMP || (mode != WRAP_MIRROR && n & (n - 1) == 0)
 }
 
 impl<const N: usize> BaseColorLanes<N> {
@@ -726,7 +791,50 @@ impl<const N: usize> BaseColorLanes<N> {
         for i in 0..N {
             lambda[i] = plus_half_log2(plus_half_log2(lod[i], self.det[i]), self.count[i]);
         }
+        // Each lane's two levels: a walk of the image table, one lane at a time.
         for i in (0..N).filter(|&i| self.textured[i]) {
+            let l = Levels::at_lambda(tex, self.image[i], self.sampler[i], lambda[i]);
+            for (p, img) in [l.a, l.b].into_iter().enumerate() {
+                self.offset[p][i] = img.offset;
+                self.size[p][0][i] = img.width;
+                self.size[p][1][i] = img.height;
+            }
+            self.bilinear[i] = l.sampler & 16 != 0;
+            self.f[i] = l.f;
+        }
+        // Every lane's footprint at once ([`Footprint::new`] lane by lane, with the wrap modes
+        // that need no division; `slow` marks the lanes redone below).
+        self.slow = [false; N];
+        for p in 0..2 {
+            for i in 0..N {
+                let (w, h) = (self.size[p][0][i], self.size[p][1][i]);
+                let (ws, wt) = (self.sampler[i] & 3, (self.sampler[i] >> 2) & 3);
+                let bilinear = self.bilinear[i];
+                let (x0, tx) = first_texel(self.uv[0][i] * w as f32, bilinear);
+                let (y0, ty) = first_texel(self.uv[1][i] * h as f32, bilinear);
+                let xa = wrap_by_select(x0, w as i32, ws);
+                let ya = wrap_by_select(y0, h as i32, wt);
+                let xb = wrap_by_select(x0.saturating_add(1), w as i32, ws);
+                let yb = wrap_by_select(y0.saturating_add(1), h as i32, wt);
+                let (xb, yb) = if bilinear { (xb, yb) } else { (xa, ya) };
+                let at = |x: i32, y: i32| self.offset[p][i] + y as u32 * w + x as u32;
+                self.index[p][0][i] = at(xa, ya);
+                self.index[p][1][i] = at(xb, ya);
+                self.index[p][2][i] = at(xa, yb);
+                self.index[p][3][i] = at(xb, yb);
+                self.tx[p][i] = tx;
+                self.ty[p][i] = ty;
+                self.slow[i] |= !(wraps_by_select(w, ws) && wraps_by_select(h, wt));
+            }
+        }
+        for (texels, index) in self.texels.iter_mut().zip(&self.index) {
+            for (t, k) in texels.iter_mut().zip(index) {
+                for i in 0..N {
+                    t[i] = tex.texels[k[i] as usize];
+                }
+            }
+        }
+        for i in (0..N).filter(|&i| self.slow[i] && self.textured[i]) {
             let st = Vec2::new(self.uv[0][i], self.uv[1][i]);
             let l = Lookup::at_lambda(tex, self.image[i], self.sampler[i], st, lambda[i]);
             for (p, fp) in [l.a, l.b].iter().enumerate() {
@@ -736,7 +844,6 @@ impl<const N: usize> BaseColorLanes<N> {
                 self.tx[p][i] = fp.tx;
                 self.ty[p][i] = fp.ty;
             }
-            self.f[i] = l.f;
         }
         let lut: &[f32; 256] = tex.srgb_lut[..]
             .try_into()
