@@ -446,7 +446,10 @@ impl Footprint {
             |x: i32, y: i32| tex.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
         let (xa, ya) = (wrap(x0, w, ws), wrap(y0, h, wt));
         let (xb, yb) = if bilinear {
-            (wrap(x0.saturating_add(1), w, ws), wrap(y0.saturating_add(1), h, wt))
+            (
+                wrap(x0.saturating_add(1), w, ws),
+                wrap(y0.saturating_add(1), h, wt),
+            )
         } else {
             (xa, ya)
         };
