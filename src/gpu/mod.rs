@@ -23,6 +23,7 @@ mod buffer;
 pub mod context;
 pub mod dispatch;
 pub mod engine;
+mod fold;
 mod kernel;
 mod readback;
 mod rows;

@@ -224,13 +224,22 @@ pub fn compile(
     constants.insert("EMISSION".into(), if spec.emission { 1.0 } else { 0.0 });
     constants.insert("MIPMAPS".into(), if spec.mipmaps { 1.0 } else { 0.0 });
     constants.insert("WORKGROUP_SIDE".into(), workgroup as f64);
-    let (module, info) = naga::back::pipeline_constants::process_overrides(
+    let (module, _) = naga::back::pipeline_constants::process_overrides(
         &module,
         &info,
         Some((naga::ShaderStage::Compute, entry.name())),
         &constants,
     )
     .map_err(|e| Error::Gpu(format!("WGSL override error: {e}")))?;
+    // The bindings of the whole variant, before the dead arms go: every pipeline of a kernel
+    // shares one layout (a binding a pipeline does not use is allowed in it).
+    let bindings = bindings(&module);
+    let mut module = module.into_owned();
+    super::fold::fold_constant_branches(&mut module);
+    naga::compact::compact(&mut module, naga::compact::KeepUnused::No);
+    let info = validator()
+        .validate(&module)
+        .map_err(|e| Error::Gpu(format!("WGSL validation after folding overrides: {e}")))?;
     let policy = BoundsCheckPolicies {
         index: BoundsCheckPolicy::Restrict,
         buffer: BoundsCheckPolicy::Restrict,
@@ -253,12 +262,13 @@ pub fn compile(
     };
     let mut spirv = spv::write_vec(&module, &info, &options, Some(&pipeline))
         .map_err(|e| Error::Gpu(format!("SPIR-V generation failed: {e}")))?;
-    // Every entry point reaches the walk (the USE_BVH branch stays in the module), so each
-    // module has its stack: exactly one initializer to drop.
+    // Every entry point reaches the walk where USE_BVH keeps it, so a BVH pipeline has its
+    // stack: exactly one initializer to drop (an array pipeline none).
     let dropped = super::spirv::drop_stack_initializer(&mut spirv, max_depth());
     assert_eq!(
-        dropped, 1,
+        dropped,
+        usize::from(spec.use_bvh),
         "the walk's stack is the kernel's only array of MAX_DEPTH u32"
     );
-    Ok((spirv, bindings(&module)))
+    Ok((spirv, bindings))
 }
