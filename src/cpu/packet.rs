@@ -524,8 +524,12 @@ fn traverse(geom: &PackedScene, l: &mut Lanes) {
                         }
                     }
                 } else {
+                    // The edge functions alone first, as the array loop does: most triangles
+                    // of a leaf miss every lane, which then skip the division and the commits.
                     for slot in child..child + cnt {
-                        triangle_lanes(geom, l, slot as usize, &mask);
+                        if any_lane_inside(geom, l, slot as usize) {
+                            triangle_lanes(geom, l, slot as usize, &mask);
+                        }
                     }
                 }
                 farthest = reduce_lanes(l.best_t, |a, b| if b > a { b } else { a });
