@@ -31,11 +31,6 @@ struct Lanes {
     ky: usize,
     kz: usize,
     inv: [[f32; N]; 3],
-    /// Extremes of `inv` over the lanes per axis, for [`packet_misses`]; `bounds_ok` is false
-    /// when some inverse is not finite (the bounds would then not be safe).
-    inv_min: [f32; 3],
-    inv_max: [f32; 3],
-    bounds_ok: bool,
     sx: [f32; N],
     sy: [f32; N],
     sz: [f32; N],
@@ -81,9 +76,6 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
         ky,
         kz,
         inv: [[0.0; N]; 3],
-        inv_min: [0.0; 3],
-        inv_max: [0.0; 3],
-        bounds_ok: false,
         sx: [0.0; N],
         sy: [0.0; N],
         sz: [0.0; N],
@@ -112,11 +104,6 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
             inv[i] = safe_recip(axis[i]);
         }
     }
-    for a in 0..3 {
-        l.inv_min[a] = l.inv[a].iter().fold(f32::INFINITY, |m, &v| m.min(v));
-        l.inv_max[a] = l.inv[a].iter().fold(f32::NEG_INFINITY, |m, &v| m.max(v));
-    }
-    l.bounds_ok = (0..3).all(|a| l.inv_min[a].is_finite() && l.inv_max[a].is_finite());
     #[cfg(target_arch = "x86_64")]
     {
         let simd = simd_level();
@@ -286,40 +273,6 @@ fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
     }
     // A separate pass: an `any` inside the loop above would not vectorise.
     inside.iter().fold(false, |a, &b| a | b)
-}
-
-/// True when no lane of the packet can enter the box, decided from the packet's extreme inverse
-/// directions alone (Reshetov-style frustum bounds, but exact): with a shared origin each lane's
-/// slab distance is `d · inv`, monotonic in `inv`, so the extremes over the lanes are products
-/// of the extreme inverses — the same f32 products the lanes compute. The smallest possible
-/// entry distance is then compared with the largest possible exit distance and with the
-/// farthest closest hit of any lane (`farthest`). A box it culls fails [`slab_lanes`] on every
-/// lane, so skipping it changes nothing.
-#[inline(always)]
-fn packet_misses(l: &Lanes, min: [f32; 3], max: [f32; 3], farthest: f32) -> bool {
-    if !l.bounds_ok {
-        return false;
-    }
-    let o = l.origin;
-    let mut near = 0.0f32;
-    let mut far = f32::INFINITY;
-    for a in 0..3 {
-        let (lo, hi) = (l.inv_min[a], l.inv_max[a]);
-        let mut lo_t = f32::INFINITY;
-        let mut hi_t = f32::NEG_INFINITY;
-        for d in [min[a] - o[a], max[a] - o[a]] {
-            let (t_lo, t_hi) = if d >= 0.0 {
-                (d * lo, d * hi)
-            } else {
-                (d * hi, d * lo)
-            };
-            lo_t = lo_t.min(t_lo);
-            hi_t = hi_t.max(t_hi);
-        }
-        near = near.max(lo_t);
-        far = far.min(hi_t);
-    }
-    near > far * SLAB_FAR_SCALE || near > farthest
 }
 
 /// Lane mask and the nearest entry distance of the packet into one box.
@@ -507,7 +460,9 @@ fn traverse(geom: &PackedScene, l: &mut Lanes) {
         let mut count = 0;
         for c in n.children() {
             let (min, max, child, cnt) = (c.min, c.max, c.child, c.count);
-            if child == INVALID_INDEX || packet_misses(l, min, max, farthest) {
+            // No packet-wide box test first: an interval bound over the lanes' inverse
+            // directions culled too few boxes to pay for itself beside the vectorised slabs.
+            if child == INVALID_INDEX {
                 continue;
             }
             let near = slab_lanes(l, min, max, &mut mask);
