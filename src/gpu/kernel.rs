@@ -1,7 +1,7 @@
 //! One variant of the kernel (untextured or textured, one entry point): its bindings as
 //! reflected from its WGSL, its descriptor set, and its pipelines (array or BVH, with or
-//! without the alpha test). A pipeline is compiled when first used (llvmpipe takes up to a
-//! second for one), so a BVH render never waits for the array one. Frees itself on drop.
+//! without the alpha test). A pipeline is compiled when first used (llvmpipe takes a few tenths
+//! of a second for one), so a BVH render never waits for the array one. Frees itself on drop.
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
