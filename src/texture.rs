@@ -368,7 +368,9 @@ pub const WRAP_REPEAT: u32 = 0;
 pub const WRAP_CLAMP: u32 = 1;
 pub const WRAP_MIRROR: u32 = 2;
 
-/// Texel index along one axis of size `n` for integer coordinate `i`.
+/// Texel index along one axis of size `n` for integer coordinate `i`. The packet path's
+/// `wrap_by_select` gives the same index where `wraps_by_select` says so (a `match` here:
+/// routing this scalar path through those selects measured 1–2 % slower textured).
 #[inline(always)]
 pub fn wrap(i: i32, n: i32, mode: u32) -> i32 {
     match mode {
@@ -385,6 +387,31 @@ pub fn wrap(i: i32, n: i32, mode: u32) -> i32 {
         _ if n & (n - 1) == 0 => i & (n - 1),
         _ => i.rem_euclid(n),
     }
+}
+
+/// [`wrap`] for the modes that need no division (clamp, and repeat on a power of two), as
+/// selects that vectorise; [`wraps_by_select`] says which.
+#[inline(always)]
+fn wrap_by_select(i: i32, n: i32, mode: u32) -> i32 {
+    // Not `clamp`: its assertion (n ≥ 1) would stop the packet loop from vectorising.
+    if mode == WRAP_CLAMP {
+        i.max(0).min(n - 1)
+    } else {
+        i & (n - 1)
+    }
+}
+
+/// Whether [`wrap_by_select`] is [`wrap`] for this mode and size (else it still returns an
+/// index in 0..n, which the packet path replaces).
+#[inline(always)]
+fn wraps_by_select(n: u32, mode: u32) -> bool {
+    mode == WRAP_CLAMP || (mode != WRAP_MIRROR && n & (n - 1) == 0)
+}
+
+/// Index in the texel array of texel (x, y) of the level at `offset`, `width` texels wide.
+#[inline(always)]
+fn texel_index(offset: u32, width: u32, x: i32, y: i32) -> u32 {
+    offset + y as u32 * width + x as u32
 }
 
 /// Texel coordinate as an integer, saturating far outside the texture (and 0 for NaN).
@@ -442,8 +469,7 @@ impl Footprint {
         let bilinear = sampler & 16 != 0;
         let (x0, tx) = first_texel(uv.x * img.width as f32, bilinear);
         let (y0, ty) = first_texel(uv.y * img.height as f32, bilinear);
-        let at =
-            |x: i32, y: i32| tex.texels[(img.offset + y as u32 * img.width + x as u32) as usize];
+        let at = |x: i32, y: i32| tex.texels[texel_index(img.offset, img.width, x, y) as usize];
         let (xa, ya) = (wrap(x0, w, ws), wrap(y0, h, wt));
         let (xb, yb) = if bilinear {
             (
@@ -735,25 +761,6 @@ impl<const N: usize> Default for BaseColorLanes<N> {
     }
 }
 
-/// [`wrap`] for the modes that need no division (clamp, and repeat on a power of two), as
-/// selects that vectorise; [`wraps_by_select`] says which.
-#[inline(always)]
-fn wrap_by_select(i: i32, n: i32, mode: u32) -> i32 {
-    // Not `clamp`: its assertion (n ≥ 1) would stop the loop from vectorising.
-    if mode == WRAP_CLAMP {
-        i.max(0).min(n - 1)
-    } else {
-        i & (n - 1)
-    }
-}
-
-/// Whether [`wrap_by_select`] equals [`wrap`] for this mode and size (else it still returns an
-/// index in 0..n, which the caller replaces).
-#[inline(always)]
-fn wraps_by_select(n: u32, mode: u32) -> bool {
-    mode == WRAP_CLAMP || (mode != WRAP_MIRROR && n & (n - 1) == 0)
-}
-
 impl<const N: usize> BaseColorLanes<N> {
     /// Lane `i` looks up material `m` at barycentrics `b` of a triangle with texture
     /// coordinates `uv`, as [`base_color`] does.
@@ -820,7 +827,7 @@ impl<const N: usize> BaseColorLanes<N> {
                 let xb = wrap_by_select(x0.saturating_add(1), w as i32, ws);
                 let yb = wrap_by_select(y0.saturating_add(1), h as i32, wt);
                 let (xb, yb) = if bilinear { (xb, yb) } else { (xa, ya) };
-                let at = |x: i32, y: i32| self.offset[p][i] + y as u32 * w + x as u32;
+                let at = |x: i32, y: i32| texel_index(self.offset[p][i], w, x, y);
                 self.index[p][0][i] = at(xa, ya);
                 self.index[p][1][i] = at(xb, ya);
                 self.index[p][2][i] = at(xa, yb);
@@ -867,5 +874,31 @@ impl<const N: usize> BaseColorLanes<N> {
                 out[c][i] = if self.textured[i] { k * v } else { k };
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{wrap, wrap_by_select, wraps_by_select};
+
+    /// The packet path's selects give `wrap`'s index wherever `wraps_by_select` allows them,
+    /// and an index inside the level everywhere (the lanes it does not allow are redone).
+    #[test]
+    fn select_wrap_agrees_with_wrap_and_stays_inside() {
+        let mut agreed = 0;
+        for n in 1..=70 {
+            for mode in 0..4 {
+                for i in (-300..300).chain([i32::MIN, i32::MAX - 1, -16_777_216, 16_777_217]) {
+                    let s = wrap_by_select(i, n, mode);
+                    assert!((0..n).contains(&s), "i {i}, n {n}, mode {mode}: {s}");
+                    if wraps_by_select(n as u32, mode) {
+                        assert_eq!(s, wrap(i, n, mode), "i {i}, n {n}, mode {mode}");
+                        agreed += 1;
+                    }
+                }
+            }
+        }
+        // Clamp for every size, repeat and mode 3 for the seven powers of two up to 64.
+        assert_eq!(agreed, (70 + 2 * 7) * 604);
     }
 }

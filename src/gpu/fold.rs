@@ -4,8 +4,8 @@
 //! naga's `process_overrides` turns each override (`USE_BVH`, `ALPHA_CUTOUTS`, …) into a
 //! constant but keeps both arms of every `if` on it, so the SPIR-V of the BVH pipeline still
 //! holds the array loop and its four inlined alpha tests. lavapipe (Mesa 22.3) lowers all of it
-//! before its own dead-code elimination: the dead array loop was 0.65 s of the textured
-//! kernel's 1.1 s compile. [`fold_constant_branches`] keeps only the taken arm of an `if` whose
+//! before its own dead-code elimination: without this pass the textured Crytek Sponza pipeline
+//! compiled in 0.94–1.09 s, with it in 0.28–0.32 s (docs/experiments.md has the command). [`fold_constant_branches`] keeps only the taken arm of an `if` whose
 //! condition is a constant (or a `!`, `&&`, `||` that constants decide: naga expressions have no
 //! side effects, calls being statements), and `naga::compact` then drops the functions no
 //! longer called. The pipeline computes exactly what it did: the removed code could not run.
