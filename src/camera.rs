@@ -163,22 +163,86 @@ impl CameraFrame {
     }
 
     pub fn ray_at(&self, x: u32, y: u32, ox: f32, oy: f32) -> Ray {
+        let (u, v) = (self.u_at(x as f32 + ox), self.v_at(y as f32 + oy));
         if self.ortho_half_height > 0.0 {
-            let h = self.ortho_half_height;
-            let u = (2.0 * (x as f32 + ox) / self.width as f32 - 1.0) * h * self.aspect;
-            let v = (1.0 - 2.0 * (y as f32 + oy) / self.height as f32) * h;
             return Ray {
                 origin: self.eye + u * self.right + v * self.true_up,
                 dir: self.forward,
             };
         }
-        let u = (2.0 * (x as f32 + ox) / self.width as f32 - 1.0) * self.tan_half * self.aspect;
-        let v = (1.0 - 2.0 * (y as f32 + oy) / self.height as f32) * self.tan_half;
         let d = self.forward + u * self.right + v * self.true_up;
         Ray {
             origin: self.eye,
             dir: d / d.length(),
         }
+    }
+
+    /// The view-plane scale: tan(vfov/2) for a perspective camera, the half-height for an
+    /// orthographic one.
+    #[inline(always)]
+    fn plane_scale(&self) -> f32 {
+        if self.ortho_half_height > 0.0 {
+            self.ortho_half_height
+        } else {
+            self.tan_half
+        }
+    }
+
+    /// u of image-plane column `x` (a pixel's left edge plus its offset).
+    #[inline(always)]
+    fn u_at(&self, x: f32) -> f32 {
+        (2.0 * x / self.width as f32 - 1.0) * self.plane_scale() * self.aspect
+    }
+
+    /// v of image-plane row `y`.
+    #[inline(always)]
+    fn v_at(&self, y: f32) -> f32 {
+        (1.0 - 2.0 * y / self.height as f32) * self.plane_scale()
+    }
+
+    /// The eye rays of the pixels [x0, x1) × [y0, y1), row by row, at offset (ox, oy) in each
+    /// pixel, appended to `out`: [`CameraFrame::ray_at`] bit for bit, its arithmetic run over
+    /// `N`-lane arrays so it vectorises (one ray at a time, the square root and the three
+    /// divisions were a tenth of a packet's time). At most `N` pixels.
+    pub fn rays_into<const N: usize>(
+        &self,
+        (x0, y0, x1, y1): (u32, u32, u32, u32),
+        (ox, oy): (f32, f32),
+        out: &mut Vec<Ray>,
+    ) {
+        let (w, h) = ((x1 - x0) as usize, (y1 - y0) as usize);
+        assert!(w * h <= N, "{w}×{h} pixels do not fit {N} lanes");
+        if self.ortho_half_height > 0.0 {
+            for y in y0..y1 {
+                out.extend((x0..x1).map(|x| self.ray_at(x, y, ox, oy)));
+            }
+            return;
+        }
+        // Each lane's image-plane point; unused lanes repeat the first pixel.
+        let (mut px, mut py) = ([x0 as f32 + ox; N], [y0 as f32 + oy; N]);
+        for r in 0..h {
+            for c in 0..w {
+                px[r * w + c] = (x0 + c as u32) as f32 + ox;
+                py[r * w + c] = (y0 + r as u32) as f32 + oy;
+            }
+        }
+        let (f, r, t) = (self.forward, self.right, self.true_up);
+        let (mut dx, mut dy, mut dz) = ([0.0f32; N], [0.0f32; N], [0.0f32; N]);
+        for i in 0..N {
+            let (u, v) = (self.u_at(px[i]), self.v_at(py[i]));
+            // glam's `forward + u * right + v * true_up` and `d / d.length()`, by components.
+            let (x, y, z) = (
+                f.x + u * r.x + v * t.x,
+                f.y + u * r.y + v * t.y,
+                f.z + u * r.z + v * t.z,
+            );
+            let len = (x * x + y * y + z * z).sqrt();
+            (dx[i], dy[i], dz[i]) = (x / len, y / len, z / len);
+        }
+        out.extend((0..w * h).map(|i| Ray {
+            origin: self.eye,
+            dir: Vec3::new(dx[i], dy[i], dz[i]),
+        }));
     }
 }
 

@@ -379,7 +379,8 @@ fn trace_region_until(
                 for sx in 0..k {
                     let (ox, oy) = (crate::camera::stratum(sx, k), crate::camera::stratum(sy, k));
                     rays.clear();
-                    rays.extend(pix.iter().map(|&(x, y, _)| frame.ray_at(x, y, ox, oy)));
+                    let block = (px, py, (px + packet::PW).min(x1), (py + packet::PH).min(y1));
+                    frame.rays_into::<{ packet::N }>(block, (ox, oy), &mut rays);
                     let hits = &mut hits[..rays.len()];
                     packet::closest_hits_with(geom, &rays, hits, accel);
                     let shaded = &mut shaded[..rays.len()];

@@ -60,16 +60,69 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
     if rays.is_empty() {
         return;
     }
-    let origin = rays[0].origin;
-    let axes = shear_axes(rays[0].dir.to_array());
-    if !rays
-        .iter()
-        .all(|r| r.origin == origin && shear_axes(r.dir.to_array()) == axes)
+    #[cfg(target_arch = "x86_64")]
     {
+        let simd = simd_level();
+        if simd >= 2 {
+            // SAFETY: the CPU supports AVX-512F (checked by simd_level).
+            return unsafe { packet_avx512(accel, geom, rays, out) };
+        } else if simd == 1 {
+            // SAFETY: the CPU supports AVX2 (checked by simd_level).
+            return unsafe { packet_avx2(accel, geom, rays, out) };
+        }
+    }
+    packet(accel, geom, rays, out)
+}
+
+/// The set-up, the walk and the results of one packet (1 ≤ `rays.len()` ≤ N); `inline(always)`,
+/// so each caller below gets its own copy compiled with its vector extension.
+#[inline(always)]
+fn packet(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
+    let origin = rays[0].origin;
+    let mut same_origin = true;
+    // Directions by axis; unused lanes repeat ray 0 (their results are dropped).
+    let mut dir = [[0.0f32; 3]; N];
+    let mut d = [[0.0f32; N]; 3];
+    for i in 0..N {
+        let r = &rays[if i < rays.len() { i } else { 0 }];
+        same_origin &= r.origin == origin;
+        dir[i] = r.dir.to_array();
+        for (axis, c) in d.iter_mut().zip(dir[i]) {
+            axis[i] = c;
+        }
+    }
+    // Each lane's shear_axes as a code (kz and whether the ray points down kz: the two things
+    // that decide the axes), by selects so the comparison across the lanes vectorises.
+    let mut code = [0u32; N];
+    for (i, code) in code.iter_mut().enumerate() {
+        let c = [d[0][i], d[1][i], d[2][i]];
+        let a = c.map(|c| if c < 0.0 { -c } else { c });
+        let kz = if a[0] > a[1] {
+            if a[0] > a[2] {
+                0
+            } else {
+                2
+            }
+        } else if a[1] > a[2] {
+            1
+        } else {
+            2
+        };
+        let down = if kz == 0 {
+            c[0]
+        } else if kz == 1 {
+            c[1]
+        } else {
+            c[2]
+        } < 0.0;
+        *code = kz | (down as u32) << 2;
+    }
+    let same_axes = code.iter().fold(true, |all, &c| all & (c == code[0]));
+    if !(same_origin && same_axes) {
         trace_groups(geom, rays, out, accel);
         return;
     }
-    let (kx, ky, kz) = axes;
+    let (kx, ky, kz) = shear_axes(rays[0].dir.to_array());
     let mut l = Lanes {
         origin,
         kx,
@@ -83,17 +136,8 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
         best_prim: [u32::MAX; N],
         best_slot: [0; N],
         bary: [[0.0; N]; 3],
-        dir: [[0.0; 3]; N],
+        dir,
     };
-    // Directions by axis; unused lanes repeat ray 0 (their results are dropped).
-    let mut d = [[0.0f32; N]; 3];
-    for i in 0..N {
-        let r = &rays[if i < rays.len() { i } else { 0 }];
-        l.dir[i] = r.dir.to_array();
-        for (axis, c) in d.iter_mut().zip(l.dir[i]) {
-            axis[i] = c;
-        }
-    }
     // The shear of ShearedRay::new and safe_inverse, lane by lane in one vector loop.
     let (dx, dy, dz) = (&d[kx], &d[ky], &d[kz]);
     for i in 0..N {
@@ -104,21 +148,10 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
             inv[i] = safe_recip(axis[i]);
         }
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        let simd = simd_level();
-        if simd >= 2 {
-            // SAFETY: the CPU supports AVX-512F (checked by simd_level).
-            unsafe { walk_avx512(accel, geom, &mut l) };
-        } else if simd == 1 {
-            // SAFETY: the CPU supports AVX2 (checked by simd_level).
-            unsafe { walk_avx2(accel, geom, &mut l) };
-        } else {
-            walk(accel, geom, &mut l);
-        }
+    match accel {
+        Accel::Bvh => traverse(geom, &mut l),
+        Accel::Array => every_triangle(geom, &mut l),
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    walk(accel, geom, &mut l);
     for (i, o) in out.iter_mut().enumerate() {
         *o = (l.best_prim[i] != u32::MAX).then(|| Hit {
             t: l.best_t[i],
@@ -195,24 +228,14 @@ pub(super) fn simd_level() -> u8 {
     have.min(SIMD_CAP.load(std::sync::atomic::Ordering::Relaxed))
 }
 
-/// The BVH walk or the array loop; both are `inline(always)`, so each caller below gets its
-/// own copy compiled with its vector extension.
-#[inline(always)]
-fn walk(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
-    match accel {
-        Accel::Bvh => traverse(geom, l),
-        Accel::Array => every_triangle(geom, l),
-    }
-}
-
 #[cfg(target_arch = "x86_64")]
 /// The same code compiled for AVX-512F.
 ///
 /// # Safety
 /// The CPU must support AVX-512F.
 #[target_feature(enable = "avx512f")]
-unsafe fn walk_avx512(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
-    walk(accel, geom, l)
+unsafe fn packet_avx512(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
+    packet(accel, geom, rays, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -221,8 +244,8 @@ unsafe fn walk_avx512(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
 /// # Safety
 /// The CPU must support AVX2.
 #[target_feature(enable = "avx2")]
-unsafe fn walk_avx2(accel: Accel, geom: &PackedScene, l: &mut Lanes) {
-    walk(accel, geom, l)
+unsafe fn packet_avx2(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
+    packet(accel, geom, rays, out)
 }
 
 /// The array loop for a packet: every triangle against every lane. Almost every triangle misses

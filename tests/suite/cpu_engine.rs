@@ -198,6 +198,45 @@ fn camera_convention_centre_and_corner_rays() {
 }
 
 #[test]
+fn block_rays_are_ray_at_bit_for_bit() {
+    let (eye, target) = (Vec3::new(0.3, -2.0, 7.0), Vec3::new(-1.0, 0.5, -3.0));
+    let cams = [
+        Camera::new(eye, target, Vec3::Y, 61.0),
+        Camera::new(eye, target, Vec3::new(0.2, 0.9, 0.1), 150.0),
+        Camera::orthographic(eye, target, Vec3::Y, 3.5),
+    ];
+    for cam in cams {
+        let f = cam.frame(1283, 721);
+        // Whole packets, an edge packet and a lone pixel, at a pixel centre and a stratum.
+        for (block, offset) in [
+            ((0, 0, 8, 8), (0.5, 0.5)),
+            ((1272, 712, 1283, 721), (0.125, 0.875)),
+            ((1280, 720, 1283, 721), (0.5, 0.5)),
+            ((77, 5, 78, 6), (0.0, 0.999)),
+        ] {
+            let mut rays = Vec::new();
+            f.rays_into::<128>(block, offset, &mut rays);
+            let (x0, y0, x1, y1) = block;
+            let want: Vec<_> = (y0..y1)
+                .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+                .map(|(x, y)| f.ray_at(x, y, offset.0, offset.1))
+                .collect();
+            assert_eq!(rays.len(), want.len());
+            for (r, w) in rays.iter().zip(&want) {
+                assert_eq!(
+                    r.origin.to_array().map(f32::to_bits),
+                    w.origin.to_array().map(f32::to_bits)
+                );
+                assert_eq!(
+                    r.dir.to_array().map(f32::to_bits),
+                    w.dir.to_array().map(f32::to_bits)
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn images_are_bit_identical_for_1_2_and_7_threads() {
     let scene = Scene::cornell_box();
     let cam = scene.camera(None).unwrap();
