@@ -40,6 +40,22 @@ struct Lanes {
     bary: [[f32; N]; 3],
     /// Each lane's ray direction, for back-face culling.
     dir: [[f32; 3]; N],
+    /// Per axis, whether lane 0's inverse direction is negative.
+    negative: [bool; 3],
+}
+
+impl Lanes {
+    /// Whether every lane's inverse direction has lane 0's sign on every axis (its octant).
+    #[inline(always)]
+    fn negative_in_every_lane(&self) -> bool {
+        let mut same = true;
+        for (inv, &neg) in self.inv.iter().zip(&self.negative) {
+            same &= inv
+                .iter()
+                .fold(true, |all, &c| all & (c.is_sign_negative() == neg));
+        }
+        same
+    }
 }
 
 /// Closest hits of `rays` (at most [`N`]); identical to [`PackedScene::closest_hit`] (either accel).
@@ -137,6 +153,7 @@ fn packet(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>
         best_slot: [0; N],
         bary: [[0.0; N]; 3],
         dir,
+        negative: [false; 3],
     };
     // The shear of ShearedRay::new and safe_inverse, lane by lane in one vector loop.
     let (dx, dy, dz) = (&d[kx], &d[ky], &d[kz]);
@@ -148,8 +165,10 @@ fn packet(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>
             inv[i] = safe_recip(axis[i]);
         }
     }
+    l.negative = [0, 1, 2].map(|a| l.inv[a][0].is_sign_negative());
     match accel {
-        Accel::Bvh => traverse(geom, &mut l),
+        Accel::Bvh if l.negative_in_every_lane() => traverse::<true>(geom, &mut l),
+        Accel::Bvh => traverse::<false>(geom, &mut l),
         Accel::Array => every_triangle(geom, &mut l),
     }
     for (i, o) in out.iter_mut().enumerate() {
@@ -289,38 +308,65 @@ fn edge_functions(l: &Lanes, [a, b, c]: &[[f32; 3]; 3], i: usize) -> (f32, f32, 
 #[inline(always)]
 fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
     let v = sheared_vertices(l, &geom.triangles[slot]);
-    let mut inside = [false; N];
-    for (i, hit) in inside.iter_mut().enumerate() {
+    // An integer or-reduction, which vectorises (a `bool` fold or an early-exit `any` did not).
+    let mut any = 0u32;
+    for i in 0..N {
         let (u, v, w) = edge_functions(l, &v, i);
-        *hit = !((u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0));
+        any |= !((u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0)) as u32;
     }
-    // A separate pass: an `any` inside the loop above would not vectorise.
-    inside.iter().fold(false, |a, &b| a | b)
+    any != 0
 }
 
-/// Lane mask and the nearest entry distance of the packet into one box.
+/// The lanes entering one box: `mask`, and each lane's entry distance in `near` (+∞ where it
+/// misses); whether any lane enters. With `ONE_OCTANT` every lane's inverse direction has the
+/// signs of lane 0's, so each axis's entry and exit planes are known for the whole packet and
+/// each lane skips the min and max that sort its two slab distances (the same values: with
+/// 1/d > 0 the plane at `min` is entered first, with 1/d < 0 the plane at `max`).
 #[inline(always)]
-fn slab_lanes(l: &Lanes, min: [f32; 3], max: [f32; 3], mask: &mut [bool; N]) -> f32 {
+fn slab_lanes<const ONE_OCTANT: bool>(
+    l: &Lanes,
+    min: [f32; 3],
+    max: [f32; 3],
+    mask: &mut [bool; N],
+    near: &mut [f32; N],
+) -> bool {
     let o = l.origin;
     let d0 = [min[0] - o.x, min[1] - o.y, min[2] - o.z];
     let d1 = [max[0] - o.x, max[1] - o.y, max[2] - o.z];
-    let mut cand = [f32::INFINITY; N];
+    // The entry and exit planes' offsets per axis for a one-octant packet.
+    let (enter, exit) = if ONE_OCTANT {
+        let pick = |a: usize, first: bool| if l.negative[a] != first { d0[a] } else { d1[a] };
+        (
+            [0, 1, 2].map(|a| pick(a, true)),
+            [0, 1, 2].map(|a| pick(a, false)),
+        )
+    } else {
+        (d0, d1)
+    };
+    // An integer or-reduction, as in any_lane_inside.
+    let mut any = 0u32;
     for i in 0..N {
-        let mut near = 0.0f32;
-        let mut far = f32::INFINITY;
+        let mut t_in = 0.0f32;
+        let mut t_out = f32::INFINITY;
         for a in 0..3 {
-            let t0 = d0[a] * l.inv[a][i];
-            let t1 = d1[a] * l.inv[a][i];
-            let (lo, hi) = if t0 < t1 { (t0, t1) } else { (t1, t0) };
-            near = if lo > near { lo } else { near };
-            far = if hi < far { hi } else { far };
+            let t0 = enter[a] * l.inv[a][i];
+            let t1 = exit[a] * l.inv[a][i];
+            let (lo, hi) = if ONE_OCTANT {
+                (t0, t1)
+            } else if t0 < t1 {
+                (t0, t1)
+            } else {
+                (t1, t0)
+            };
+            t_in = if lo > t_in { lo } else { t_in };
+            t_out = if hi < t_out { hi } else { t_out };
         }
-        let hit = near <= far * SLAB_FAR_SCALE && near <= l.best_t[i];
+        let hit = t_in <= t_out * SLAB_FAR_SCALE && t_in <= l.best_t[i];
         mask[i] = hit;
-        cand[i] = if hit { near } else { f32::INFINITY };
+        near[i] = if hit { t_in } else { f32::INFINITY };
+        any |= hit as u32;
     }
-    // A separate pass: a float min-reduction inside the loop above would not vectorise.
-    reduce_lanes(cand, |a, b| if b < a { b } else { a })
+    any != 0
 }
 
 /// The lanes folded pairwise by `pick` (a min or a max): halves of the packet at a time, so
@@ -467,13 +513,14 @@ fn scalar_lane(geom: &PackedScene, l: &mut Lanes, slot: usize, i: usize) {
 /// taking the stack by reference was 3–8 % slower in three alternating runs (likely the stack
 /// pointer leaving its register; within this machine's run-to-run noise, so not certain).
 #[inline(always)]
-fn traverse(geom: &PackedScene, l: &mut Lanes) {
+fn traverse<const ONE_OCTANT: bool>(geom: &PackedScene, l: &mut Lanes) {
     // Each entry keeps the packet's nearest entry distance into it, so a popped subtree that
     // starts beyond every lane's closest hit is skipped without reading it.
     let mut stack = [(0u32, 0.0f32); MAX_DEPTH];
     let mut sp = 0usize;
     let mut node = 0u32;
     let mut mask = [false; N];
+    let mut lane_near = [f32::INFINITY; N];
     // The farthest closest hit of any lane, refreshed after every leaf.
     let mut farthest = f32::MAX;
     loop {
@@ -488,8 +535,7 @@ fn traverse(geom: &PackedScene, l: &mut Lanes) {
             if child == INVALID_INDEX {
                 continue;
             }
-            let near = slab_lanes(l, min, max, &mut mask);
-            if near == f32::INFINITY {
+            if !slab_lanes::<ONE_OCTANT>(l, min, max, &mut mask, &mut lane_near) {
                 continue;
             }
             if cnt > 0 {
@@ -512,8 +558,9 @@ fn traverse(geom: &PackedScene, l: &mut Lanes) {
                 }
                 farthest = reduce_lanes(l.best_t, |a, b| if b > a { b } else { a });
             } else {
+                // Only an inner node's nearest entry is needed: it orders and culls the stack.
                 next[count] = child;
-                next_t[count] = near;
+                next_t[count] = reduce_lanes(lane_near, |a, b| if b < a { b } else { a });
                 count += 1;
             }
         }

@@ -435,7 +435,7 @@ fn pixel_render_and_debug_trace_agree_with_the_full_image() {
 }
 
 #[test]
-fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
+fn packets_equal_the_exhaustive_loop_for_incoherent_one_octant_and_partial_packets() {
     use eyerays::camera::Ray;
     use eyerays::packed::PackedScene;
     let scene = common::load_repo_scene("scenes/sponza.toml");
@@ -460,15 +460,31 @@ fn packets_equal_the_exhaustive_loop_for_incoherent_and_partial_packets() {
                     dir: Vec3::new(rnd(), rnd(), rnd()).normalize(),
                 })
                 .collect();
-            let mut out = vec![None; n];
-            let mut all = vec![None; n];
-            eyerays::cpu::packet::closest_hits(&geom, &rays, &mut out);
-            eyerays::cpu::packet::closest_hits_array(&geom, &rays, &mut all);
-            for ((r, h), a) in rays.iter().zip(&out).zip(&all) {
-                let scalar = geom.closest_hit(r, Accel::Array);
-                assert_eq!(*h, scalar);
-                assert_eq!(*a, scalar);
-            }
+            check(&geom, &rays);
+        }
+        // Each octant's packet (the walk that knows every lane's entry planes), a lane with a
+        // signed zero of the octant's sign on one axis among them.
+        for octant in 0..8 {
+            let sign = [0, 1, 2].map(|a| if octant >> a & 1 == 1 { -1.0f32 } else { 1.0 });
+            let mut rays: Vec<Ray> = (0..n)
+                .map(|_| Ray {
+                    origin: Vec3::new(0.0, 5.0, 0.0),
+                    dir: Vec3::from(sign.map(|s| s * (0.05 + rnd().abs()))).normalize(),
+                })
+                .collect();
+            rays[n / 2].dir = Vec3::new(sign[0] * 0.0, sign[1] * 0.6, sign[2] * 0.8);
+            check(&geom, &rays);
+        }
+    }
+    fn check(geom: &PackedScene, rays: &[Ray]) {
+        let mut out = vec![None; rays.len()];
+        let mut all = vec![None; rays.len()];
+        eyerays::cpu::packet::closest_hits(geom, rays, &mut out);
+        eyerays::cpu::packet::closest_hits_array(geom, rays, &mut all);
+        for ((r, h), a) in rays.iter().zip(&out).zip(&all) {
+            let scalar = geom.closest_hit(r, Accel::Array);
+            assert_eq!(*h, scalar);
+            assert_eq!(*a, scalar);
         }
     }
 }
