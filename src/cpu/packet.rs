@@ -333,6 +333,14 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     let o = l.origin;
     let d0 = [min[0] - o.x, min[1] - o.y, min[2] - o.z];
     let d1 = [max[0] - o.x, max[1] - o.y, max[2] - o.z];
+    if (0..3).all(|a| d0[a] < 0.0 && d1[a] > 0.0) {
+        // The box holds the packet's origin (a sixth of Crytek's box tests: those above the
+        // eye): each axis's two slab distances have opposite signs or are zero, so every lane
+        // enters at 0 and leaves at or after 0, as the loop below would find.
+        *mask = [true; N];
+        *near = [0.0; N];
+        return true;
+    }
     // The entry and exit planes' offsets per axis for a one-octant packet.
     let (enter, exit) = if ONE_OCTANT {
         let pick = |a: usize, first: bool| if l.negative[a] != first { d0[a] } else { d1[a] };
