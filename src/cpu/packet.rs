@@ -317,8 +317,9 @@ fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
     any != 0
 }
 
-/// The lanes entering one box: `mask`, and each lane's entry distance in `near` (+∞ where it
-/// misses); whether any lane enters. With `ONE_OCTANT` every lane's inverse direction has the
+/// Each lane's entry distance into one box in `near` (+∞ where it misses); whether any lane
+/// enters. (No lane mask: only leaves need one, and storing it for every box cost more than
+/// deriving it from `near` at the leaves.) With `ONE_OCTANT` every lane's inverse direction has the
 /// signs of lane 0's, so each axis's entry and exit planes are known for the whole packet and
 /// each lane skips the min and max that sort its two slab distances (the same values: with
 /// 1/d > 0 the plane at `min` is entered first, with 1/d < 0 the plane at `max`).
@@ -327,7 +328,6 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     l: &Lanes,
     min: [f32; 3],
     max: [f32; 3],
-    mask: &mut [bool; N],
     near: &mut [f32; N],
 ) -> bool {
     let o = l.origin;
@@ -337,7 +337,6 @@ fn slab_lanes<const ONE_OCTANT: bool>(
         // The box holds the packet's origin (a sixth of Crytek's box tests: those above the
         // eye): each axis's two slab distances have opposite signs or are zero, so every lane
         // enters at 0 and leaves at or after 0, as the loop below would find.
-        *mask = [true; N];
         *near = [0.0; N];
         return true;
     }
@@ -370,7 +369,6 @@ fn slab_lanes<const ONE_OCTANT: bool>(
             t_out = if hi < t_out { hi } else { t_out };
         }
         let hit = t_in <= t_out * SLAB_FAR_SCALE && t_in <= l.best_t[i];
-        mask[i] = hit;
         near[i] = if hit { t_in } else { f32::INFINITY };
         any |= hit as u32;
     }
@@ -543,10 +541,13 @@ fn traverse<const ONE_OCTANT: bool>(geom: &PackedScene, l: &mut Lanes) {
             if child == INVALID_INDEX {
                 continue;
             }
-            if !slab_lanes::<ONE_OCTANT>(l, min, max, &mut mask, &mut lane_near) {
+            if !slab_lanes::<ONE_OCTANT>(l, min, max, &mut lane_near) {
                 continue;
             }
             if cnt > 0 {
+                for (m, &t) in mask.iter_mut().zip(&lane_near) {
+                    *m = t != f32::INFINITY;
+                }
                 let active = mask.iter().filter(|&&m| m).count();
                 if active <= SPARSE_LANES {
                     // Few rays reach this leaf: the scalar test per ray is cheaper than all lanes.
