@@ -762,6 +762,15 @@ impl<const N: usize> Default for BaseColorLanes<N> {
 }
 
 impl<const N: usize> BaseColorLanes<N> {
+    /// Starts a packet: no lane is textured until [`BaseColorLanes::set`] says so. The other
+    /// arrays keep an earlier packet's values, which `resolve` reads only as valid inputs: an
+    /// untextured lane's level and texel indices stay inside some level (the defaults' 1 × 1
+    /// level at texel 0, or a level of an earlier lookup), and its result is the factor alone.
+    #[inline(always)]
+    pub fn clear(&mut self) {
+        self.textured = [false; N];
+    }
+
     /// Lane `i` looks up material `m` at barycentrics `b` of a triangle with texture
     /// coordinates `uv`, as [`base_color`] does.
     #[inline(always)]

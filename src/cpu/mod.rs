@@ -363,6 +363,7 @@ fn trace_region_until(
     let mut hits = [None; packet::N];
     let mut shaded = [Vec3::ZERO; packet::N];
     let mut sums = [Vec3::ZERO; packet::N];
+    let mut shade_lanes = Box::<packet_shade::ShadeLanes>::default();
     for py in (y0..y1).step_by(packet::PH as usize) {
         for px in (x0..x1).step_by(packet::PW as usize) {
             if cancel.load(Ordering::Relaxed) {
@@ -384,7 +385,7 @@ fn trace_region_until(
                     let hits = &mut hits[..rays.len()];
                     packet::closest_hits_with(geom, &rays, hits, accel);
                     let shaded = &mut shaded[..rays.len()];
-                    packet_shade::shade(geom, &rays, hits, cone, shaded);
+                    packet_shade::shade(geom, &rays, hits, cone, &mut shade_lanes, shaded);
                     for (s, sum) in shaded.iter().zip(sums.iter_mut()) {
                         *sum += *s;
                     }

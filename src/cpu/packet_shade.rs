@@ -18,12 +18,57 @@ use crate::packed::PackedScene;
 use crate::shading;
 use crate::texture::{self, RayCone};
 
+/// The lane arrays of [`shade`], kept from packet to packet: zeroing them for every packet
+/// (20 KiB) was a few per cent of an untextured frame. A lane's stale values are those of an
+/// earlier hit (or the defaults), always valid inputs; every lane that is shaded is written
+/// afresh, and `shade` resets what it accumulates.
+pub struct ShadeLanes {
+    v: [Lanes3; 3],
+    nv: [Lanes3; 3],
+    b: Lanes3,
+    dir: Lanes3,
+    colors: texture::BaseColorLanes<N>,
+    acc: Lanes3,
+    t: [f32; N],
+    bias: [f32; N],
+    has_uv: [bool; N],
+    normal_bits: [[u32; N]; 3],
+    lod: [f32; N],
+    albedo: Lanes3,
+    pos: Lanes3,
+    nrm: Lanes3,
+    degenerate: [bool; N],
+}
+
+impl Default for ShadeLanes {
+    fn default() -> Self {
+        ShadeLanes {
+            v: [[[0.0; N]; 3]; 3],
+            nv: [[[0.0; N]; 3]; 3],
+            b: [[0.0; N]; 3],
+            dir: [[0.0; N]; 3],
+            colors: texture::BaseColorLanes::default(),
+            acc: [[0.0; N]; 3],
+            t: [0.0; N],
+            bias: [0.0; N],
+            has_uv: [false; N],
+            normal_bits: [[0; N]; 3],
+            lod: [texture::NO_LOD; N],
+            albedo: [[0.0; N]; 3],
+            pos: [[0.0; N]; 3],
+            nrm: [[0.0; N]; 3],
+            degenerate: [false; N],
+        }
+    }
+}
+
 /// Radiance of each ray of a packet: direct light at its hit, or the background for a miss.
 pub fn shade(
     geom: &PackedScene,
     rays: &[Ray],
     hits: &[Option<Hit>],
     cone: RayCone,
+    lanes: &mut ShadeLanes,
     out: &mut [Vec3],
 ) {
     assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
@@ -32,13 +77,13 @@ pub fn shade(
         let simd = super::packet::simd_level();
         if simd >= 2 {
             // SAFETY: the CPU supports AVX-512F (checked by simd_level).
-            return unsafe { shade_avx512(geom, rays, hits, cone, out) };
+            return unsafe { shade_avx512(geom, rays, hits, cone, lanes, out) };
         } else if simd == 1 {
             // SAFETY: the CPU supports AVX2 (checked by simd_level).
-            return unsafe { shade_avx2(geom, rays, hits, cone, out) };
+            return unsafe { shade_avx2(geom, rays, hits, cone, lanes, out) };
         }
     }
-    shade_lanes(geom, rays, hits, cone, out)
+    shade_lanes(geom, rays, hits, cone, lanes, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -52,9 +97,10 @@ unsafe fn shade_avx512(
     rays: &[Ray],
     hits: &[Option<Hit>],
     cone: RayCone,
+    lanes: &mut ShadeLanes,
     out: &mut [Vec3],
 ) {
-    shade_lanes(geom, rays, hits, cone, out)
+    shade_lanes(geom, rays, hits, cone, lanes, out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -68,9 +114,10 @@ unsafe fn shade_avx2(
     rays: &[Ray],
     hits: &[Option<Hit>],
     cone: RayCone,
+    lanes: &mut ShadeLanes,
     out: &mut [Vec3],
 ) {
-    shade_lanes(geom, rays, hits, cone, out)
+    shade_lanes(geom, rays, hits, cone, lanes, out)
 }
 
 type Lanes3 = [[f32; N]; 3];
@@ -81,24 +128,33 @@ fn shade_lanes(
     rays: &[Ray],
     hits: &[Option<Hit>],
     cone: RayCone,
+    lanes: &mut ShadeLanes,
     out: &mut [Vec3],
 ) {
+    let ShadeLanes {
+        v,
+        nv,
+        b,
+        dir,
+        colors,
+        acc,
+        t,
+        bias,
+        has_uv,
+        normal_bits,
+        lod,
+        albedo,
+        pos,
+        nrm,
+        degenerate,
+    } = lanes;
     // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
-    // unused lanes get zeros and are overwritten at the end).
-    let mut v = [[[0.0f32; N]; 3]; 3];
-    let mut nv = [[[0.0f32; N]; 3]; 3];
-    let mut b = [[0.0f32; N]; 3];
-    let mut dir: Lanes3 = [[0.0; N]; 3];
-    let mut colors = texture::BaseColorLanes::<N>::default();
-    // Each lane's sum starts from its emission (L = L_e + Σ lights, as shading::shade).
-    let mut acc: Lanes3 = [[0.0; N]; 3];
-    // Each lane's Δ, or a marker for a triangle without texture coordinates (level 0).
-    let mut t = [0.0f32; N];
-    let mut bias = [0.0f32; N];
-    let mut has_uv = [false; N];
-    // Each lane's corner normals, decoded below all lanes at once (the unused lanes' zero
-    // bits decode to (0, 0, 1), never read).
-    let mut normal_bits = [[0u32; N]; 3];
+    // unused lanes keep an earlier packet's values, overwritten at the end). Each lane's sum
+    // starts from its emission (L = L_e + Σ lights, as shading::shade), Δ is a marker for a
+    // triangle without texture coordinates (level 0), and each lane's corner normals are
+    // decoded below all lanes at once.
+    *acc = [[0.0; N]; 3];
+    colors.clear();
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         let Some(h) = hit else { continue };
         let tri = &geom.triangles[h.slot as usize];
@@ -115,9 +171,9 @@ fn shade_lanes(
         }
         t[i] = h.t;
         let uv = geom.uv(tri);
+        has_uv[i] = uv.is_some();
         if uv.is_some() {
             bias[i] = tri.lod_bias;
-            has_uv[i] = true;
         }
         colors.set(
             i,
@@ -136,7 +192,6 @@ fn shade_lanes(
         }
     }
     // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane).
-    let mut lod = [texture::NO_LOD; N];
     for i in 0..N {
         let at = |x: &Lanes3| [x[0][i], x[1][i], x[2][i]];
         let l = texture::cone_lod(
@@ -144,7 +199,7 @@ fn shade_lanes(
             t[i],
             [at(&v[0]), at(&v[1]), at(&v[2])],
             bias[i],
-            at(&dir),
+            at(dir),
         );
         lod[i] = if has_uv[i] { l } else { texture::NO_LOD };
     }
@@ -157,12 +212,8 @@ fn shade_lanes(
             }
         }
     }
-    let mut albedo: Lanes3 = [[0.0; N]; 3];
-    colors.resolve(&geom.textures, &lod, &mut albedo);
+    colors.resolve(&geom.textures, lod, albedo);
     // Position and normal: b0·x0 + b1·x1 + b2·x2, then normalise and face the ray.
-    let mut pos: Lanes3 = [[0.0; N]; 3];
-    let mut nrm: Lanes3 = [[0.0; N]; 3];
-    let mut degenerate = [false; N];
     for i in 0..N {
         let mut n = [0.0f32; 3];
         for c in 0..3 {
@@ -181,7 +232,7 @@ fn shade_lanes(
         let model = LightModel::<f32>::new(light);
         for i in 0..N {
             let at = |v: &Lanes3| [v[0][i], v[1][i], v[2][i]];
-            let term = model.term(at(&pos), at(&nrm), at(&albedo));
+            let term = model.term(at(pos), at(nrm), at(albedo));
             for c in 0..3 {
                 acc[c][i] += term[c];
             }
