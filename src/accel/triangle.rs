@@ -82,9 +82,11 @@ pub struct TriHit {
 /// the caller can break ties between equal distances).
 #[inline(always)]
 pub fn intersect(r: &ShearedRay, v0: Vec3, v1: Vec3, v2: Vec3, t_max: f32) -> Option<TriHit> {
-    let a = v0 - r.origin;
-    let b = v1 - r.origin;
-    let c = v2 - r.origin;
+    // Arrays, not `Vec3`: indexing an array by a runtime axis is one bounds check, glam's
+    // `Index` a three-way match (it was a tenth of the packet walk's instructions).
+    let a = (v0 - r.origin).to_array();
+    let b = (v1 - r.origin).to_array();
+    let c = (v2 - r.origin).to_array();
     let (kx, ky, kz) = (r.kx, r.ky, r.kz);
     let ax = a[kx] - r.sx * a[kz];
     let ay = a[ky] - r.sy * a[kz];

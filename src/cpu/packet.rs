@@ -285,7 +285,8 @@ fn every_triangle(geom: &PackedScene, l: &mut Lanes) {
 fn sheared_vertices(l: &Lanes, tri: &crate::layout::GpuTriangle) -> [[f32; 3]; 3] {
     let o = l.origin;
     [tri.v0, tri.v1, tri.v2].map(|v| {
-        let p = Vec3::from(v) - o;
+        // An array: see accel::triangle::intersect.
+        let p = (Vec3::from(v) - o).to_array();
         [p[l.kx], p[l.ky], p[l.kz]]
     })
 }
@@ -421,11 +422,15 @@ fn triangle_lanes_impl<const MASKED: bool>(
     let mut redo = [false; N];
     let mut improves = [false; N];
     let mut cand = [[0.0f32; N]; 4];
+    // Whether any lane is redone or improves: most calls have neither, and skip the lane loops
+    // below (integer or-reductions, as in any_lane_inside).
+    let (mut any_redo, mut any_improves) = (0u32, 0u32);
     for i in 0..N {
         let sz = l.sz[i];
         let (u, v, w) = edge_functions(l, &verts, i);
         let zero = u == 0.0 || v == 0.0 || w == 0.0;
         redo[i] = zero && mask[i];
+        any_redo |= redo[i] as u32;
         let outside = (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0);
         let det = u + v + w;
         let az = sz * akz;
@@ -440,6 +445,7 @@ fn triangle_lanes_impl<const MASKED: bool>(
         let (bu, bv, bw) = (u * inv_det, v * inv_det, w * inv_det);
         if MASKED {
             improves[i] = better;
+            any_improves |= better as u32;
             cand[0][i] = t;
             cand[1][i] = bu;
             cand[2][i] = bv;
@@ -453,7 +459,7 @@ fn triangle_lanes_impl<const MASKED: bool>(
             l.bary[2][i] = if better { bw } else { l.bary[2][i] };
         }
     }
-    if MASKED {
+    if MASKED && any_improves != 0 {
         for i in (0..N).filter(|&i| improves[i]) {
             let bary = [cand[1][i], cand[2][i], cand[3][i]];
             if geom.surface_passes(tri, bary, glam::Vec3::from(l.dir[i])) {
@@ -466,8 +472,10 @@ fn triangle_lanes_impl<const MASKED: bool>(
             }
         }
     }
-    for i in (0..N).filter(|&i| redo[i]) {
-        scalar_lane(geom, l, slot, i);
+    if any_redo != 0 {
+        for i in (0..N).filter(|&i| redo[i]) {
+            scalar_lane(geom, l, slot, i);
+        }
     }
 }
 
