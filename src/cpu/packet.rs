@@ -318,19 +318,20 @@ fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
     any != 0
 }
 
-/// Each lane's entry distance into one box in `near` (+∞ where it misses); whether any lane
-/// enters. (No lane mask: only leaves need one, and storing it for every box cost more than
-/// deriving it from `near` at the leaves.) With `ONE_OCTANT` every lane's inverse direction has the
-/// signs of lane 0's, so each axis's entry and exit planes are known for the whole packet and
-/// each lane skips the min and max that sort its two slab distances (the same values: with
-/// 1/d > 0 the plane at `min` is entered first, with 1/d < 0 the plane at `max`).
+/// Each lane's entry distance into one box in `near` (+∞ where it misses), and the nearest
+/// of them (+∞ when no lane enters). No lane mask: only leaves need one, and storing it for
+/// every box cost more than deriving it from `near` at the leaves. With `ONE_OCTANT` every
+/// lane's inverse direction has the signs of lane 0's, so each axis's entry and exit planes
+/// are known for the whole packet and each lane skips the min and max that sort its two slab
+/// distances (the same values: with 1/d > 0 the plane at `min` is entered first, with 1/d < 0
+/// the plane at `max`).
 #[inline(always)]
 fn slab_lanes<const ONE_OCTANT: bool>(
     l: &Lanes,
     min: [f32; 3],
     max: [f32; 3],
     near: &mut [f32; N],
-) -> bool {
+) -> f32 {
     let o = l.origin;
     let d0 = [min[0] - o.x, min[1] - o.y, min[2] - o.z];
     let d1 = [max[0] - o.x, max[1] - o.y, max[2] - o.z];
@@ -339,7 +340,7 @@ fn slab_lanes<const ONE_OCTANT: bool>(
         // eye): each axis's two slab distances have opposite signs or are zero, so every lane
         // enters at 0 and leaves at or after 0, as the loop below would find.
         *near = [0.0; N];
-        return true;
+        return 0.0;
     }
     // The entry and exit planes' offsets per axis for a one-octant packet.
     let (enter, exit) = if ONE_OCTANT {
@@ -351,8 +352,10 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     } else {
         (d0, d1)
     };
-    // An integer or-reduction, as in any_lane_inside.
-    let mut any = 0u32;
+    // The nearest entry as an integer min of the distances' bits, which LLVM vectorises (it
+    // keeps a float min's order): entry distances are +0, positive or +∞, whose bits order as
+    // their values do. (A pass that halved the lanes' float array was a tenth of the walk.)
+    let mut nearest = f32::INFINITY.to_bits();
     for i in 0..N {
         let mut t_in = 0.0f32;
         let mut t_out = f32::INFINITY;
@@ -371,25 +374,9 @@ fn slab_lanes<const ONE_OCTANT: bool>(
         }
         let hit = t_in <= t_out * SLAB_FAR_SCALE && t_in <= l.best_t[i];
         near[i] = if hit { t_in } else { f32::INFINITY };
-        any |= hit as u32;
+        nearest = nearest.min(near[i].to_bits());
     }
-    any != 0
-}
-
-/// The lanes folded pairwise by `pick` (a min or a max): halves of the packet at a time, so
-/// each step is one vector operation, where a left-to-right fold is N dependent compares (it
-/// was a third of the walk's time). Exact: the values reduced here (entry distances, closest
-/// hits) are never NaN, and a min or max of those picks the same value in any order.
-#[inline(always)]
-fn reduce_lanes(mut v: [f32; N], pick: impl Fn(f32, f32) -> f32) -> f32 {
-    let mut n = N;
-    while n > 1 {
-        n /= 2;
-        for i in 0..n {
-            v[i] = pick(v[i], v[i + n]);
-        }
-    }
-    v[0]
+    f32::from_bits(nearest)
 }
 
 /// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
@@ -549,7 +536,8 @@ fn traverse<const ONE_OCTANT: bool>(geom: &PackedScene, l: &mut Lanes) {
             if child == INVALID_INDEX {
                 continue;
             }
-            if !slab_lanes::<ONE_OCTANT>(l, min, max, &mut lane_near) {
+            let nearest = slab_lanes::<ONE_OCTANT>(l, min, max, &mut lane_near);
+            if nearest == f32::INFINITY {
                 continue;
             }
             if cnt > 0 {
@@ -573,11 +561,12 @@ fn traverse<const ONE_OCTANT: bool>(geom: &PackedScene, l: &mut Lanes) {
                         }
                     }
                 }
-                farthest = reduce_lanes(l.best_t, |a, b| if b > a { b } else { a });
+                // An integer max of positive distances' bits, as slab_lanes' min.
+                farthest = f32::from_bits(l.best_t.iter().fold(0, |m, t| t.to_bits().max(m)));
             } else {
-                // Only an inner node's nearest entry is needed: it orders and culls the stack.
+                // An inner node's nearest entry orders and culls the stack.
                 next[count] = child;
-                next_t[count] = reduce_lanes(lane_near, |a, b| if b < a { b } else { a });
+                next_t[count] = nearest;
                 count += 1;
             }
         }
