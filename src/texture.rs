@@ -422,7 +422,10 @@ fn to_index(x: f32) -> i32 {
     } else {
         x.clamp(-16_777_216.0, 16_777_216.0)
     };
-    x as i32
+    // SAFETY: `x` is finite and within ±2²⁴ here, so it converts to an i32 exactly as `as`
+    // would. (`as` saturates, and LLVM turns that into one scalar conversion per lane: a
+    // tenth of a textured packet's shading.)
+    unsafe { x.to_int_unchecked() }
 }
 
 /// The first texel a sample at texel coordinate `x` reads along one axis (before wrapping) and

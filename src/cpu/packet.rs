@@ -358,6 +358,8 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     let mut nearest = f32::INFINITY.to_bits();
     for i in 0..N {
         let mut t_in = 0.0f32;
+        // Set by the x axis: starting the min there saves one against +∞ (no distance is NaN,
+        // so the value is the same).
         let mut t_out = f32::INFINITY;
         for a in 0..3 {
             let t0 = enter[a] * l.inv[a][i];
@@ -370,7 +372,7 @@ fn slab_lanes<const ONE_OCTANT: bool>(
                 (t1, t0)
             };
             t_in = if lo > t_in { lo } else { t_in };
-            t_out = if hi < t_out { hi } else { t_out };
+            t_out = if a == 0 || hi < t_out { hi } else { t_out };
         }
         let hit = t_in <= t_out * SLAB_FAR_SCALE && t_in <= l.best_t[i];
         near[i] = if hit { t_in } else { f32::INFINITY };
