@@ -356,7 +356,7 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     // keeps a float min's order): entry distances are +0, positive or +∞, whose bits order as
     // their values do. (A pass that halved the lanes' float array was a tenth of the walk.)
     let mut nearest = f32::INFINITY.to_bits();
-    for i in 0..N {
+    for (i, near) in near.iter_mut().enumerate() {
         let mut t_in = 0.0f32;
         // Set by the x axis: starting the min there saves one against +∞ (no distance is NaN,
         // so the value is the same).
@@ -364,9 +364,7 @@ fn slab_lanes<const ONE_OCTANT: bool>(
         for a in 0..3 {
             let t0 = enter[a] * l.inv[a][i];
             let t1 = exit[a] * l.inv[a][i];
-            let (lo, hi) = if ONE_OCTANT {
-                (t0, t1)
-            } else if t0 < t1 {
+            let (lo, hi) = if ONE_OCTANT || t0 < t1 {
                 (t0, t1)
             } else {
                 (t1, t0)
@@ -375,8 +373,8 @@ fn slab_lanes<const ONE_OCTANT: bool>(
             t_out = if a == 0 || hi < t_out { hi } else { t_out };
         }
         let hit = t_in <= t_out * SLAB_FAR_SCALE && t_in <= l.best_t[i];
-        near[i] = if hit { t_in } else { f32::INFINITY };
-        nearest = nearest.min(near[i].to_bits());
+        *near = if hit { t_in } else { f32::INFINITY };
+        nearest = nearest.min(near.to_bits());
     }
     f32::from_bits(nearest)
 }
