@@ -203,7 +203,7 @@ impl CameraFrame {
     /// The eye rays of the pixels [x0, x1) × [y0, y1), row by row, at offset (ox, oy) in each
     /// pixel, appended to `out`: [`CameraFrame::ray_at`] bit for bit, its arithmetic run over
     /// `N`-lane arrays so it vectorises (one ray at a time, the square root and the three
-    /// divisions were a tenth of a packet's time). At most `N` pixels.
+    /// divisions were 6 % of a frame under `perf`). At most `N` pixels.
     pub fn rays_into<const N: usize>(
         &self,
         (x0, y0, x1, y1): (u32, u32, u32, u32),

@@ -423,8 +423,8 @@ fn to_index(x: f32) -> i32 {
         x.clamp(-16_777_216.0, 16_777_216.0)
     };
     // SAFETY: `x` is finite and within ±2²⁴ here, so it converts to an i32 exactly as `as`
-    // would. (`as` saturates, and LLVM turns that into one scalar conversion per lane: a
-    // tenth of a textured packet's shading.)
+    // would. (`as` saturates, and LLVM turns that into one scalar conversion per lane: an
+    // eighth of a textured packet's shading under `perf`.)
     unsafe { x.to_int_unchecked() }
 }
 

@@ -83,7 +83,7 @@ pub struct TriHit {
 #[inline(always)]
 pub fn intersect(r: &ShearedRay, v0: Vec3, v1: Vec3, v2: Vec3, t_max: f32) -> Option<TriHit> {
     // Arrays, not `Vec3`: indexing an array by a runtime axis is one bounds check, glam's
-    // `Index` a three-way match (it was a tenth of the packet walk's instructions).
+    // `Index` a three-way match (7 % of the packet walk's instructions under callgrind).
     let a = (v0 - r.origin).to_array();
     let b = (v1 - r.origin).to_array();
     let c = (v2 - r.origin).to_array();

@@ -354,7 +354,7 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     };
     // The nearest entry as an integer min of the distances' bits, which LLVM vectorises (it
     // keeps a float min's order): entry distances are +0, positive or +∞, whose bits order as
-    // their values do. (A pass that halved the lanes' float array was a tenth of the walk.)
+    // their values do. (A pass that halved the lanes' float array was an eighth of the walk.)
     let mut nearest = f32::INFINITY.to_bits();
     for (i, near) in near.iter_mut().enumerate() {
         let mut t_in = 0.0f32;
