@@ -92,8 +92,14 @@ pub struct Display {
 impl Display {
     /// The 8-bit sRGB code of one linear channel.
     pub fn encode(&self, c: f32) -> u8 {
+        self.encode_scaled(c, self.exposure.exp2())
+    }
+
+    /// [`Display::encode`] with the exposure's factor 2^exposure computed once by the caller.
+    #[inline]
+    fn encode_scaled(&self, c: f32, scale: f32) -> u8 {
         // × 2⁰ = × 1 exactly: the default leaves radiance as it is.
-        let x = c * self.exposure.exp2();
+        let x = c * scale;
         (linear_to_srgb(self.tonemap.apply(x)) * 255.0 + 0.5) as u8
     }
 }
@@ -129,13 +135,22 @@ impl RadianceImage {
         self.to_srgb8_with(&Display::default())
     }
 
-    /// 8-bit sRGB after the exposure and tone curve of `display`.
+    /// 8-bit sRGB after the exposure and tone curve of `display`, rows in parallel (a
+    /// transfer function per channel was most of a 1280×720 PNG's time on one thread).
     pub fn to_srgb8_with(&self, display: &Display) -> Vec<u8> {
-        self.pixels
-            .iter()
-            .flat_map(|p| p.to_array())
-            .map(|c| display.encode(c))
-            .collect()
+        use rayon::prelude::*;
+        let scale = display.exposure.exp2();
+        let row = self.width.max(1) as usize;
+        let mut out = vec![0u8; 3 * self.pixels.len()];
+        out.par_chunks_mut(3 * row)
+            .zip(self.pixels.par_chunks(row))
+            .for_each(|(bytes, pixels)| {
+                let channels = pixels.iter().flat_map(|p| p.to_array());
+                for (b, c) in bytes.iter_mut().zip(channels) {
+                    *b = display.encode_scaled(c, scale);
+                }
+            });
+        out
     }
 
     /// Writes PNG or EXR by the file's extension, through a temporary file renamed into place,

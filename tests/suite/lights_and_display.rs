@@ -372,3 +372,46 @@ fn orthographic_renders_cover_exactly_their_pixels_on_every_engine() {
         "--ortho 1: the quad fills the view"
     );
 }
+
+#[test]
+fn eight_bit_output_is_each_channels_encode_in_order() {
+    // An odd size (rows split among threads unevenly) and radiances across every branch of the
+    // curves: negative, zero, tiny, above 1, infinite and NaN.
+    let (w, h) = (7u32, 5u32);
+    let values = [
+        -1.0,
+        0.0,
+        1e-6,
+        0.0031,
+        0.2,
+        0.9,
+        1.0,
+        3.5,
+        f32::INFINITY,
+        f32::NAN,
+    ];
+    let mut img = RadianceImage::new(w, h);
+    for (i, p) in img.pixels.iter_mut().enumerate() {
+        *p = Vec3::new(
+            values[i % values.len()],
+            values[(3 * i + 1) % values.len()],
+            values[(7 * i + 2) % values.len()],
+        );
+    }
+    for tonemap in [ToneMap::Clamp, ToneMap::Reinhard, ToneMap::AcesFitted] {
+        for exposure in [0.0, 1.5, -2.25] {
+            let display = Display { exposure, tonemap };
+            let want: Vec<u8> = img
+                .pixels
+                .iter()
+                .flat_map(|p| p.to_array())
+                .map(|c| display.encode(c))
+                .collect();
+            assert_eq!(
+                img.to_srgb8_with(&display),
+                want,
+                "{tonemap:?}, exposure {exposure}"
+            );
+        }
+    }
+}
