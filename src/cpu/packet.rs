@@ -274,8 +274,8 @@ unsafe fn packet_avx2(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut 
 fn every_triangle(geom: &PackedScene, l: &mut Lanes) {
     let all = [true; N];
     for slot in 0..geom.triangles.len() {
-        if any_lane_inside(geom, l, slot) {
-            triangle_lanes(geom, l, slot, &all);
+        if let Some(verts) = any_lane_inside(geom, l, slot) {
+            triangle_lanes(geom, l, slot, &verts, &all);
         }
     }
 }
@@ -305,9 +305,10 @@ fn edge_functions(l: &Lanes, [a, b, c]: &[[f32; 3]; 3], i: usize) -> (f32, f32, 
     (cx * by - cy * bx, ax * cy - ay * cx, bx * ay - by * ax)
 }
 
-/// Whether some lane is inside the triangle or on one of its edges (u, v, w not of mixed signs).
+/// The triangle's sheared vertices if some lane is inside it or on one of its edges (u, v, w not
+/// of mixed signs), for the full test to reuse.
 #[inline(always)]
-fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
+fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> Option<[[f32; 3]; 3]> {
     let v = sheared_vertices(l, &geom.triangles[slot]);
     // An integer or-reduction, which vectorises (a `bool` fold or an early-exit `any` did not).
     let mut any = 0u32;
@@ -315,7 +316,7 @@ fn any_lane_inside(geom: &PackedScene, l: &Lanes, slot: usize) -> bool {
         let (u, v, w) = edge_functions(l, &v, i);
         any |= !((u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0)) as u32;
     }
-    any != 0
+    (any != 0).then_some(v)
 }
 
 /// Each lane's entry distance into one box in `near` (+∞ where it misses), and the nearest
@@ -381,14 +382,20 @@ fn slab_lanes<const ONE_OCTANT: bool>(
 
 /// Tests one triangle against the lanes in `mask`, exactly as the scalar test would.
 #[inline(always)]
-fn triangle_lanes(geom: &PackedScene, l: &mut Lanes, slot: usize, mask: &[bool; N]) {
+fn triangle_lanes(
+    geom: &PackedScene,
+    l: &mut Lanes,
+    slot: usize,
+    verts: &[[f32; 3]; 3],
+    mask: &[bool; N],
+) {
     let tri = &geom.triangles[slot];
     let m = &geom.materials[tri.material as usize];
     if m.alpha_mode == crate::layout::ALPHA_MASK || m.flags & crate::layout::MATERIAL_CULL_BACK != 0
     {
-        triangle_lanes_impl::<true>(geom, l, slot, mask);
+        triangle_lanes_impl::<true>(geom, l, slot, verts, mask);
     } else {
-        triangle_lanes_impl::<false>(geom, l, slot, mask);
+        triangle_lanes_impl::<false>(geom, l, slot, verts, mask);
     }
 }
 
@@ -400,10 +407,10 @@ fn triangle_lanes_impl<const MASKED: bool>(
     geom: &PackedScene,
     l: &mut Lanes,
     slot: usize,
+    verts: &[[f32; 3]; 3],
     mask: &[bool; N],
 ) {
     let tri = &geom.triangles[slot];
-    let verts = sheared_vertices(l, tri);
     let (akz, bkz, ckz) = (verts[0][2], verts[1][2], verts[2][2]);
     let prim = tri.prim;
     let mut redo = [false; N];
@@ -414,7 +421,7 @@ fn triangle_lanes_impl<const MASKED: bool>(
     let (mut any_redo, mut any_improves) = (0u32, 0u32);
     for i in 0..N {
         let sz = l.sz[i];
-        let (u, v, w) = edge_functions(l, &verts, i);
+        let (u, v, w) = edge_functions(l, verts, i);
         let zero = u == 0.0 || v == 0.0 || w == 0.0;
         redo[i] = zero && mask[i];
         any_redo |= redo[i] as u32;
@@ -556,8 +563,8 @@ fn traverse<const ONE_OCTANT: bool>(geom: &PackedScene, l: &mut Lanes) {
                     // The edge functions alone first, as the array loop does: most triangles
                     // of a leaf miss every lane, which then skip the division and the commits.
                     for slot in child..child + cnt {
-                        if any_lane_inside(geom, l, slot as usize) {
-                            triangle_lanes(geom, l, slot as usize, &mask);
+                        if let Some(verts) = any_lane_inside(geom, l, slot as usize) {
+                            triangle_lanes(geom, l, slot as usize, &verts, &mask);
                         }
                     }
                 }
