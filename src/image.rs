@@ -135,8 +135,8 @@ impl RadianceImage {
         self.to_srgb8_with(&Display::default())
     }
 
-    /// 8-bit sRGB after the exposure and tone curve of `display`, rows in parallel (a
-    /// transfer function per channel was most of a 1280×720 PNG's time on one thread).
+    /// 8-bit sRGB after the exposure and tone curve of `display`, rows in parallel (on one
+    /// thread, a transfer function per channel was half of a 1280×720 PNG's write time).
     pub fn to_srgb8_with(&self, display: &Display) -> Vec<u8> {
         use rayon::prelude::*;
         let scale = display.exposure.exp2();
