@@ -170,11 +170,24 @@ impl CameraFrame {
                 dir: self.forward,
             };
         }
-        let d = self.forward + u * self.right + v * self.true_up;
         Ray {
             origin: self.eye,
-            dir: d / d.length(),
+            dir: Vec3::from(self.unit_dir(u, v)),
         }
+    }
+
+    /// normalize(forward + u·right + v·true_up) by components (glam's `Vec3` operations in
+    /// their order), so [`CameraFrame::rays_into`] can run it across lanes.
+    #[inline(always)]
+    fn unit_dir(&self, u: f32, v: f32) -> [f32; 3] {
+        let (f, r, t) = (self.forward, self.right, self.true_up);
+        let (x, y, z) = (
+            f.x + u * r.x + v * t.x,
+            f.y + u * r.y + v * t.y,
+            f.z + u * r.z + v * t.z,
+        );
+        let len = (x * x + y * y + z * z).sqrt();
+        [x / len, y / len, z / len]
     }
 
     /// The view-plane scale: tan(vfov/2) for a perspective camera, the half-height for an
@@ -226,18 +239,9 @@ impl CameraFrame {
                 py[r * w + c] = (y0 + r as u32) as f32 + oy;
             }
         }
-        let (f, r, t) = (self.forward, self.right, self.true_up);
         let (mut dx, mut dy, mut dz) = ([0.0f32; N], [0.0f32; N], [0.0f32; N]);
         for i in 0..N {
-            let (u, v) = (self.u_at(px[i]), self.v_at(py[i]));
-            // glam's `forward + u * right + v * true_up` and `d / d.length()`, by components.
-            let (x, y, z) = (
-                f.x + u * r.x + v * t.x,
-                f.y + u * r.y + v * t.y,
-                f.z + u * r.z + v * t.z,
-            );
-            let len = (x * x + y * y + z * z).sqrt();
-            (dx[i], dy[i], dz[i]) = (x / len, y / len, z / len);
+            [dx[i], dy[i], dz[i]] = self.unit_dir(self.u_at(px[i]), self.v_at(py[i]));
         }
         out.extend((0..w * h).map(|i| Ray {
             origin: self.eye,

@@ -32,6 +32,13 @@ pub struct ShearedRay {
 pub fn shear_axes<T: Copy + PartialOrd + Neg<Output = T> + Default>(
     d: [T; 3],
 ) -> (usize, usize, usize) {
+    axes_of_code(shear_code(d))
+}
+
+/// What decides [`shear_axes`], as one number: kz, plus 4 where `d` points down kz. Selects
+/// only, so the packet path computes it for every lane in one vector loop.
+#[inline(always)]
+pub fn shear_code<T: Copy + PartialOrd + Neg<Output = T> + Default>(d: [T; 3]) -> u32 {
     let zero = T::default();
     // |c| by a compare: a −0 stays −0, which compares equal to +0 as `abs` would make it.
     let a = d.map(|c| if c < zero { -c } else { c });
@@ -46,13 +53,27 @@ pub fn shear_axes<T: Copy + PartialOrd + Neg<Output = T> + Default>(
     } else {
         2
     };
-    let mut kx = (kz + 1) % 3;
-    let mut ky = (kx + 1) % 3;
+    let down = if kz == 0 {
+        d[0]
+    } else if kz == 1 {
+        d[1]
+    } else {
+        d[2]
+    } < zero;
+    kz | u32::from(down) << 2
+}
+
+/// The axes (kx, ky, kz) of a [`shear_code`].
+#[inline(always)]
+fn axes_of_code(code: u32) -> (usize, usize, usize) {
+    let kz = (code & 3) as usize;
+    let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
     // Keep the winding of the sheared triangle independent of the direction's sign.
-    if d[kz] < zero {
-        std::mem::swap(&mut kx, &mut ky);
+    if code & 4 != 0 {
+        (ky, kx, kz)
+    } else {
+        (kx, ky, kz)
     }
-    (kx, ky, kz)
 }
 
 impl ShearedRay {

@@ -12,7 +12,7 @@
 use glam::Vec3;
 
 use crate::accel::bvh::MAX_DEPTH;
-use crate::accel::triangle::{shear_axes, ShearedRay};
+use crate::accel::triangle::{shear_axes, shear_code, ShearedRay};
 use crate::accel::{safe_recip, Hit, SLAB_FAR_SCALE};
 use crate::camera::Ray;
 use crate::layout::INVALID_INDEX;
@@ -107,31 +107,10 @@ fn packet(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>
             axis[i] = c;
         }
     }
-    // Each lane's shear_axes as a code (kz and whether the ray points down kz: the two things
-    // that decide the axes), by selects so the comparison across the lanes vectorises.
+    // Each lane's shear code (what decides its shear axes), all lanes in one vector loop.
     let mut code = [0u32; N];
     for (i, code) in code.iter_mut().enumerate() {
-        let c = [d[0][i], d[1][i], d[2][i]];
-        let a = c.map(|c| if c < 0.0 { -c } else { c });
-        let kz = if a[0] > a[1] {
-            if a[0] > a[2] {
-                0
-            } else {
-                2
-            }
-        } else if a[1] > a[2] {
-            1
-        } else {
-            2
-        };
-        let down = if kz == 0 {
-            c[0]
-        } else if kz == 1 {
-            c[1]
-        } else {
-            c[2]
-        } < 0.0;
-        *code = kz | (down as u32) << 2;
+        *code = shear_code([d[0][i], d[1][i], d[2][i]]);
     }
     let same_axes = code.iter().fold(true, |all, &c| all & (c == code[0]));
     if !(same_origin && same_axes) {
@@ -337,8 +316,8 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     let d0 = [min[0] - o.x, min[1] - o.y, min[2] - o.z];
     let d1 = [max[0] - o.x, max[1] - o.y, max[2] - o.z];
     if (0..3).all(|a| d0[a] < 0.0 && d1[a] > 0.0) {
-        // The box holds the packet's origin (a sixth of Crytek's box tests: those above the
-        // eye): each axis's two slab distances have opposite signs or are zero, so every lane
+        // The box holds the packet's origin (every box above the eye): each axis's two slab
+        // distances have opposite signs or are zero, so every lane
         // enters at 0 and leaves at or after 0, as the loop below would find.
         *near = [0.0; N];
         return 0.0;

@@ -5,10 +5,11 @@
 //! constant but keeps both arms of every `if` on it, so the SPIR-V of the BVH pipeline still
 //! holds the array loop and its four inlined alpha tests. lavapipe (Mesa 22.3) lowers all of it
 //! before its own dead-code elimination: without this pass the textured Crytek Sponza pipeline
-//! compiled in 0.94–1.09 s, with it in 0.28–0.32 s (docs/experiments.md has the command). [`fold_constant_branches`] keeps only the taken arm of an `if` whose
-//! condition is a constant (or a `!`, `&&`, `||` that constants decide: naga expressions have no
-//! side effects, calls being statements), and `naga::compact` then drops the functions no
-//! longer called. The pipeline computes exactly what it did: the removed code could not run.
+//! compiled in 0.94–1.09 s, with it in 0.28–0.32 s (docs/experiments.md has the command).
+//! [`fold_constant_branches`] keeps only the taken arm of an `if` whose condition is a
+//! constant (or a `!`, `&&`, `||` that constants decide: naga expressions have no side
+//! effects, calls being statements), and `naga::compact` then drops the functions no longer
+//! called. The pipeline computes exactly what it did: the removed code could not run.
 
 use naga::{
     Arena, BinaryOperator, Block, Constant, Expression, Function, Handle, Literal, Module,
