@@ -82,7 +82,7 @@ fn dead_hit() -> Closest {
 }
 
 fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> u32 {
-    return bitcast<u32>(slab(q.r.origin, q.inv, bmin, bmax, q.best.t));
+    return bitcast<u32>(slab(q.r.origin, q.inv, bmin, bmax, q.lo_t, q.best.t));
 }
 
 // The nearest entry distance into the box over the packet's rays, or -1 if no ray enters it
