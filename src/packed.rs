@@ -68,6 +68,7 @@ impl PackedScene {
         let (mut packed, textures) =
             rayon::join(|| Self::pack_geometry(scene, how, filter), textures);
         packed.textures = textures;
+        packed.textures.add_alpha_planes(&packed.materials);
         packed
     }
 

@@ -225,6 +225,12 @@ pub struct Textures {
     pub srgb_lut: Vec<f32>,
     /// Seconds spent building the mip chains.
     pub mip_seconds: f64,
+    /// Level 0's alpha bytes of the images alpha tests read ([`Textures::add_alpha_planes`]),
+    /// one after the other, and where each image's starts (by image; [`INVALID_INDEX`] for
+    /// the others). The CPU's alpha test reads these: a plane is a quarter of its image's
+    /// bytes, so more of it stays in cache between the scattered reads of a cut-out surface.
+    pub alpha: Vec<u8>,
+    pub alpha_offset: Vec<u32>,
 }
 
 impl Textures {
@@ -270,6 +276,8 @@ impl Textures {
             texels,
             srgb_lut: srgb_lut(),
             mip_seconds: 0.0,
+            alpha: Vec::new(),
+            alpha_offset: Vec::new(),
         };
         if filter == TextureFilter::Trilinear {
             tex.build_mips();
@@ -340,12 +348,33 @@ impl Textures {
         self.images.is_empty()
     }
 
+    /// Copies level 0's alpha of each image an alpha-masked material of `materials` samples
+    /// into its alpha plane.
+    pub fn add_alpha_planes(&mut self, materials: &[GpuMaterial]) {
+        self.alpha_offset = vec![INVALID_INDEX; self.images.len()];
+        for m in materials {
+            let i = m.texture as usize;
+            if m.alpha_mode != crate::layout::ALPHA_MASK
+                || m.texture == INVALID_INDEX
+                || self.alpha_offset[i] != INVALID_INDEX
+            {
+                continue;
+            }
+            let img = &self.images[i];
+            self.alpha_offset[i] = self.alpha.len() as u32;
+            let level0 = &self.texels[img.offset as usize..][..(img.width * img.height) as usize];
+            self.alpha.extend(level0.iter().map(|t| (t >> 24) as u8));
+        }
+    }
+
     /// Bytes of the three tables.
     pub fn bytes(&self) -> u64 {
         use std::mem::size_of_val;
         (size_of_val(self.texels.as_slice())
             + size_of_val(self.images.as_slice())
-            + size_of_val(self.srgb_lut.as_slice())) as u64
+            + size_of_val(self.srgb_lut.as_slice())
+            + size_of_val(self.alpha.as_slice())
+            + size_of_val(self.alpha_offset.as_slice())) as u64
     }
 }
 
@@ -467,26 +496,8 @@ impl Footprint {
     /// with the sampler's wrap modes and filter (bit 4: bilinear).
     #[inline(always)]
     pub fn new(tex: &Textures, img: &GpuImage, sampler: u32, uv: Vec2) -> Footprint {
-        let (w, h) = (img.width as i32, img.height as i32);
-        let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
-        let bilinear = sampler & 16 != 0;
-        let (x0, tx) = first_texel(uv.x * img.width as f32, bilinear);
-        let (y0, ty) = first_texel(uv.y * img.height as f32, bilinear);
-        let at = |x: i32, y: i32| tex.texels[texel_index(img.offset, img.width, x, y) as usize];
-        let (xa, ya) = (wrap(x0, w, ws), wrap(y0, h, wt));
-        let (xb, yb) = if bilinear {
-            (
-                wrap(x0.saturating_add(1), w, ws),
-                wrap(y0.saturating_add(1), h, wt),
-            )
-        } else {
-            (xa, ya)
-        };
-        Footprint {
-            texels: [at(xa, ya), at(xb, ya), at(xa, yb), at(xb, yb)],
-            tx,
-            ty,
-        }
+        let (texels, tx, ty) = corners(img, sampler, uv, |k| tex.texels[k]);
+        Footprint { texels, tx, ty }
     }
 
     /// Linear RGBA: the texels decoded through `lut` (sRGB → linear; alpha is linear in glTF)
@@ -498,7 +509,7 @@ impl Footprint {
                 lut[(t & 0xff) as usize],
                 lut[((t >> 8) & 0xff) as usize],
                 lut[((t >> 16) & 0xff) as usize],
-                ((t >> 24) & 0xff) as f32 / 255.0,
+                alpha_of((t >> 24) as u8),
             )
         });
         bilerp(c, self.tx, self.ty)
@@ -507,9 +518,44 @@ impl Footprint {
     /// The alpha of [`Footprint::blend`] alone (the same operations on that channel).
     #[inline(always)]
     pub fn alpha(&self) -> f32 {
-        let c = self.texels.map(|t| ((t >> 24) & 0xff) as f32 / 255.0);
+        let c = self.texels.map(|t| alpha_of((t >> 24) as u8));
         bilerp(c, self.tx, self.ty)
     }
+}
+
+/// The four texels (top-left, top-right, bottom-left, bottom-right) that a sample of level
+/// `img` at `uv` reads through `fetch` (given each one's index in the level's array, whose
+/// first texel is at `img.offset`), and its bilinear weights: [`Footprint::new`]'s rule, for
+/// the texel array and for an alpha plane alike.
+#[inline(always)]
+fn corners<T>(
+    img: &GpuImage,
+    sampler: u32,
+    uv: Vec2,
+    fetch: impl Fn(usize) -> T,
+) -> ([T; 4], f32, f32) {
+    let (w, h) = (img.width as i32, img.height as i32);
+    let (ws, wt) = (sampler & 3, (sampler >> 2) & 3);
+    let bilinear = sampler & 16 != 0;
+    let (x0, tx) = first_texel(uv.x * img.width as f32, bilinear);
+    let (y0, ty) = first_texel(uv.y * img.height as f32, bilinear);
+    let at = |x: i32, y: i32| fetch(texel_index(img.offset, img.width, x, y) as usize);
+    let (xa, ya) = (wrap(x0, w, ws), wrap(y0, h, wt));
+    let (xb, yb) = if bilinear {
+        (
+            wrap(x0.saturating_add(1), w, ws),
+            wrap(y0.saturating_add(1), h, wt),
+        )
+    } else {
+        (xa, ya)
+    };
+    ([at(xa, ya), at(xb, ya), at(xa, yb), at(xb, yb)], tx, ty)
+}
+
+/// The alpha of an alpha byte, as [`Footprint::blend`] decodes it.
+#[inline(always)]
+fn alpha_of(byte: u8) -> f32 {
+    byte as f32 / 255.0
 }
 
 /// The two levels one lookup blends, the sampler it reads them with and the weight of the
@@ -681,7 +727,17 @@ pub fn base_alpha(tex: &Textures, m: &GpuMaterial, uv: Option<&TriangleUv>, b: [
         Some(uv) if m.texture != INVALID_INDEX => {
             let img = &tex.images[m.texture as usize];
             let st = interpolate_uv(m, uv, b);
-            m.base_color[3] * Footprint::new(tex, img, m.sampler_bits, st).alpha()
+            let alpha = match tex.alpha_offset.get(m.texture as usize) {
+                // The same texels' alpha bytes, from the image's plane.
+                Some(&plane) if plane != INVALID_INDEX => {
+                    let (plane, level0) = (plane as usize, img.offset as usize);
+                    let (a, tx, ty) =
+                        corners(img, m.sampler_bits, st, |k| tex.alpha[plane + (k - level0)]);
+                    bilerp(a.map(alpha_of), tx, ty)
+                }
+                _ => Footprint::new(tex, img, m.sampler_bits, st).alpha(),
+            };
+            m.base_color[3] * alpha
         }
         _ => m.base_color[3],
     }
@@ -912,5 +968,55 @@ mod tests {
         }
         // Clamp for every size, repeat and mode 3 for the seven powers of two up to 64.
         assert_eq!(agreed, (70 + 2 * 7) * 604);
+    }
+
+    /// The alpha test reads the same bits from an image's alpha plane as from its texels, for
+    /// every wrap mode and filter, inside and far outside the unit square; the second image
+    /// (after a first, opaque one) checks the plane's offsets.
+    #[test]
+    fn alpha_planes_give_the_texels_alpha() {
+        use super::{base_alpha, TextureFilter, Textures, TriangleUv};
+        use crate::layout::{GpuMaterial, ALPHA_MASK};
+        use crate::scene::Image;
+        let img = |w: u32, h: u32, seed: u32| Image {
+            name: String::new(),
+            width: w,
+            height: h,
+            texels: (0..w * h)
+                .map(|i| (i.wrapping_mul(2_654_435_761) ^ seed).rotate_left(7))
+                .collect(),
+        };
+        let mut tex = Textures::new(&[img(4, 4, 1), img(7, 5, 2)], TextureFilter::Trilinear);
+        let uv = TriangleUv([[-2.3, 0.1], [0.6, 3.7], [5.1, -1.9]]);
+        let mut m: GpuMaterial = bytemuck::Zeroable::zeroed();
+        m.alpha_mode = ALPHA_MASK;
+        m.texture = 1;
+        m.base_color = [1.0, 1.0, 1.0, 0.75];
+        m.uv_row0 = [1.0, 0.0, 0.0, 0.0];
+        m.uv_row1 = [0.0, 1.0, 0.0, 0.0];
+        let mut samples = Vec::new();
+        for sampler in (0..3).flat_map(|s| (0..3).map(move |t| s | t << 2)) {
+            for bits in [sampler, sampler | 16] {
+                m.sampler_bits = bits;
+                for k in 0..200 {
+                    let b1 = (k % 20) as f32 / 20.0;
+                    let b2 = (k / 20) as f32 / 10.0 * (1.0 - b1);
+                    samples.push((m, [1.0 - b1 - b2, b1, b2]));
+                }
+            }
+        }
+        let from_texels: Vec<u32> = samples
+            .iter()
+            .map(|(m, b)| base_alpha(&tex, m, Some(&uv), *b).to_bits())
+            .collect();
+        tex.add_alpha_planes(&[m]);
+        assert_eq!(tex.alpha.len(), 35);
+        assert_eq!(tex.alpha_offset[..2], [crate::layout::INVALID_INDEX, 0]);
+        let from_plane: Vec<u32> = samples
+            .iter()
+            .map(|(m, b)| base_alpha(&tex, m, Some(&uv), *b).to_bits())
+            .collect();
+        assert_eq!(from_texels, from_plane);
+        assert!(from_plane.iter().any(|&a| a != from_plane[0]));
     }
 }
