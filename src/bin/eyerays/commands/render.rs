@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use glam::Vec3;
 
@@ -30,7 +30,8 @@ pub struct RenderArgs {
     /// Image size WxH; the course sizes are 256x128, 320x200, 640x400, 1280x720.
     #[arg(long, default_value = "640x400", value_parser = parse_size)]
     size: (u32, u32),
-    /// Worker threads (1 = single-threaded; default: all cores).
+    /// Worker threads for the whole render: decoding, BVH build, tracing and encoding
+    /// (1 = single-threaded; default: all cores).
     #[arg(long)]
     threads: Option<usize>,
     /// Closest-hit acceleration.
@@ -208,6 +209,13 @@ struct EngineFigures {
 
 pub fn run(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
+    // A farm job given N cores keeps to them: every parallel stage runs on rayon's global pool.
+    if let Some(n) = args.threads.filter(|&n| n > 0) {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting up the worker threads")?;
+    }
     let (mut scene, camera) = args.scene.load_lit()?;
     let camera = match (args.farm.turntable, args.farm.frame) {
         (Some(n), Some(k)) => turntable(camera, k, n)?,
