@@ -191,17 +191,22 @@ fn shade_lanes(
             }
         }
     }
-    // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane).
-    for i in 0..N {
-        let at = |x: &Lanes3| [x[0][i], x[1][i], x[2][i]];
-        let l = texture::cone_lod(
-            cone,
-            t[i],
-            [at(&v[0]), at(&v[1]), at(&v[2])],
-            bias[i],
-            at(dir),
-        );
-        lod[i] = if has_uv[i] { l } else { texture::NO_LOD };
+    // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane); none
+    // when no lane's triangle has texture coordinates (an untextured scene).
+    if !has_uv.iter().any(|&u| u) {
+        *lod = [texture::NO_LOD; N];
+    } else {
+        for i in 0..N {
+            let at = |x: &Lanes3| [x[0][i], x[1][i], x[2][i]];
+            let l = texture::cone_lod(
+                cone,
+                t[i],
+                [at(&v[0]), at(&v[1]), at(&v[2])],
+                bias[i],
+                at(dir),
+            );
+            lod[i] = if has_uv[i] { l } else { texture::NO_LOD };
+        }
     }
     if geom.emits() {
         for (i, hit) in hits.iter().enumerate() {
