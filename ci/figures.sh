@@ -63,6 +63,6 @@ print(f\"| $s | $e | {f('load_seconds')} ({f('decode_seconds')}) | {f('mip_secon
 } > docs/bench/bench.md
 { echo "$stamp"; echo; "$B" stress; } > docs/bench/stress.md
 if [ "${1:-}" != --no-embree ]; then
-  { echo "$stamp"; echo; echo '```'; bash ci/bench-embree.sh 5; echo '```'; } > docs/bench/embree.md
+  { echo "$stamp"; echo; echo '```'; bash ci/bench-embree.sh 9; echo '```'; } > docs/bench/embree.md
 fi
 echo "ci/figures.sh: $stamp"
