@@ -367,7 +367,7 @@ impl Textures {
         }
     }
 
-    /// Bytes of the three tables.
+    /// Bytes of the tables: texels, images, the sRGB table and the alpha planes.
     pub fn bytes(&self) -> u64 {
         use std::mem::size_of_val;
         (size_of_val(self.texels.as_slice())
