@@ -945,3 +945,42 @@ fn backface_culling_hides_single_sided_backs_on_every_engine() {
         );
     }
 }
+
+#[test]
+fn a_cut_out_quad_coplanar_with_an_opaque_one_shows_the_opaque_one_on_both_engines() {
+    // The same two triangles twice at z = 0: first fully cut out, then opaque. Every ray hits
+    // both at the same distance, the cut-out first in (t, triangle) order, so the GPU's retrace
+    // starts at exactly the opaque triangle's distance; with one triangle a leaf the opaque
+    // ones' flat boxes end there too, and must not be skipped.
+    let mut scene = cut_out_scene();
+    scene.images[0].texels = vec![px(255, 0, 0, 0); 2];
+    scene.triangles = quad(0.0, 0, true)
+        .into_iter()
+        .chain(quad(0.0, 1, false))
+        .collect();
+    let cam = Camera::new(Vec3::new(0.1, 0.05, 3.0), Vec3::ZERO, Vec3::Y, 20.0);
+    let (w, h) = (9u32, 7u32);
+    let build = eyerays::accel::bvh::BvhBuild {
+        preset: BvhPreset::Fast,
+        max_leaf: 1,
+    };
+    let geom = PackedScene::new(&scene, build);
+    let mut g = common::gpu();
+    g.set_scene(&geom).unwrap();
+    let mut cpu = RayTracer::new();
+    cpu.set_geometry(geom.clone());
+    for accel in [Accel::Bvh, Accel::Array] {
+        let s = RenderSettings::new(w, h, 1, accel);
+        let ids = eyerays::cpu::hit_ids(&geom, &cam.frame(w, h), accel, 1);
+        assert!(
+            ids.iter().all(|&p| p == 2 || p == 3),
+            "{accel:?}: the CPU sees the opaque quad everywhere: {ids:?}"
+        );
+        let gr = g.render(&s, &cam).unwrap();
+        assert_eq!(gr.hit_ids, ids, "{accel:?}: hits");
+        assert!(
+            gr.image == cpu.render(&s, &cam, None).unwrap(),
+            "{accel:?}: images"
+        );
+    }
+}
