@@ -107,16 +107,20 @@ fn max1(a: f32, b: f32) -> f32 {
 // so no box that the ray touches is culled.
 const GPU_SLAB_FAR_SCALE: f32 = 1.000001;
 
-// Entry distance into [bmin, bmax] (>= t_min >= 0), or -1 when missed, beyond t_max or left
-// before t_min. A retrace after a cut-out hit at t_min skips every box that ends before it:
-// its triangles' distances are at most the scaled far distance, so none of them can come after
-// the cut-out hit in (t, triangle) order.
+// A retrace after a cut-out hit at t skips the boxes that end before GPU_RETRACE_SCALE * t: the
+// box test bounds the exact distances, and 10^-5 (about 80 ulps) leaves room for the triangle
+// test's rounding of its own t, so a triangle whose computed t comes after the cut-out hit is
+// not in a skipped box.
+const GPU_RETRACE_SCALE: f32 = 0.99999;
+
+// Entry distance into [bmin, bmax] (>= GPU_RETRACE_SCALE * t_min >= 0), or -1 when missed,
+// beyond t_max or left before that.
 fn slab(o: vec3<f32>, inv: vec3<f32>, bmin: vec3<f32>, bmax: vec3<f32>, t_min: f32, t_max: f32) -> f32 {
     let t0 = (bmin - o) * inv;
     let t1 = (bmax - o) * inv;
     let lo = min3v(t0, t1);
     let hi = max3v(t0, t1);
-    let near = max1(max1(max1(lo.x, lo.y), lo.z), t_min);
+    let near = max1(max1(max1(lo.x, lo.y), lo.z), t_min * GPU_RETRACE_SCALE);
     let far = min1(min1(hi.x, hi.y), hi.z) * GPU_SLAB_FAR_SCALE;
     if near <= far && near <= t_max {
         return near;

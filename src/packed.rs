@@ -287,7 +287,8 @@ impl PackedScene {
         self.materials.iter().any(|m| m.emissive != [0.0; 3])
     }
 
-    /// Bytes of each uploaded array, for reports.
+    /// Bytes of each array, for reports (the texels' include the CPU's alpha planes, which the
+    /// GPU engine does not upload).
     pub fn bytes(&self) -> PackedBytes {
         use std::mem::size_of_val;
         PackedBytes {

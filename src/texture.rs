@@ -217,7 +217,7 @@ fn srgb_encode_table() -> Vec<u8> {
 
 /// The images as both engines read them: an image table (levels 0 in material-index order, then
 /// the mip levels), the packed sRGB RGBA8 texels of every level back to back, and the sRGB →
-/// linear table. All empty when untextured.
+/// linear table; and the alpha planes only the CPU reads. All empty when untextured.
 #[derive(Clone, Debug, Default)]
 pub struct Textures {
     pub images: Vec<GpuImage>,
