@@ -153,6 +153,15 @@ impl RadianceImage {
         out
     }
 
+    /// The PNG file [`save_with`](RadianceImage::save_with) writes, as bytes.
+    pub fn png_bytes(&self, display: &Display) -> std::result::Result<Vec<u8>, image::ImageError> {
+        let mut bytes = std::io::Cursor::new(Vec::new());
+        image::RgbImage::from_raw(self.width, self.height, self.to_srgb8_with(display))
+            .expect("buffer matches size")
+            .write_to(&mut bytes, image::ImageFormat::Png)?;
+        Ok(bytes.into_inner())
+    }
+
     /// Writes PNG or EXR by the file's extension, through a temporary file renamed into place,
     /// so a failed write never leaves a partial file and never clobbers an existing one.
     pub fn save(&self, path: &Path) -> Result<()> {
@@ -169,15 +178,11 @@ impl RadianceImage {
                 crate::tiles::write_exr(path, self, frame, (w, h), &Default::default())
             }
             OutputFormat::Png => {
-                let mut bytes = std::io::Cursor::new(Vec::new());
-                image::RgbImage::from_raw(w, h, self.to_srgb8_with(display))
-                    .expect("buffer matches size")
-                    .write_to(&mut bytes, image::ImageFormat::Png)
-                    .map_err(|e| Error::Image {
-                        path: path.to_path_buf(),
-                        message: e.to_string(),
-                    })?;
-                write_atomic(path, bytes.get_ref())
+                let bytes = self.png_bytes(display).map_err(|e| Error::Image {
+                    path: path.to_path_buf(),
+                    message: e.to_string(),
+                })?;
+                write_atomic(path, &bytes)
             }
         }
     }

@@ -316,11 +316,15 @@ fn bench_and_devices_json_follow_the_schema() {
             "threads",
             "device",
             "load_seconds",
+            "decode_seconds",
+            "mip_seconds",
             "build_seconds",
+            "encode_seconds",
             "rays_per_second",
         ] {
             assert!(r.get(k).is_some(), "run lacks {k}: {r}");
         }
+        assert!(r["encode_seconds"].as_f64().unwrap() > 0.0, "{r}");
         assert_eq!(r["check"]["ok"], true, "{r}");
         let t = &r["render_seconds"];
         assert!(

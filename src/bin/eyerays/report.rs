@@ -121,10 +121,16 @@ pub struct BenchRun {
     #[serde(flatten)]
     pub run: RunIdentity,
     pub load_seconds: f64,
+    /// Of the load, decoding the images.
+    pub decode_seconds: f64,
+    /// Building the mip chains (median of the builds).
+    pub mip_seconds: f64,
     pub build_seconds: f64,
     pub upload_seconds: Option<f64>,
     pub compile_seconds: Option<f64>,
     pub render_seconds: Spread,
+    /// Encoding the checked image as a PNG in memory (once).
+    pub encode_seconds: f64,
     /// Device time from timestamps; null without them.
     pub gpu_seconds: Option<Spread>,
     /// Null when the check failed (the run is then not a result).

@@ -87,6 +87,24 @@ pub fn run(args: BenchArgs) -> Result<()> {
     }
 }
 
+/// The stages before a render: the load (of it, the image decode), the mip chains and the BVH
+/// build (medians of the builds).
+#[derive(Clone, Copy)]
+struct Stages {
+    load: f64,
+    decode: f64,
+    mips: f64,
+    build: f64,
+}
+
+/// Seconds to encode `image` as the PNG `render` would write (in memory, default display).
+fn encode_seconds(image: &eyerays::image::RadianceImage) -> Result<f64> {
+    let t = Instant::now();
+    let png = image.png_bytes(&eyerays::image::Display::default())?;
+    std::hint::black_box(png);
+    Ok(t.elapsed().as_secs_f64())
+}
+
 fn run_one(args: OneSceneArgs) -> Result<()> {
     if args.repeats == 0 {
         bail!("--repeats must be at least 1");
@@ -98,6 +116,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
 
     // Build timing: median of the repeats (the build is part of time to first image).
     let mut builds = Vec::new();
+    let mut mips = Vec::new();
     let mut geom = None;
     for _ in 0..args.repeats.max(1) {
         let g = PackedScene::new_filtered(
@@ -109,10 +128,16 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             args.scene.load.filter.into(),
         );
         builds.push(g.build_seconds);
+        mips.push(g.textures.mip_seconds);
         geom = Some(g);
     }
     let geom = geom.expect("at least one build");
-    let build_seconds = Spread::of(&builds).expect("repeats ≥ 1").median;
+    let stages = Stages {
+        load: load_seconds,
+        decode: scene.decode_seconds,
+        mips: Spread::of(&mips).expect("repeats ≥ 1").median,
+        build: Spread::of(&builds).expect("repeats ≥ 1").median,
+    };
     let triangles = scene.triangles.len();
     let nodes = geom.nodes.len();
     let mut rt = RayTracer::with_preset(args.bvh_preset);
@@ -131,8 +156,8 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         args.threads.clone()
     };
     if !args.json {
-        println!("scene: {} ({} triangles, BVH {} preset: {} nodes, build {:.3} s median of {}), load {:.3} s, {}x{}",
-            scene.source.display(), triangles, args.bvh_preset.name(), nodes, build_seconds, args.repeats, load_seconds, w, h);
+        println!("scene: {} ({} triangles, BVH {} preset: {} nodes, build {:.3} s median of {}), load {:.3} s (decode {:.3} s), mip chains {:.3} s, {}x{}",
+            scene.source.display(), triangles, args.bvh_preset.name(), nodes, stages.build, args.repeats, stages.load, stages.decode, stages.mips, w, h);
         println!();
         println!("| engine | accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
         println!("|---|---|---|---|---|---|---|---|---|");
@@ -180,7 +205,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             }
         }
         if let (Some(g), Some(run)) = (gpu.as_ref(), gpu_run.as_mut()) {
-            g.report(&args, run, &scene, (load_seconds, build_seconds))?;
+            g.report(&args, run, &scene, stages)?;
         }
         if !want_cpu {
             continue;
@@ -210,6 +235,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             }
             let nonfinite = image.non_finite_count();
             let ok = mismatches == 0 && nonfinite == 0;
+            let encode_seconds = encode_seconds(&image)?;
             let spread = Spread::of(times).expect("repeats ≥ 1, finite times");
             let (med, tmin, tmax) = (spread.median, spread.min, spread.max);
             let rays = settings.pixel_count() as f64 * settings.spp as f64;
@@ -221,11 +247,14 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             if args.json {
                 print_json(&BenchRecord::Run(BenchRun {
                     run: run_identity(&args, &scene, &settings, "cpu", (Some(t), None)),
-                    load_seconds,
-                    build_seconds,
+                    load_seconds: stages.load,
+                    decode_seconds: stages.decode,
+                    mip_seconds: stages.mips,
+                    build_seconds: stages.build,
                     upload_seconds: None,
                     compile_seconds: None,
                     render_seconds: spread,
+                    encode_seconds,
                     gpu_seconds: None,
                     rays_per_second: ok.then_some(rays / med),
                     check: BenchCheck {
@@ -239,7 +268,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
                 }))?;
             } else if ok {
                 println!(
-                    "| cpu | {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} px identical |",
+                    "| cpu | {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {} | {} px identical; PNG encode {:.3} s |",
                     accel.name(),
                     t,
                     med,
@@ -251,7 +280,8 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
                     } else {
                         format!("{:.3e}", tests)
                     },
-                    checked
+                    checked,
+                    encode_seconds
                 );
             } else {
                 println!("| cpu | {} | {} | FAILED: {mismatches} of {checked} checked pixels differ, {nonfinite} non-finite | | | | | | |",
@@ -445,7 +475,7 @@ impl GpuBench {
         args: &OneSceneArgs,
         run: &mut GpuRun,
         scene: &eyerays::scene::Scene,
-        (load_seconds, build_seconds): (f64, f64),
+        stages: Stages,
     ) -> Result<()> {
         let triangles = scene.triangles.len();
         let (device, accel, compile) = (&self.device, run.settings.accel, run.compile);
@@ -458,6 +488,7 @@ impl GpuBench {
         let (med, tmin, tmax) = (spread.median, spread.min, spread.max);
         let gpu_seconds = Spread::of(&run.gpu_times);
         let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
+        let encode_seconds = encode_seconds(&r.image)?;
         if args.json {
             print_json(&BenchRecord::Run(BenchRun {
                 run: run_identity(
@@ -467,11 +498,14 @@ impl GpuBench {
                     "vulkan",
                     (None, Some(device.clone())),
                 ),
-                load_seconds,
-                build_seconds,
+                load_seconds: stages.load,
+                decode_seconds: stages.decode,
+                mip_seconds: stages.mips,
+                build_seconds: stages.build,
                 upload_seconds: Some(self.upload.upload_seconds),
                 compile_seconds: Some(compile),
                 render_seconds: spread,
+                encode_seconds,
                 gpu_seconds,
                 rays_per_second: ok.then_some(rays / med),
                 check: BenchCheck {
@@ -489,9 +523,9 @@ impl GpuBench {
             } else {
                 "–".into()
             };
-            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {}; compile {:.2} s |",
+            println!("| vulkan | {} | {device} | {:.4} | {:.4} | {:.4} | {:.2} | {tests} | same triangle {:.4} %, rel. RMSE {:.1e}; GPU time {}; compile {:.2} s; PNG encode {:.3} s |",
                 accel.name(), med, tmin, tmax, rays / med / 1e6, same * 100.0, rel_rmse,
-                gpu_seconds.map_or("no timestamps".into(), |g| format!("{:.4} s", g.median)), compile);
+                gpu_seconds.map_or("no timestamps".into(), |g| format!("{:.4} s", g.median)), compile, encode_seconds);
         } else {
             println!("| vulkan | {} | {device} | FAILED: same triangle {:.4} %, rel. RMSE {:.1e}, {nonfinite} non-finite | | | | | |",
                 accel.name(), same * 100.0, rel_rmse);
