@@ -30,8 +30,8 @@ pub struct RenderArgs {
     /// Image size WxH; the course sizes are 256x128, 320x200, 640x400, 1280x720.
     #[arg(long, default_value = "640x400", value_parser = parse_size)]
     size: (u32, u32),
-    /// Worker threads for the whole render: decoding, BVH build, tracing and encoding
-    /// (1 = single-threaded; default: all cores).
+    /// CPU worker threads for every stage of the render: decoding, BVH build, tracing and
+    /// encoding (1 = single-threaded; default: all cores; lavapipe sizes its own).
     #[arg(long)]
     threads: Option<usize>,
     /// Closest-hit acceleration.
