@@ -65,7 +65,7 @@ pub fn shear_code<T: Copy + PartialOrd + Neg<Output = T> + Default>(d: [T; 3]) -
 
 /// The axes (kx, ky, kz) of a [`shear_code`].
 #[inline(always)]
-fn axes_of_code(code: u32) -> (usize, usize, usize) {
+pub fn axes_of_code(code: u32) -> (usize, usize, usize) {
     let kz = (code & 3) as usize;
     let (kx, ky) = ((kz + 1) % 3, (kz + 2) % 3);
     // Keep the winding of the sheared triangle independent of the direction's sign.

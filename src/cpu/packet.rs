@@ -12,7 +12,7 @@
 use glam::Vec3;
 
 use crate::accel::bvh::MAX_DEPTH;
-use crate::accel::triangle::{shear_axes, shear_code, ShearedRay};
+use crate::accel::triangle::{axes_of_code, shear_axes, shear_code, ShearedRay};
 use crate::accel::{safe_recip, Hit, SLAB_FAR_SCALE};
 use crate::camera::Ray;
 use crate::layout::INVALID_INDEX;
@@ -117,7 +117,8 @@ fn packet(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>
         trace_groups(geom, rays, out, accel);
         return;
     }
-    let (kx, ky, kz) = shear_axes(rays[0].dir.to_array());
+    // Lane 0 is ray 0: its code gives the shared axes.
+    let (kx, ky, kz) = axes_of_code(code[0]);
     let mut l = Lanes {
         origin,
         kx,

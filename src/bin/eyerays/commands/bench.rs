@@ -98,7 +98,7 @@ struct Stages {
 }
 
 /// Seconds to encode `image` as the PNG `render` would write (in memory, default display).
-fn encode_seconds(image: &eyerays::image::RadianceImage) -> Result<f64> {
+fn time_png_encode(image: &eyerays::image::RadianceImage) -> Result<f64> {
     let t = Instant::now();
     let png = image.png_bytes(&eyerays::image::Display::default())?;
     std::hint::black_box(png);
@@ -235,7 +235,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             }
             let nonfinite = image.non_finite_count();
             let ok = mismatches == 0 && nonfinite == 0;
-            let encode_seconds = encode_seconds(&image)?;
+            let encode_seconds = time_png_encode(&image)?;
             let spread = Spread::of(times).expect("repeats ≥ 1, finite times");
             let (med, tmin, tmax) = (spread.median, spread.min, spread.max);
             let rays = settings.pixel_count() as f64 * settings.spp as f64;
@@ -488,7 +488,7 @@ impl GpuBench {
         let (med, tmin, tmax) = (spread.median, spread.min, spread.max);
         let gpu_seconds = Spread::of(&run.gpu_times);
         let rays = run.settings.pixel_count() as f64 * run.settings.spp as f64;
-        let encode_seconds = encode_seconds(&r.image)?;
+        let encode_seconds = time_png_encode(&r.image)?;
         if args.json {
             print_json(&BenchRecord::Run(BenchRun {
                 run: run_identity(
