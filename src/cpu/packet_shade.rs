@@ -243,13 +243,19 @@ fn shade_lanes(
             }
         }
     }
+    // Every lane's sum first, then the misses and degenerate lanes over it: a `match` that
+    // built each lane's Vec3 on the stack and copied it out read 8 bytes back from two 4-byte
+    // stores, a store-forwarding stall on every lane (a tenth of textured shading).
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = Vec3::new(acc[0][i], acc[1][i], acc[2][i]);
+    }
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
-        out[i] = match hit {
-            None => geom.background,
+        match hit {
+            None => out[i] = geom.background,
             Some(h) if degenerate[i] => {
-                shading::shade(geom, &shading::surface_point(geom, h, ray, cone))
+                out[i] = shading::shade(geom, &shading::surface_point(geom, h, ray, cone))
             }
-            Some(_) => Vec3::new(acc[0][i], acc[1][i], acc[2][i]),
-        };
+            Some(_) => {}
+        }
     }
 }
