@@ -34,34 +34,27 @@ pub struct BvhNode {
 }
 const _: () = assert!(std::mem::size_of::<BvhNode>() == 64);
 
-/// One child slot of a [`BvhNode`]: its box, and the node or leaf it holds.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One child slot of a [`BvhNode`] (32 bytes): its box, and the node or leaf it holds, in the
+/// node's own order (half of a node, rows 0–1 or 2–3).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct ChildSlot {
     pub min: [f32; 3],
-    pub max: [f32; 3],
     /// Node index (`count == 0`), first leaf triangle (`count > 0`), or [`INVALID_INDEX`].
     pub child: u32,
+    pub max: [f32; 3],
     pub count: u32,
 }
+const _: () = assert!(std::mem::size_of::<ChildSlot>() * 2 == std::mem::size_of::<BvhNode>());
 
 impl BvhNode {
-    /// The two child slots, left first: the one reading of a node every walk shares.
+    /// The two child slots, left first: the one reading of a node every walk shares. A view of
+    /// the node itself, not a copy: a walk reads each field straight from the node (copying
+    /// the slots into an array on the stack stalled on store forwarding, a tenth of the packet
+    /// walk's samples).
     #[inline(always)]
-    pub fn children(&self) -> [ChildSlot; 2] {
-        [
-            ChildSlot {
-                min: self.left_min,
-                max: self.left_max,
-                child: self.left_child,
-                count: self.left_count,
-            },
-            ChildSlot {
-                min: self.right_min,
-                max: self.right_max,
-                child: self.right_child,
-                count: self.right_count,
-            },
-        ]
+    pub fn children(&self) -> &[ChildSlot; 2] {
+        bytemuck::cast_ref(self)
     }
 }
 
