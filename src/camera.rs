@@ -217,6 +217,7 @@ impl CameraFrame {
     /// pixel, appended to `out`: [`CameraFrame::ray_at`] bit for bit, its arithmetic run over
     /// `N`-lane arrays so it vectorises (one ray at a time, the square root and the three
     /// divisions were 6 % of a frame under `perf`). At most `N` pixels.
+    #[inline(always)]
     pub fn rays_into<const N: usize>(
         &self,
         (x0, y0, x1, y1): (u32, u32, u32, u32),

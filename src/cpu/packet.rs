@@ -14,10 +14,13 @@ use glam::Vec3;
 use crate::accel::bvh::MAX_DEPTH;
 use crate::accel::triangle::{axes_of_code, shear_axes, shear_code, ShearedRay};
 use crate::accel::{safe_recip, Hit, SLAB_FAR_SCALE};
-use crate::camera::Ray;
+use crate::camera::{CameraFrame, Ray};
 use crate::layout::INVALID_INDEX;
 use crate::packed::PackedScene;
 use crate::settings::Accel;
+
+use super::simd::simd_variants;
+pub use super::simd::{set_simd_cap, Simd};
 
 /// Packet width and height in pixels.
 pub const PW: u32 = 8;
@@ -76,18 +79,27 @@ pub fn closest_hits_with(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit
     if rays.is_empty() {
         return;
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        let simd = simd_level();
-        if simd >= 2 {
-            // SAFETY: the CPU supports AVX-512F (checked by simd_level).
-            return unsafe { packet_avx512(accel, geom, rays, out) };
-        } else if simd == 1 {
-            // SAFETY: the CPU supports AVX2 (checked by simd_level).
-            return unsafe { packet_avx2(accel, geom, rays, out) };
-        }
+    packet_simd(accel, geom, rays, out)
+}
+
+simd_variants! {
+    /// [`packet`] compiled for the widest vectors the CPU has.
+    fn packet_simd(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
+        packet(accel, geom, rays, out)
     }
-    packet(accel, geom, rays, out)
+}
+
+simd_variants! {
+    /// [`CameraFrame::rays_into`] for one packet's block, compiled for the widest vectors the
+    /// CPU has (as baseline SSE code it took a third more of a frame).
+    pub fn eye_rays(
+        frame: &CameraFrame,
+        block: (u32, u32, u32, u32),
+        offset: (f32, f32),
+        out: &mut Vec<Ray>,
+    ) {
+        frame.rays_into::<N>(block, offset, out)
+    }
 }
 
 /// The set-up, the walk and the results of one packet (1 ≤ `rays.len()` ≤ N); `inline(always)`,
@@ -191,60 +203,6 @@ fn trace_groups(geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>], accel
             done[i] = true;
         }
     }
-}
-
-/// A vector extension of the packet paths. The image is the same bits whatever the level.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Simd {
-    Sse2 = 0,
-    Avx2 = 1,
-    Avx512 = 2,
-}
-
-/// The widest extension the packet paths may use (process-wide; the binary maps `EYERAYS_SIMD`
-/// onto it for benchmarks).
-static SIMD_CAP: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(Simd::Avx512 as u8);
-
-/// Caps the vector extension of every later packet trace in this process.
-pub fn set_simd_cap(cap: Simd) {
-    SIMD_CAP.store(cap as u8, std::sync::atomic::Ordering::Relaxed);
-}
-
-/// Widest vector extension in use: 2 AVX-512F, 1 AVX2, 0 baseline (what the CPU has, capped
-/// by [`set_simd_cap`]).
-#[cfg(target_arch = "x86_64")]
-pub(super) fn simd_level() -> u8 {
-    static HAVE: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
-    let have = *HAVE.get_or_init(|| {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            2
-        } else if std::arch::is_x86_feature_detected!("avx2") {
-            1
-        } else {
-            0
-        }
-    });
-    have.min(SIMD_CAP.load(std::sync::atomic::Ordering::Relaxed))
-}
-
-#[cfg(target_arch = "x86_64")]
-/// The same code compiled for AVX-512F.
-///
-/// # Safety
-/// The CPU must support AVX-512F.
-#[target_feature(enable = "avx512f")]
-unsafe fn packet_avx512(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
-    packet(accel, geom, rays, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-/// The same code compiled for AVX2.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[target_feature(enable = "avx2")]
-unsafe fn packet_avx2(accel: Accel, geom: &PackedScene, rays: &[Ray], out: &mut [Option<Hit>]) {
-    packet(accel, geom, rays, out)
 }
 
 /// The array loop for a packet: every triangle against every lane. Almost every triangle misses

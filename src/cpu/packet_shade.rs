@@ -10,6 +10,7 @@
 use glam::Vec3;
 
 use super::packet::N;
+use super::simd::simd_variants;
 use crate::accel::Hit;
 use crate::camera::Ray;
 use crate::lights::LightModel;
@@ -72,52 +73,21 @@ pub fn shade(
     out: &mut [Vec3],
 ) {
     assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
-    #[cfg(target_arch = "x86_64")]
-    {
-        let simd = super::packet::simd_level();
-        if simd >= 2 {
-            // SAFETY: the CPU supports AVX-512F (checked by simd_level).
-            return unsafe { shade_avx512(geom, rays, hits, cone, lanes, out) };
-        } else if simd == 1 {
-            // SAFETY: the CPU supports AVX2 (checked by simd_level).
-            return unsafe { shade_avx2(geom, rays, hits, cone, lanes, out) };
-        }
+    shade_simd(geom, rays, hits, cone, lanes, out)
+}
+
+simd_variants! {
+    /// [`shade_lanes`] compiled for the widest vectors the CPU has.
+    fn shade_simd(
+        geom: &PackedScene,
+        rays: &[Ray],
+        hits: &[Option<Hit>],
+        cone: RayCone,
+        lanes: &mut ShadeLanes,
+        out: &mut [Vec3],
+    ) {
+        shade_lanes(geom, rays, hits, cone, lanes, out)
     }
-    shade_lanes(geom, rays, hits, cone, lanes, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-/// The same code compiled for AVX-512F.
-///
-/// # Safety
-/// The CPU must support AVX-512F.
-#[target_feature(enable = "avx512f")]
-unsafe fn shade_avx512(
-    geom: &PackedScene,
-    rays: &[Ray],
-    hits: &[Option<Hit>],
-    cone: RayCone,
-    lanes: &mut ShadeLanes,
-    out: &mut [Vec3],
-) {
-    shade_lanes(geom, rays, hits, cone, lanes, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-/// The same code compiled for AVX2.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[target_feature(enable = "avx2")]
-unsafe fn shade_avx2(
-    geom: &PackedScene,
-    rays: &[Ray],
-    hits: &[Option<Hit>],
-    cone: RayCone,
-    lanes: &mut ShadeLanes,
-    out: &mut [Vec3],
-) {
-    shade_lanes(geom, rays, hits, cone, lanes, out)
 }
 
 type Lanes3 = [[f32; N]; 3];
