@@ -382,7 +382,7 @@ fn trace_region_until(
                     let (ox, oy) = (crate::camera::stratum(sx, k), crate::camera::stratum(sy, k));
                     rays.clear();
                     let block = (px, py, (px + packet::PW).min(x1), (py + packet::PH).min(y1));
-                    packet::eye_rays(&frame, block, (ox, oy), &mut rays);
+                    packet::eye_rays(frame, block, (ox, oy), &mut rays);
                     let hits = &mut hits[..rays.len()];
                     packet::closest_hits_with(geom, &rays, hits, accel);
                     let shaded = &mut shaded[..rays.len()];
