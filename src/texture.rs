@@ -271,6 +271,13 @@ impl Textures {
             });
             texels.extend_from_slice(&img.texels);
         }
+        // The loader's limit on a scene's images keeps every index a signed 32-bit one, as the
+        // packet path's gathers take them.
+        assert!(
+            total + mips <= i32::MAX as usize,
+            "{} texels with mip chains: beyond 2^31",
+            total + mips
+        );
         let mut tex = Textures {
             images: table,
             texels,
@@ -781,14 +788,13 @@ pub struct BaseColorLanes<const N: usize> {
     count: [f32; N],
     /// Scratch of `resolve` (as its locals they measured 3–5 % slower): per level (a, b) and
     /// lane, the level's first texel and size, whether the lane filters bilinearly; per level,
-    /// footprint corner and lane, the texel's index and value; the lanes whose wrap modes need
-    /// the scalar footprint; the weights and the level blend.
+    /// footprint corner and lane, the texel's index; the lanes whose wrap modes need the scalar
+    /// footprint; the weights and the level blend.
     offset: [[u32; N]; 2],
     size: [[[u32; N]; 2]; 2],
     bilinear: [bool; N],
     index: [[[u32; N]; 4]; 2],
     slow: [bool; N],
-    texels: [[[u32; N]; 4]; 2],
     tx: [[f32; N]; 2],
     ty: [[f32; N]; 2],
     f: [f32; N],
@@ -810,7 +816,6 @@ impl<const N: usize> Default for BaseColorLanes<N> {
             bilinear: [false; N],
             index: [[[0; N]; 4]; 2],
             slow: [false; N],
-            texels: [[[0; N]; 4]; 2],
             tx: [[0.0; N]; 2],
             ty: [[0.0; N]; 2],
             f: [0.0; N],
@@ -905,33 +910,39 @@ impl<const N: usize> BaseColorLanes<N> {
                 self.slow[i] |= !(wraps_by_select(w, ws) && wraps_by_select(h, wt));
             }
         }
-        for (texels, index) in self.texels.iter_mut().zip(&self.index) {
-            for (t, k) in texels.iter_mut().zip(index) {
-                for i in 0..N {
-                    t[i] = tex.texels[k[i] as usize];
-                }
-            }
-        }
         for i in (0..N).filter(|&i| self.slow[i] && self.textured[i]) {
             let st = Vec2::new(self.uv[0][i], self.uv[1][i]);
-            let l = Lookup::at_lambda(tex, self.image[i], self.sampler[i], st, lambda[i]);
-            for (p, fp) in [l.a, l.b].iter().enumerate() {
-                for k in 0..4 {
-                    self.texels[p][k][i] = fp.texels[k];
+            let l = Levels::at_lambda(tex, self.image[i], self.sampler[i], lambda[i]);
+            for (p, img) in [l.a, l.b].into_iter().enumerate() {
+                let (index, tx, ty) = corners(img, l.sampler, st, |k| k as u32);
+                for (k, &t) in index.iter().enumerate() {
+                    self.index[p][k][i] = t;
                 }
-                self.tx[p][i] = fp.tx;
-                self.ty[p][i] = fp.ty;
+                self.tx[p][i] = tx;
+                self.ty[p][i] = ty;
             }
         }
         let lut: &[f32; 256] = tex.srgb_lut[..]
             .try_into()
             .expect("a textured scene's sRGB table has 256 entries");
+        // Lane i of a dozen arrays: an index reads more plainly than a zip of them all.
+        #[allow(clippy::needless_range_loop)]
         for i in 0..N {
             let mut s = [[0.0f32; 3]; 2];
             for (p, level) in s.iter_mut().enumerate() {
                 let (tx, ty) = (self.tx[p][i], self.ty[p][i]);
+                // The texels fetched in this loop, so they become vector gathers (as a loop of
+                // their own they stayed scalar loads). Every index is inside the array (see
+                // `clear`): the select only spares a bounds check, and the index goes through
+                // i32 (the array is shorter than 2³¹) because gathers take signed 32-bit
+                // indices.
+                let texel = |k: usize| {
+                    let at = self.index[p][k][i] as i32 as usize;
+                    tex.texels.get(at).copied().unwrap_or(0)
+                };
+                let t = [texel(0), texel(1), texel(2), texel(3)];
                 for (c, v) in level.iter_mut().enumerate() {
-                    let d = |k: usize| lut[((self.texels[p][k][i] >> (8 * c)) & 0xff) as usize];
+                    let d = |k: usize| lut[((t[k] >> (8 * c)) & 0xff) as usize];
                     *v = bilerp([d(0), d(1), d(2), d(3)], tx, ty);
                 }
             }

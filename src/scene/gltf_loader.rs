@@ -34,6 +34,10 @@ pub const MAX_NODE_DEPTH: usize = 256;
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 /// Largest decoded image accepted (bytes of RGBA8).
 pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
+/// Largest decoded size of all of a scene's images together (bytes of RGBA8). With the mip
+/// chains (a third more) the texel array stays below 2³¹ texels, the most the CPU's vector
+/// gathers (signed 32-bit indices) can address.
+pub const MAX_SCENE_IMAGE_BYTES: u64 = 4 << 30;
 /// Largest buffer eyerays allocates from a size the file states rather than from data it holds
 /// (an EXT_meshopt_compression fallback buffer, a sparse accessor without a bufferView).
 pub const MAX_DECLARED_BYTES: usize = 1 << 30;
@@ -219,7 +223,8 @@ fn decode_used_images(
                 .map(|img| Image { name, ..img })
         })
         .collect();
-    for d in decoded {
+    let mut bytes = 0u64;
+    for (d, (_, element)) in decoded.into_iter().zip(&order) {
         let image = match d {
             Ok(img) => img,
             Err(e) if options.texture_placeholder => {
@@ -235,6 +240,17 @@ fn decode_used_images(
             }
             Err(e) => return Err(e),
         };
+        bytes += image.texels.len() as u64 * 4;
+        if bytes > MAX_SCENE_IMAGE_BYTES {
+            return Err(Error::gltf(
+                path,
+                element,
+                format!(
+                    "the scene's images decode to more than {} MiB with this one",
+                    MAX_SCENE_IMAGE_BYTES >> 20
+                ),
+            ));
+        }
         scene.images.push(image);
     }
     Ok(())
