@@ -372,6 +372,8 @@ fn trace_region_until(
             }
             pix.clear();
             for y in py..(py + packet::PH).min(y1) {
+                let row = (y - y0) as usize * w + (px - x0) as usize;
+                prefetch(&out[row..(row + packet::PW as usize).min(out.len())]);
                 for x in px..(px + packet::PW).min(x1) {
                     pix.push((x, y, (y - y0) as usize * w + (x - x0) as usize));
                 }
@@ -392,9 +394,29 @@ fn trace_region_until(
                     }
                 }
             }
+            // One sample per pixel needs no division (x / 1 is x), whose latency the band loop
+            // waited on pixel after pixel.
+            let n = (k * k) as f32;
             for (&(_, _, i), sum) in pix.iter().zip(&sums) {
-                out[i] = *sum / (k * k) as f32;
+                out[i] = if k == 1 { *sum } else { *sum / n };
             }
+        }
+    }
+}
+
+/// Asks for the cache lines of `pixels` ahead of their store: the image is larger than the
+/// caches, and each packet's store to lines not yet read waited for them (the top of the band
+/// loop under `perf`). The packet's walk and shading run in between.
+#[inline(always)]
+fn prefetch(pixels: &[Vec3]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let bytes = std::mem::size_of_val(pixels);
+        let p = pixels.as_ptr().cast::<i8>();
+        for off in (0..bytes).step_by(64).chain([bytes.saturating_sub(1)]) {
+            // SAFETY: a prefetch has no effect on memory; the address is inside `pixels`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.add(off)) };
         }
     }
 }
