@@ -63,12 +63,22 @@ impl Default for ShadeLanes {
     }
 }
 
-type Lanes3 = [[f32; N]; 3];
+/// Radiance of each ray of a packet: direct light at its hit, or the background for a miss.
+pub fn shade(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    cone: RayCone,
+    lanes: &mut ShadeLanes,
+    out: &mut [Vec3],
+) {
+    assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
+    shade_simd(geom, rays, hits, cone, lanes, out)
+}
 
 simd_variants! {
-    /// Radiance of each ray of a packet: direct light at its hit, or the background for a miss,
-    /// compiled for the widest vectors the CPU has.
-    pub fn shade(
+    /// [`shade_lanes`] compiled for the widest vectors the CPU has.
+    fn shade_simd(
         geom: &PackedScene,
         rays: &[Ray],
         hits: &[Option<Hit>],
@@ -76,133 +86,146 @@ simd_variants! {
         lanes: &mut ShadeLanes,
         out: &mut [Vec3],
     ) {
-        assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
-        let ShadeLanes {
-            v,
-            nv,
-            b,
-            dir,
-            colors,
-            acc,
-            t,
-            bias,
-            has_uv,
-            normal_bits,
-            lod,
-            albedo,
-            pos,
-            nrm,
-            degenerate,
-        } = lanes;
-        // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
-        // unused lanes keep an earlier packet's values, overwritten at the end). Each lane's sum
-        // starts from its emission (L = L_e + Σ lights, as shading::shade), Δ is a marker for a
-        // triangle without texture coordinates (level 0), and each lane's corner normals are
-        // decoded below all lanes at once.
-        *acc = [[0.0; N]; 3];
-        colors.clear();
-        for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
-            let Some(h) = hit else { continue };
-            let tri = &geom.triangles[h.slot as usize];
-            let bits = geom.normal_bits(tri);
-            for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
-                for c in 0..3 {
-                    v[k][c][i] = p[c];
-                }
-                normal_bits[k][i] = bits[k];
-            }
+        shade_lanes(geom, rays, hits, cone, lanes, out)
+    }
+}
+
+type Lanes3 = [[f32; N]; 3];
+
+#[inline(always)]
+fn shade_lanes(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    cone: RayCone,
+    lanes: &mut ShadeLanes,
+    out: &mut [Vec3],
+) {
+    let ShadeLanes {
+        v,
+        nv,
+        b,
+        dir,
+        colors,
+        acc,
+        t,
+        bias,
+        has_uv,
+        normal_bits,
+        lod,
+        albedo,
+        pos,
+        nrm,
+        degenerate,
+    } = lanes;
+    // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
+    // unused lanes keep an earlier packet's values, overwritten at the end). Each lane's sum
+    // starts from its emission (L = L_e + Σ lights, as shading::shade), Δ is a marker for a
+    // triangle without texture coordinates (level 0), and each lane's corner normals are
+    // decoded below all lanes at once.
+    *acc = [[0.0; N]; 3];
+    colors.clear();
+    for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
+        let Some(h) = hit else { continue };
+        let tri = &geom.triangles[h.slot as usize];
+        let bits = geom.normal_bits(tri);
+        for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
             for c in 0..3 {
-                b[c][i] = h.bary[c];
-                dir[c][i] = ray.dir[c];
+                v[k][c][i] = p[c];
             }
-            t[i] = h.t;
-            let uv = geom.uv(tri);
-            has_uv[i] = uv.is_some();
-            if uv.is_some() {
-                bias[i] = tri.lod_bias;
-            }
-            colors.set(
-                i,
-                &geom.textures,
-                &geom.materials[tri.material as usize],
-                uv.as_ref(),
-                h.bary,
-            );
+            normal_bits[k][i] = bits[k];
         }
-        for (k, bits) in normal_bits.iter().enumerate() {
-            for (i, &b) in bits.iter().enumerate() {
-                let n = octahedral::decode(b);
-                for c in 0..3 {
-                    nv[k][c][i] = n[c];
-                }
-            }
+        for c in 0..3 {
+            b[c][i] = h.bary[c];
+            dir[c][i] = ray.dir[c];
         }
-        // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane); none
-        // when no lane's triangle has texture coordinates (an untextured scene).
-        if !has_uv.iter().any(|&u| u) {
-            *lod = [texture::NO_LOD; N];
-        } else {
-            for i in 0..N {
-                let at = |x: &Lanes3| [x[0][i], x[1][i], x[2][i]];
-                let l = texture::cone_lod(
-                    cone,
-                    t[i],
-                    [at(&v[0]), at(&v[1]), at(&v[2])],
-                    bias[i],
-                    at(dir),
-                );
-                lod[i] = if has_uv[i] { l } else { texture::NO_LOD };
+        t[i] = h.t;
+        let uv = geom.uv(tri);
+        has_uv[i] = uv.is_some();
+        if uv.is_some() {
+            bias[i] = tri.lod_bias;
+        }
+        colors.set(
+            i,
+            &geom.textures,
+            &geom.materials[tri.material as usize],
+            uv.as_ref(),
+            h.bary,
+        );
+    }
+    for (k, bits) in normal_bits.iter().enumerate() {
+        for (i, &b) in bits.iter().enumerate() {
+            let n = octahedral::decode(b);
+            for c in 0..3 {
+                nv[k][c][i] = n[c];
             }
         }
-        if geom.emits() {
-            for (i, hit) in hits.iter().enumerate() {
-                let Some(h) = hit else { continue };
-                let e = geom.emission(&geom.triangles[h.slot as usize], h.bary, lod[i]);
-                for c in 0..3 {
-                    acc[c][i] = e[c];
-                }
-            }
-        }
-        colors.resolve(&geom.textures, lod, albedo);
-        // Position and normal: b0·x0 + b1·x1 + b2·x2, then normalise and face the ray.
+    }
+    // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane); none
+    // when no lane's triangle has texture coordinates (an untextured scene).
+    if !has_uv.iter().any(|&u| u) {
+        *lod = [texture::NO_LOD; N];
+    } else {
         for i in 0..N {
-            let mut n = [0.0f32; 3];
+            let at = |x: &Lanes3| [x[0][i], x[1][i], x[2][i]];
+            let l = texture::cone_lod(
+                cone,
+                t[i],
+                [at(&v[0]), at(&v[1]), at(&v[2])],
+                bias[i],
+                at(dir),
+            );
+            lod[i] = if has_uv[i] { l } else { texture::NO_LOD };
+        }
+    }
+    if geom.emits() {
+        for (i, hit) in hits.iter().enumerate() {
+            let Some(h) = hit else { continue };
+            let e = geom.emission(&geom.triangles[h.slot as usize], h.bary, lod[i]);
             for c in 0..3 {
-                pos[c][i] = b[0][i] * v[0][c][i] + b[1][i] * v[1][c][i] + b[2][i] * v[2][c][i];
-                n[c] = b[0][i] * nv[0][c][i] + b[1][i] * nv[1][c][i] + b[2][i] * nv[2][c][i];
+                acc[c][i] = e[c];
             }
-            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            degenerate[i] = !(len > 0.0 && len.is_finite());
-            let n = [n[0] / len, n[1] / len, n[2] / len];
-            let away = n[0] * dir[0][i] + n[1] * dir[1][i] + n[2] * dir[2][i] > 0.0;
+        }
+    }
+    colors.resolve(&geom.textures, lod, albedo);
+    // Position and normal: b0·x0 + b1·x1 + b2·x2, then normalise and face the ray.
+    for i in 0..N {
+        let mut n = [0.0f32; 3];
+        for c in 0..3 {
+            pos[c][i] = b[0][i] * v[0][c][i] + b[1][i] * v[1][c][i] + b[2][i] * v[2][c][i];
+            n[c] = b[0][i] * nv[0][c][i] + b[1][i] * nv[1][c][i] + b[2][i] * nv[2][c][i];
+        }
+        let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        degenerate[i] = !(len > 0.0 && len.is_finite());
+        let n = [n[0] / len, n[1] / len, n[2] / len];
+        let away = n[0] * dir[0][i] + n[1] * dir[1][i] + n[2] * dir[2][i] > 0.0;
+        for c in 0..3 {
+            nrm[c][i] = if away { -n[c] } else { n[c] };
+        }
+    }
+    for light in &geom.lights {
+        let model = LightModel::<f32>::new(light);
+        for i in 0..N {
+            let at = |v: &Lanes3| [v[0][i], v[1][i], v[2][i]];
+            let term = model.term(at(pos), at(nrm), at(albedo));
             for c in 0..3 {
-                nrm[c][i] = if away { -n[c] } else { n[c] };
+                acc[c][i] += term[c];
             }
         }
-        for light in &geom.lights {
-            let model = LightModel::<f32>::new(light);
-            for i in 0..N {
-                let at = |v: &Lanes3| [v[0][i], v[1][i], v[2][i]];
-                let term = model.term(at(pos), at(nrm), at(albedo));
-                for c in 0..3 {
-                    acc[c][i] += term[c];
-                }
+    }
+    // Every lane's sum first, then the misses and degenerate lanes over it: a `match` that
+    // built each lane's Vec3 on the stack and copied it out read 8 bytes back from two 4-byte
+    // stores, a store-forwarding stall on every lane (a tenth of textured shading).
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = Vec3::new(acc[0][i], acc[1][i], acc[2][i]);
+    }
+    for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
+        match hit {
+            None => out[i] = geom.background,
+            Some(h) if degenerate[i] => {
+                out[i] = shading::shade(geom, &shading::surface_point(geom, h, ray, cone))
             }
-        }
-        // Every lane's sum first, then the misses and degenerate lanes over it: a `match` that
-        // built each lane's Vec3 on the stack and copied it out read 8 bytes back from two 4-byte
-        // stores, a store-forwarding stall on every lane (a tenth of textured shading).
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = Vec3::new(acc[0][i], acc[1][i], acc[2][i]);
-        }
-        for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
-            match hit {
-                None => out[i] = geom.background,
-                Some(h) if degenerate[i] => {
-                    out[i] = shading::shade(geom, &shading::surface_point(geom, h, ray, cone))
-                }
-                Some(_) => {}
-            }
+            Some(_) => {}
         }
     }
 }
