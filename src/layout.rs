@@ -45,7 +45,19 @@ pub struct ChildSlot {
     pub max: [f32; 3],
     pub count: u32,
 }
-const _: () = assert!(std::mem::size_of::<ChildSlot>() * 2 == std::mem::size_of::<BvhNode>());
+// The slots are the node's halves, field for field.
+const _: () = {
+    use std::mem::{offset_of, size_of};
+    assert!(size_of::<ChildSlot>() == offset_of!(BvhNode, right_min));
+    assert!(size_of::<ChildSlot>() * 2 == size_of::<BvhNode>());
+    assert!(offset_of!(ChildSlot, min) == offset_of!(BvhNode, left_min));
+    assert!(offset_of!(ChildSlot, child) == offset_of!(BvhNode, left_child));
+    assert!(offset_of!(ChildSlot, max) == offset_of!(BvhNode, left_max));
+    assert!(offset_of!(ChildSlot, count) == offset_of!(BvhNode, left_count));
+    assert!(offset_of!(BvhNode, right_child) - offset_of!(BvhNode, right_min) == 12);
+    assert!(offset_of!(BvhNode, right_max) - offset_of!(BvhNode, right_min) == 16);
+    assert!(offset_of!(BvhNode, right_count) - offset_of!(BvhNode, right_min) == 28);
+};
 
 impl BvhNode {
     /// The two child slots, left first: the one reading of a node every walk shares. A view of

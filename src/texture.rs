@@ -251,7 +251,8 @@ impl Textures {
         }
         let mut table = Vec::with_capacity(images.len());
         let total: usize = images.iter().map(|i| i.borrow().texels.len()).sum();
-        // Room for the mip chains too (about a third more), so they are written in place.
+        // Room for the mip chains too (a third more for square images), so they are written in
+        // place.
         let mips = if filter == TextureFilter::Trilinear {
             images
                 .iter()
@@ -260,6 +261,13 @@ impl Textures {
         } else {
             0
         };
+        // The loader's limit on a scene's images keeps every index a signed 32-bit one, as the
+        // packet path's gathers take them (a scene built in code past it panics here).
+        assert!(
+            total + mips <= i32::MAX as usize,
+            "{} texels with mip chains: beyond 2^31",
+            total + mips
+        );
         let mut texels = Vec::with_capacity(total + mips);
         for img in images {
             let img = img.borrow();
@@ -271,13 +279,6 @@ impl Textures {
             });
             texels.extend_from_slice(&img.texels);
         }
-        // The loader's limit on a scene's images keeps every index a signed 32-bit one, as the
-        // packet path's gathers take them.
-        assert!(
-            total + mips <= i32::MAX as usize,
-            "{} texels with mip chains: beyond 2^31",
-            total + mips
-        );
         let mut tex = Textures {
             images: table,
             texels,
@@ -776,8 +777,9 @@ pub fn emission(
 /// The base colours of a packet's lanes, in three steps: each lane's material and texture
 /// coordinate one lane at a time ([`BaseColorLanes::set`]); then [`BaseColorLanes::resolve`]
 /// computes every lane's λ together (the logarithms vectorise), picks each lane's two levels,
-/// computes every lane's texel indices and weights together, fetches the texels, and decodes and
-/// blends them together (the sRGB table reads and the weights vectorise). Each lane gets the
+/// computes every lane's texel indices and weights together, then fetches, decodes and blends
+/// the texels together (the texel fetches and sRGB table reads become gathers, the weights
+/// vectorise). Each lane gets the
 /// bits of [`base_color`]'s RGB: the same f32 operations in the same order.
 pub struct BaseColorLanes<const N: usize> {
     image: [u32; N],

@@ -373,7 +373,7 @@ fn trace_region_until(
             pix.clear();
             for y in py..(py + packet::PH).min(y1) {
                 let row = (y - y0) as usize * w + (px - x0) as usize;
-                prefetch(&out[row..(row + packet::PW as usize).min(out.len())]);
+                prefetch(&out[row..row + ((px + packet::PW).min(x1) - px) as usize]);
                 for x in px..(px + packet::PW).min(x1) {
                     pix.push((x, y, (y - y0) as usize * w + (x - x0) as usize));
                 }
@@ -408,14 +408,17 @@ fn trace_region_until(
 /// caches, and each packet's store to lines not yet read waited for them (the top of the band
 /// loop under `perf`). The packet's walk and shading run in between.
 #[inline(always)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn prefetch(pixels: &[Vec3]) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
         let bytes = std::mem::size_of_val(pixels);
         let p = pixels.as_ptr().cast::<i8>();
+        // Every 64 bytes and the last byte: each cache line the pixels touch.
         for off in (0..bytes).step_by(64).chain([bytes.saturating_sub(1)]) {
-            // SAFETY: a prefetch has no effect on memory; the address is inside `pixels`.
+            // SAFETY: `off` < `bytes` (0 for no pixels), so `add` stays within the slice (or
+            // at its start); a prefetch never faults and changes no memory.
             unsafe { _mm_prefetch::<_MM_HINT_T0>(p.add(off)) };
         }
     }

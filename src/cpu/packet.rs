@@ -1,6 +1,6 @@
 //! Packet traversal of the BVH for coherent eye rays: 8×8 rays walk the tree together, the
-//! slab and watertight tests run across the packet's lanes (auto-vectorised; AVX2 when the CPU
-//! has it), and each lane keeps its own closest hit.
+//! slab and watertight tests run across the packet's lanes (auto-vectorised; AVX-512F or AVX2
+//! where the CPU has them, [`super::simd`]), and each lane keeps its own closest hit.
 //!
 //! Exactness: a lane's triangle test is the scalar [`crate::accel::triangle::intersect`] step for step (the same f32
 //! operations in the same order; Rust never contracts to fma), and every lane whose edge
@@ -91,7 +91,7 @@ simd_variants! {
 
 simd_variants! {
     /// [`CameraFrame::rays_into`] for one packet's block, compiled for the widest vectors the
-    /// CPU has (as baseline SSE code it took a third more of a frame).
+    /// CPU has (as baseline SSE code, it and the band loop had a third more `perf` samples).
     pub fn eye_rays(
         frame: &CameraFrame,
         block: (u32, u32, u32, u32),

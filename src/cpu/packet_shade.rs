@@ -20,7 +20,7 @@ use crate::shading;
 use crate::texture::{self, RayCone};
 
 /// The lane arrays of [`shade`], kept from packet to packet: zeroing them for every packet
-/// (20 KiB) was a few per cent of an untextured frame. A lane's stale values are those of an
+/// (19 KiB) was a few per cent of an untextured frame. A lane's stale values are those of an
 /// earlier hit (or the defaults), always valid inputs; every lane that is shaded is written
 /// afresh, and `shade` resets what it accumulates.
 pub struct ShadeLanes {

@@ -34,10 +34,12 @@ pub const MAX_NODE_DEPTH: usize = 256;
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 /// Largest decoded image accepted (bytes of RGBA8).
 pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
-/// Largest decoded size of all of a scene's images together (bytes of RGBA8). With the mip
-/// chains (a third more) the texel array stays below 2³¹ texels, the most the CPU's vector
-/// gathers (signed 32-bit indices) can address.
+/// Largest decoded size of all of a scene's images together (bytes of RGBA8), checked as they
+/// are decoded. An image's mip chain has fewer texels than its level 0 (a third as many for a
+/// square, almost as many for a 1-texel strip), so with the chains the texel array stays below
+/// 2³¹ texels, the most the CPU's vector gathers (signed 32-bit indices) can address.
 pub const MAX_SCENE_IMAGE_BYTES: u64 = 4 << 30;
+const _: () = assert!(2 * (MAX_SCENE_IMAGE_BYTES / 4) <= i32::MAX as u64 + 1);
 /// Largest buffer eyerays allocates from a size the file states rather than from data it holds
 /// (an EXT_meshopt_compression fallback buffer, a sparse accessor without a bufferView).
 pub const MAX_DECLARED_BYTES: usize = 1 << 30;

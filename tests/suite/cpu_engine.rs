@@ -522,3 +522,40 @@ fn light_at_the_hit_point_and_zero_normals_give_finite_radiance() {
         assert!(img.pixels.iter().all(|p| p.x > 0.0));
     }
 }
+
+/// The packet paths give the same bits whatever vector extension they run on: the textured
+/// showcase (mip levels, alpha cut-outs, every wrap mode) under each cap against the scalar
+/// loop, which no cap touches. (The cap is process-wide; tests running beside this one get the
+/// same images either way.)
+#[test]
+fn every_vector_extension_gives_the_scalar_image() {
+    use eyerays::cpu::packet::{set_simd_cap, Simd};
+    let scene = common::load_repo_scene("scenes/texture-showcase.gltf");
+    let cam = scene.camera(None).unwrap();
+    let (w, h) = (83, 45);
+    let mut rt = RayTracer::new();
+    rt.set_scene(&scene);
+    let frame = cam.frame(w, h);
+    let geom = rt.geometry().unwrap();
+    let scalar: Vec<Vec3> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| eyerays::cpu::trace_pixel(geom, &frame, Accel::Array, 1, x, y))
+        .collect();
+    assert!(scalar.iter().any(|&p| p != scalar[0]), "a flat image");
+    for cap in [Simd::Sse2, Simd::Avx2, Simd::Avx512] {
+        set_simd_cap(cap);
+        for accel in [Accel::Array, Accel::Bvh] {
+            let img = rt
+                .render(&RenderSettings::new(w, h, 2, accel), &cam, None)
+                .unwrap();
+            let differ = img
+                .pixels
+                .iter()
+                .zip(&scalar)
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(differ, 0, "{cap:?} {accel:?}: {differ} pixels differ");
+        }
+    }
+    set_simd_cap(Simd::Avx512);
+}
