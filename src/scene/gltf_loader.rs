@@ -34,8 +34,8 @@ pub const MAX_NODE_DEPTH: usize = 256;
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 /// Largest decoded image accepted (bytes of RGBA8).
 pub const MAX_IMAGE_BYTES: u64 = 256 << 20;
-/// Largest decoded size of all of a scene's images together (bytes of RGBA8), checked as they
-/// are decoded. An image's mip chain has fewer texels than its level 0 (a third as many for a
+/// Largest decoded size of all of a scene's images together (bytes of RGBA8), checked from the
+/// headers before any image is decoded. An image's mip chain has fewer texels than its level 0 (a third as many for a
 /// square, almost as many for a 1-texel strip), so with the chains the texel array stays below
 /// 2³¹ texels, the most the CPU's vector gathers (signed 32-bit indices) can address.
 pub const MAX_SCENE_IMAGE_BYTES: u64 = 4 << 30;
@@ -208,6 +208,38 @@ fn decode_used_images(
         }
     }
     use rayon::prelude::*;
+    // The images' decoded sizes from their headers, against the scene's limit, before any is
+    // decoded. A header that cannot be read, or an image over the limit of one image, counts
+    // nothing here: its decode reports it (or the placeholder replaces it) below.
+    let limit = options
+        .image_bytes_limit
+        .unwrap_or(MAX_SCENE_IMAGE_BYTES)
+        .min(MAX_SCENE_IMAGE_BYTES);
+    let sizes: Vec<u64> = order
+        .par_iter()
+        .map(|(gi, element)| {
+            let gi = doc.images().nth(*gi as usize).expect("validated index");
+            image_dimensions(&gi, buffers, path, base_dir, element)
+                .ok()
+                .map(|(w, h)| w as u64 * h as u64 * 4)
+                .filter(|&b| b <= MAX_IMAGE_BYTES)
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut total = 0u64;
+    for (b, (_, element)) in sizes.iter().zip(&order) {
+        total += b;
+        if total > limit {
+            return Err(Error::gltf(
+                path,
+                element,
+                format!(
+                    "the scene's images decode to more than {} MiB with this one; refused before decoding",
+                    limit >> 20
+                ),
+            ));
+        }
+    }
     let decoded: Vec<Result<Image>> = order
         .par_iter()
         .map(|(gi, element)| {
@@ -225,8 +257,7 @@ fn decode_used_images(
                 .map(|img| Image { name, ..img })
         })
         .collect();
-    let mut bytes = 0u64;
-    for (d, (_, element)) in decoded.into_iter().zip(&order) {
+    for d in decoded {
         let image = match d {
             Ok(img) => img,
             Err(e) if options.texture_placeholder => {
@@ -242,17 +273,6 @@ fn decode_used_images(
             }
             Err(e) => return Err(e),
         };
-        bytes += image.texels.len() as u64 * 4;
-        if bytes > MAX_SCENE_IMAGE_BYTES {
-            return Err(Error::gltf(
-                path,
-                element,
-                format!(
-                    "the scene's images decode to more than {} MiB with this one",
-                    MAX_SCENE_IMAGE_BYTES >> 20
-                ),
-            ));
-        }
         scene.images.push(image);
     }
     Ok(())
@@ -282,6 +302,44 @@ fn read_image_bytes(
             }
         }
         gltf::image::Source::Uri { uri, .. } => read_uri(uri, path, base_dir, element),
+    }
+}
+
+/// The width and height an image's header states, read without decoding it (of an external
+/// file only its header is read; a `data:` URI is decoded from base64 first).
+fn image_dimensions(
+    image: &gltf::Image,
+    buffers: &[Vec<u8>],
+    path: &Path,
+    base_dir: Option<&Path>,
+    element: &str,
+) -> Result<(u32, u32)> {
+    let err = |e: image::ImageError| Error::gltf(path, element, format!("cannot read image: {e}"));
+    let dims = |bytes: &[u8]| {
+        image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| err(e.into()))?
+            .into_dimensions()
+            .map_err(err)
+    };
+    match image.source() {
+        gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => {
+            let file = uri_file(uri, path, base_dir, element)?;
+            image::ImageReader::open(&file)
+                .and_then(|r| r.with_guessed_format())
+                .map_err(|e| err(e.into()))?
+                .into_dimensions()
+                .map_err(err)
+        }
+        gltf::image::Source::View { view, .. } => {
+            let b = &buffers[view.buffer().index()];
+            match view.offset().checked_add(view.length()) {
+                Some(end) if end <= b.len() => dims(&b[view.offset()..end]),
+                // The decode reports it.
+                _ => Ok((0, 0)),
+            }
+        }
+        _ => dims(&read_image_bytes(image, buffers, path, base_dir, element)?),
     }
 }
 
@@ -540,6 +598,18 @@ pub(crate) fn read_uri(
             .decode(payload)
             .map_err(|e| Error::gltf(path, element, format!("bad base64 in data: URI: {e}")));
     }
+    let file = uri_file(uri, path, base_dir, element)?;
+    std::fs::read(&file).map_err(|e| {
+        Error::gltf(
+            path,
+            element,
+            format!("cannot read '{}': {e}", file.display()),
+        )
+    })
+}
+
+/// The local file an external (not `data:`) URI names, beside the glTF.
+fn uri_file(uri: &str, path: &Path, base_dir: Option<&Path>, element: &str) -> Result<PathBuf> {
     if uri.contains("://") {
         return Err(Error::gltf(
             path,
@@ -554,14 +624,7 @@ pub(crate) fn read_uri(
             format!("external file '{uri}' cannot be resolved here"),
         )
     })?;
-    let file: PathBuf = dir.join(percent_decode(uri));
-    std::fs::read(&file).map_err(|e| {
-        Error::gltf(
-            path,
-            element,
-            format!("cannot read '{}': {e}", file.display()),
-        )
-    })
+    Ok(dir.join(percent_decode(uri)))
 }
 
 fn percent_decode(s: &str) -> String {

@@ -218,6 +218,10 @@ pub struct LoadOptions {
     /// How the packed scene filters textures (mip chains are built only for trilinear); read
     /// by whoever packs the scene ([`crate::packed::PackedScene::new_filtered`]).
     pub texture_filter: crate::texture::TextureFilter,
+    /// The most the scene's images may decode to together, in bytes of RGBA8, checked from
+    /// their headers before any is decoded; `None` (and anything larger) is
+    /// [`gltf_loader::MAX_SCENE_IMAGE_BYTES`].
+    pub image_bytes_limit: Option<u64>,
 }
 
 /// A loaded scene: flattened world-space triangles, materials, lights and cameras.

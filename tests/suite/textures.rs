@@ -723,6 +723,35 @@ fn missing_corrupt_and_huge_images_are_clear_errors() {
     assert!(!err.contains("panicked"));
 }
 
+/// A scene whose images together decode past the limit is refused from their headers, naming
+/// the image that crosses it; at the limit it loads.
+#[test]
+fn the_scenes_images_together_are_limited_before_decoding() {
+    let p = common::repo().join("scenes/texture-showcase.gltf");
+    let scene = Scene::load_with(&p, &common::load_options()).unwrap();
+    assert!(scene.images.len() >= 2);
+    let total: u64 = scene
+        .images
+        .iter()
+        .map(|i| i.width as u64 * i.height as u64 * 4)
+        .sum();
+    let with = |limit: u64| eyerays::scene::LoadOptions {
+        image_bytes_limit: Some(limit),
+        ..common::load_options()
+    };
+    let at = Scene::load_with(&p, &with(total)).unwrap();
+    assert_eq!(at.images.len(), scene.images.len());
+    let err = Scene::load_with(&p, &with(total - 1))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("texture-showcase.gltf")
+            && err.contains("images[")
+            && err.contains("refused before decoding"),
+        "{err}"
+    );
+}
+
 #[test]
 fn texture_transform_is_loaded_per_the_extension_and_both_engines_agree() {
     // KHR_texture_transform: offset (0.5037, 0.2519), rotation π/2, scale (2, 3): M = T·R·S.

@@ -131,6 +131,7 @@ impl LoadArgs {
                 .as_ref()
                 .map(|v| std::env::split_paths(v).collect()),
             texture_filter: self.filter.into(),
+            image_bytes_limit: None,
         }
     }
 
