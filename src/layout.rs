@@ -63,7 +63,7 @@ impl BvhNode {
     /// The two child slots, left first: the one reading of a node every walk shares. A view of
     /// the node itself, not a copy: a walk reads each field straight from the node (copying
     /// the slots into an array on the stack stalled on store forwarding, a tenth of the packet
-    /// walk's samples).
+    /// walk's samples under `ci/perf-cpu.sh` at e96e2d6).
     #[inline(always)]
     pub fn children(&self) -> &[ChildSlot; 2] {
         bytemuck::cast_ref(self)

@@ -405,8 +405,9 @@ fn trace_region_until(
 }
 
 /// Asks for the cache lines of `pixels` ahead of their store: the image is larger than the
-/// caches, and each packet's store to lines not yet read waited for them (the top of the band
-/// loop under `perf`). The packet's walk and shading run in between.
+/// caches, and each packet's store to lines not yet read waited for them (the band loop's
+/// hottest instructions, `SYM=trace_region_until ci/perf-cpu.sh`). The packet's walk and
+/// shading run in between.
 #[inline(always)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(unused_variables))]
 fn prefetch(pixels: &[Vec3]) {

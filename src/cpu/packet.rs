@@ -91,7 +91,8 @@ simd_variants! {
 
 simd_variants! {
     /// [`CameraFrame::rays_into`] for one packet's block, compiled for the widest vectors the
-    /// CPU has (as baseline SSE code, it and the band loop had a third more `perf` samples).
+    /// CPU has (as baseline SSE code, it and the band loop had a third more samples under
+    /// `ci/perf-cpu.sh`).
     pub fn eye_rays(
         frame: &CameraFrame,
         block: (u32, u32, u32, u32),

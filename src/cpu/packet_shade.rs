@@ -215,7 +215,8 @@ fn shade_lanes(
     }
     // Every lane's sum first, then the misses and degenerate lanes over it: a `match` that
     // built each lane's Vec3 on the stack and copied it out read 8 bytes back from two 4-byte
-    // stores, a store-forwarding stall on every lane (a tenth of textured shading).
+    // stores, a store-forwarding stall on every lane (a tenth of textured shading's samples
+    // under `ci/perf-cpu.sh` at e96e2d6).
     for (i, o) in out.iter_mut().enumerate() {
         *o = Vec3::new(acc[0][i], acc[1][i], acc[2][i]);
     }
