@@ -1,6 +1,6 @@
 //! Packet traversal of the BVH for coherent eye rays: 8×8 rays walk the tree together, the
 //! slab and watertight tests run across the packet's lanes (auto-vectorised; AVX-512F or AVX2
-//! where the CPU has them, [`super::simd`]), and each lane keeps its own closest hit.
+//! where the CPU has them, `cpu::simd`), and each lane keeps its own closest hit.
 //!
 //! Exactness: a lane's triangle test is the scalar [`crate::accel::triangle::intersect`] step for step (the same f32
 //! operations in the same order; Rust never contracts to fma), and every lane whose edge
