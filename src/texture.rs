@@ -779,8 +779,8 @@ pub fn emission(
 /// computes every lane's λ together (the logarithms vectorise), picks each lane's two levels,
 /// computes every lane's texel indices and weights together, then fetches, decodes and blends
 /// the texels together (the texel fetches and sRGB table reads become gathers, the weights
-/// vectorise). Each lane gets the
-/// bits of [`base_color`]'s RGB: the same f32 operations in the same order.
+/// vectorise). Each lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the
+/// same order.
 pub struct BaseColorLanes<const N: usize> {
     image: [u32; N],
     sampler: [u32; N],
