@@ -8,17 +8,17 @@
 // Why inside an invocation and not across a subgroup: llvmpipe runs an invocation's code on 8
 // lanes of SIMD registers, and Mesa 22.3's subgroup reductions are loops over lanes (the dropped
 // subgroup walk, docs/design.md "Experiments", measured slower). Within an invocation, "any ray of the
-// packet" is plain arithmetic. The four rays are written out by hand (a, b, c, d): Mesa 22.3 does
-// not unroll a loop over an array of rays, and then every array access is a per-lane memory
-// access.
+// packet" is plain arithmetic. The rays are written out one line each (a, b, c, ...): Mesa 22.3
+// does not unroll a loop over an array of rays, and then every array access is a per-lane memory
+// access. The host writes each line marked `// each ray` once per ray of the variant's packet
+// (gpu::shader::expand_rays: `$r` the ray's field, `$k` its number, `$x`, `$y` its pixel in the
+// block) and declares PACKET_W and PACKET_H (4×2 untextured, 2×2 textured).
 
 // Whether some surface of the scene may be cut out by its alpha mask (the host sets it from
 // SceneGeometry::may_cut_out). Without cut-outs the kernel has no alpha test at all: no
 // material or texel fetch per hit, and no retrace.
 override ALPHA_CUTOUTS: bool = true;
 
-const PACKET_W: u32 = 2u;
-const PACKET_H: u32 = 2u;
 
 // One ray of a packet, and the pixel it samples. `best` is the closest hit so far, after the
 // lower bound (lo_t, lo_prim) in (t, triangle) order (the alpha restart); `todo` says whether
@@ -36,14 +36,11 @@ struct PacketRay {
     result: Hit,
 }
 
-// Rays a, b, c, d draw pixels (0,0), (1,0), (0,1), (1,1) of the block. Every packet operation
+// Ray k draws pixel (k % PACKET_W, k / PACKET_W) of the block. Every packet operation
 // below is one line per ray (a function of that ray's PacketRay, by value: naga 27's SPIR-V
 // writer fails on a pointer to a member passed to a function).
 struct Packet {
-    a: PacketRay,
-    b: PacketRay,
-    c: PacketRay,
-    d: PacketRay,
+    $r: PacketRay, // each ray
 }
 
 // The ray of pixel `base + offset`; rays outside the tile are not `live` and never trace.
@@ -90,9 +87,9 @@ fn ray_slab(q: PacketRay, bmin: vec3<f32>, bmax: vec3<f32>) -> u32 {
 // positive, whose bits order like the numbers, and the bits of -1 (0xbf800000) are above them
 // all.
 fn packet_slab(p: ptr<function, Packet>, bmin: vec3<f32>, bmax: vec3<f32>) -> f32 {
-    let ab = min(ray_slab((*p).a, bmin, bmax), ray_slab((*p).b, bmin, bmax));
-    let cd = min(ray_slab((*p).c, bmin, bmax), ray_slab((*p).d, bmin, bmax));
-    return bitcast<f32>(min(ab, cd));
+    var m = 0xffffffffu;
+    m = min(m, ray_slab((*p).$r, bmin, bmax)); // each ray
+    return bitcast<f32>(m);
 }
 
 fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Closest {
@@ -101,10 +98,7 @@ fn ray_test(q: PacketRay, tri: GpuTriangle, slot: u32, check_alpha: bool) -> Clo
 
 fn packet_test(p: ptr<function, Packet>, slot: u32, check_alpha: bool) {
     let tri = load_triangle(slot);
-    (*p).a.best = ray_test((*p).a, tri, slot, check_alpha);
-    (*p).b.best = ray_test((*p).b, tri, slot, check_alpha);
-    (*p).c.best = ray_test((*p).c, tri, slot, check_alpha);
-    (*p).d.best = ray_test((*p).d, tri, slot, check_alpha);
+    (*p).$r.best = ray_test((*p).$r, tri, slot, check_alpha); // each ray
 }
 
 // The exhaustive loop, every triangle against every ray of the packet. llvmpipe stops loops
@@ -269,24 +263,15 @@ fn packet_hits_bvh(p: ptr<function, Packet>) {
 fn packet_visible_hits(p: ptr<function, Packet>) {
     var settled = false;
     loop {
-        (*p).a.best = start_hit((*p).a);
-        (*p).b.best = start_hit((*p).b);
-        (*p).c.best = start_hit((*p).c);
-        (*p).d.best = start_hit((*p).d);
+        (*p).$r.best = start_hit((*p).$r); // each ray
         if USE_BVH {
             packet_hits_bvh(p);
         } else {
             packet_hits_array(p);
         }
-        (*p).a = settle((*p).a);
-        (*p).b = settle((*p).b);
-        (*p).c = settle((*p).c);
-        (*p).d = settle((*p).d);
+        (*p).$r = settle((*p).$r); // each ray
         var more = false;
-        more = more || (*p).a.todo;
-        more = more || (*p).b.todo;
-        more = more || (*p).c.todo;
-        more = more || (*p).d.todo;
+        more = more || (*p).$r.todo; // each ray
         if !more {
             settled = true;
             break;
@@ -325,30 +310,18 @@ fn settle(q: PacketRay) -> PacketRay {
 }
 
 // Shades the packet's visible hits and adds each ray's sample to its pixel. The light loop runs
-// once for the packet, so each light is fetched once for its four rays; each ray still sums its
+// once for the packet, so each light is fetched once for all its rays; each ray still sums its
 // lights in the CPU engine's order (L_e + L_0 + L_1 + ...).
 fn store_packet(p: ptr<function, Packet>, samples: u32) {
-    let sa = surface_point((*p).a.result, (*p).a.dir);
-    let sb = surface_point((*p).b.result, (*p).b.dir);
-    let sc = surface_point((*p).c.result, (*p).c.dir);
-    let sd = surface_point((*p).d.result, (*p).d.dir);
-    var la = sa.emission;
-    var lb = sb.emission;
-    var lc = sc.emission;
-    var ld = sd.emission;
+    let s_$r = surface_point((*p).$r.result, (*p).$r.dir); // each ray
+    var l_$r = s_$r.emission; // each ray
     var i = 0u;
     for (; i < params.light_count; i++) {
         let l = load_light(i);
-        la += light_term(l, sa);
-        lb += light_term(l, sb);
-        lc += light_term(l, sc);
-        ld += light_term(l, sd);
+        l_$r += light_term(l, s_$r); // each ray
     }
     cut_short = cut_short || i != params.light_count;
-    store_sample((*p).a, la, samples);
-    store_sample((*p).b, lb, samples);
-    store_sample((*p).c, lc, samples);
-    store_sample((*p).d, ld, samples);
+    store_sample((*p).$r, l_$r, samples); // each ray
 }
 
 // Adds the ray's radiance (`lit`, its shading if it hit) to its pixel's running sum over the

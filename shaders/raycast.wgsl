@@ -41,20 +41,14 @@ fn main(
         return;
     }
     var p = Packet(
-        pixel_ray(base, vec2<u32>(0u, 0u)),
-        pixel_ray(base, vec2<u32>(1u, 0u)),
-        pixel_ray(base, vec2<u32>(0u, 1u)),
-        pixel_ray(base, vec2<u32>(1u, 1u)),
+        pixel_ray(base, vec2<u32>($xu, $yu)), // each ray
     );
     // One stratum per dispatch: sample params.sample of k², row-major, at the strata centres
     // (i + 0.5) / k (k = 1: the pixel centre). The host loops over the samples because
     // llvmpipe's loop budget is per invocation (see render in src/gpu/engine.rs).
     let k = max(params.spp_side, 1u);
     let o = (vec2<f32>(f32(params.sample % k), f32(params.sample / k)) + 0.5) / f32(k);
-    p.a = aim(p.a, o);
-    p.b = aim(p.b, o);
-    p.c = aim(p.c, o);
-    p.d = aim(p.d, o);
+    p.$r = aim(p.$r, o); // each ray
     packet_visible_hits(&p);
     store_packet(&p, k * k);
 }

@@ -13,20 +13,19 @@ struct GpuRay {
 @group(0) @binding(12) var<storage, read_write> ray_hits: array<vec2<u32>>;
 
 // params.tile_x: first ray of this dispatch; params.tile_w: rays in it. Each invocation traces
-// four consecutive rays of the list as one packet (packet.wgsl), whether or not they are
-// coherent: the walk is correct for any rays, only slower for rays that part.
+// PACKET_W × PACKET_H consecutive rays of the list as one packet (packet.wgsl), whether or not
+// they are coherent: the walk is correct for any rays, only slower for rays that part.
 @compute @workgroup_size(64, 1, 1)
 fn trace_rays(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let first = gid.x * 4u;
+    let first = gid.x * PACKET_W * PACKET_H;
     if first >= params.tile_w {
         return;
     }
-    var p = Packet(list_ray(first), list_ray(first + 1u), list_ray(first + 2u), list_ray(first + 3u));
+    var p = Packet(
+        list_ray(first + $ku), // each ray
+    );
     packet_visible_hits(&p);
-    store_ray_hit(p.a, first);
-    store_ray_hit(p.b, first + 1u);
-    store_ray_hit(p.c, first + 2u);
-    store_ray_hit(p.d, first + 3u);
+    store_ray_hit(p.$r, first + $ku); // each ray
 }
 
 // Ray k of this dispatch; past the end, a dead ray (reading the last ray, never stored).

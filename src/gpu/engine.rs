@@ -130,16 +130,26 @@ impl GpuEngine {
         })
     }
 
+    /// The kernel variant for a scene with or without textures on this device.
+    fn variant(&self, textured: bool) -> shader::Variant {
+        shader::Variant {
+            textured,
+            float64: self.float64,
+            robust_images: self.ctx.info.robust_image_access,
+        }
+    }
+
+    /// The packet shape of the uploaded scene's kernel ([`shader::Variant::packet_shape`]).
+    fn packet_shape(&self) -> Result<(u32, u32)> {
+        Ok(self.variant(self.uploaded()?.textured).packet_shape())
+    }
+
     fn kernel(&mut self, textured: bool, entry: shader::Entry) -> Result<&mut Kernel> {
         let key = (textured, entry);
         let i = match self.kernels.iter().position(|(k, _)| *k == key) {
             Some(i) => i,
             None => {
-                let v = shader::Variant {
-                    textured,
-                    float64: self.float64,
-                    robust_images: self.ctx.info.robust_image_access,
-                };
+                let v = self.variant(textured);
                 let k = Kernel::new(&self.ctx, v, entry, self.workgroup)?;
                 self.kernels.push((key, k));
                 self.kernels.len() - 1
@@ -272,7 +282,10 @@ impl GpuEngine {
             Accel::Bvh => 64,
         };
         let max_groups = self.ctx.info.max_compute_work_group_count[0] as u64;
-        let chunk = (ARRAY_TESTS_PER_SUBMISSION / per_ray.max(1)).clamp(256, max_groups * 256);
+        let (pw, ph) = self.packet_shape()?;
+        let packet_rays = (pw * ph) as u64;
+        let chunk = (ARRAY_TESTS_PER_SUBMISSION / per_ray.max(1))
+            .clamp(64 * packet_rays, max_groups * 64 * packet_rays);
         let mut first = 0u64;
         while first < rays.len() as u64 {
             let n = chunk.min(rays.len() as u64 - first);
@@ -282,8 +295,8 @@ impl GpuEngine {
                 tile_w: n as u32,
                 ..Params::zeroed()
             };
-            // 64 invocations a workgroup, a packet of four rays each (rays.wgsl).
-            let groups = (n.div_ceil(256) as u32, 1);
+            // 64 invocations a workgroup, a packet of rays each (rays.wgsl).
+            let groups = (n.div_ceil(64 * packet_rays) as u32, 1);
             dispatch(&self.ctx, self.timestamps.as_ref(), bound, &p, groups)?;
             first += n;
         }
@@ -340,6 +353,7 @@ impl GpuEngine {
             let s = self.uploaded()?;
             (s.tri_count, s.light_count, s.background)
         };
+        let (pw, ph) = self.packet_shape()?;
         // See packet_hits_array in shaders/packet.wgsl: the array loop tests 8 triangles per
         // iteration.
         if settings.accel == Accel::Array
@@ -397,7 +411,6 @@ impl GpuEngine {
         };
         // One workgroup covers block_w × block_h pixels: workgroup² invocations, each drawing a
         // packet of pixels (shaders/packet.wgsl).
-        let (pw, ph) = shader::packet_shape();
         let (block_w, block_h) = (self.workgroup * pw, self.workgroup * ph);
         let (side_w, side_h) = tile_size(tile_pixels, (block_w, block_h));
         let mut gpu_ns = 0f64;

@@ -38,9 +38,10 @@ pub const TEXTURE_NONE: &str = include_str!("../../shaders/texture_none.wgsl");
 /// The kernel's entry points.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Entry {
-    /// `main`: one invocation per 2×2 pixels of a camera image, traced as a packet.
+    /// `main`: one invocation per packet of pixels of a camera image
+    /// ([`Variant::packet_shape`]), traced together.
     Image,
-    /// `trace_rays`: one invocation per four rays of a ray list, traced as a packet.
+    /// `trace_rays`: one invocation per packet's worth of rays of a ray list, traced together.
     Rays,
 }
 
@@ -63,15 +64,65 @@ pub struct Variant {
     pub robust_images: bool,
 }
 
-/// The whole kernel source of a variant.
+impl Variant {
+    /// `(PACKET_W, PACKET_H)`: the pixel block one image-kernel invocation draws, whose rays
+    /// are also the rays one ray-list invocation traces. 4×2 untextured; 2×2 textured, where
+    /// eight rays doubled the compile for a few per cent of a frame (docs/experiments.md).
+    pub fn packet_shape(self) -> (u32, u32) {
+        if self.textured {
+            (2, 2)
+        } else {
+            (4, 2)
+        }
+    }
+}
+
+/// The whole kernel source of a variant: its packet shape's constants, then the files, each
+/// line marked `// each ray` written once per ray of the packet ([`expand_rays`]).
 pub fn kernel_source(v: Variant) -> String {
     let edge = if v.float64 { EDGE_F64 } else { EDGE_F32 };
     let tex = if v.textured { TEXTURE } else { TEXTURE_NONE };
-    [edge, tex]
-        .into_iter()
-        .chain(SOURCES.iter().map(|(_, s)| *s))
+    let (w, h) = v.packet_shape();
+    let shape = format!("const PACKET_W: u32 = {w}u;\nconst PACKET_H: u32 = {h}u;\n");
+    std::iter::once(shape)
+        .chain(
+            [edge, tex]
+                .into_iter()
+                .chain(SOURCES.iter().map(|(_, s)| *s))
+                .map(|s| expand_rays(s, (w, h))),
+        )
         .collect::<Vec<_>>()
         .join("\n")
+}
+
+/// The packet's rays are written out one line each (Mesa 22.3 does not unroll a loop over an
+/// array of rays, shaders/packet.wgsl): a line ending in `// each ray` becomes one line per ray
+/// k of a `w` × `h` packet, row-major, with `$r` its field (a, b, c, …), `$k` its number and
+/// `$x`, `$y` its pixel in the block.
+pub fn expand_rays(src: &str, (w, h): (u32, u32)) -> String {
+    const MARK: &str = " // each ray";
+    let mut out = String::with_capacity(src.len() * 2);
+    for line in src.lines() {
+        match line.strip_suffix(MARK) {
+            Some(body) => {
+                for k in 0..w * h {
+                    let r = char::from(b'a' + k as u8).to_string();
+                    let l = body
+                        .replace("$r", &r)
+                        .replace("$k", &k.to_string())
+                        .replace("$x", &(k % w).to_string())
+                        .replace("$y", &(k / w).to_string());
+                    out.push_str(&l);
+                    out.push('\n');
+                }
+            }
+            None => {
+                out.push_str(line);
+                out.push('\n');
+            }
+        }
+    }
+    out
 }
 
 /// Parses and validates the textured f64 kernel (every struct and binding): for layout checks.
@@ -141,12 +192,6 @@ pub fn bindings(module: &naga::Module) -> BTreeMap<String, BindingInfo> {
 pub fn row_image_width() -> u32 {
     static WIDTH: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
     *WIDTH.get_or_init(|| u32_constant("ROW_IMAGE_WIDTH"))
-}
-
-/// `(PACKET_W, PACKET_H)` of the WGSL: the pixel block one image-kernel invocation draws.
-pub fn packet_shape() -> (u32, u32) {
-    static SHAPE: std::sync::OnceLock<(u32, u32)> = std::sync::OnceLock::new();
-    *SHAPE.get_or_init(|| (u32_constant("PACKET_W"), u32_constant("PACKET_H")))
 }
 
 /// `MAX_DEPTH` of the WGSL: the walk's stack entries.

@@ -105,7 +105,8 @@ fn gpu_matches_cpu_on_the_cornell_box() {
 
 #[test]
 fn gpu_matches_cpu_at_odd_sizes_with_partial_packets() {
-    // 2×2 pixel packets per invocation: odd sizes leave packets with rays outside the image.
+    // 4×2 pixel packets per invocation (untextured): sizes off the packet grid leave packets
+    // with rays outside the image.
     for (w, h) in [(1, 1), (3, 5), (37, 23)] {
         parity(&format!("cornell-{w}x{h}"), &Scene::cornell_box(), w, h);
     }

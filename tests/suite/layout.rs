@@ -134,3 +134,42 @@ fn wgsl_constants_match_rust_constants() {
     assert_eq!((layout::LIGHT_POINT, layout::ALPHA_OPAQUE), (0, 0));
     assert_eq!(eyerays::texture::WRAP_REPEAT, 0);
 }
+
+/// A kernel line marked `// each ray` becomes one line per ray of the packet, row-major, and no
+/// variant's source keeps a marker or a placeholder.
+#[test]
+fn marked_kernel_lines_are_written_once_per_packet_ray() {
+    use eyerays::gpu::shader::{expand_rays, kernel_source, Variant};
+    let out = expand_rays("a\n    p.$r = f($k, $x, $y); // each ray\nb\n", (4, 2));
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 10, "{out}");
+    assert_eq!(lines[0], "a");
+    assert_eq!(lines[1], "    p.a = f(0, 0, 0);");
+    assert_eq!(lines[4], "    p.d = f(3, 3, 0);");
+    assert_eq!(lines[5], "    p.e = f(4, 0, 1);");
+    assert_eq!(lines[8], "    p.h = f(7, 3, 1);");
+    assert_eq!(lines[9], "b");
+    for textured in [false, true] {
+        let v = Variant {
+            textured,
+            float64: true,
+            robust_images: false,
+        };
+        let (w, h) = v.packet_shape();
+        let src = kernel_source(v);
+        for line in src.lines() {
+            let code = line.split("//").next().unwrap();
+            assert!(
+                !line.ends_with("// each ray") && !code.contains('$'),
+                "{line}"
+            );
+        }
+        assert!(src.contains(&format!("const PACKET_W: u32 = {w}u;")));
+        assert!(src.contains(&format!("const PACKET_H: u32 = {h}u;")));
+        let last = char::from(b'a' + (w * h - 1) as u8);
+        assert!(
+            src.contains(&format!("    {last}: PacketRay,")),
+            "{textured}"
+        );
+    }
+}
