@@ -1,7 +1,7 @@
 // Packets of eye rays inside one invocation: the PACKET_W × PACKET_H rays of a pixel block walk
 // the BVH together, as the CPU engine's 8×8 packets do (src/cpu/packet.rs). A node is entered
 // when any ray of the packet touches it, and each fetched node and triangle is tested against
-// every ray, so one fetch serves PACKET rays. Each ray keeps its own closest hit under the same
+// every ray, so one fetch serves PACKET_W × PACKET_H rays. Each ray keeps its own closest hit under the same
 // triangle test and tie-break as the one-ray walk, so the result is the same hit, bit for bit:
 // box tests only decide which triangles are tried, and they are conservative.
 //
@@ -18,7 +18,6 @@
 // SceneGeometry::may_cut_out). Without cut-outs the kernel has no alpha test at all: no
 // material or texel fetch per hit, and no retrace.
 override ALPHA_CUTOUTS: bool = true;
-
 
 // One ray of a packet, and the pixel it samples. `best` is the closest hit so far, after the
 // lower bound (lo_t, lo_prim) in (t, triangle) order (the alpha restart); `todo` says whether

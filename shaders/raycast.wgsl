@@ -9,10 +9,11 @@ override USE_BVH: bool = true;
 override WORKGROUP_SIDE: u32 = 8u;
 
 // The packet (in packets from the workgroup's corner) that invocation `lid` traces. Each run of 8
-// consecutive invocations takes a 4×2 block of packets (8×4 pixels) instead of a row of 8 (16×2
-// pixels): llvmpipe runs 8 consecutive invocations in the lanes of one 256-bit vector, each lane
-// walking its own path, and a squarer block makes those paths more alike (−3 % frame time,
-// docs/design.md). On GPUs with subgroups of 32 it is the same 8×4 packets as rows would be.
+// consecutive invocations takes a 4×2 block of packets (16×4 pixels untextured, 8×4 textured)
+// instead of a row of 8: llvmpipe runs 8 consecutive invocations in the lanes of one 256-bit
+// vector, each lane walking its own path, and a squarer block makes those paths more alike (−3 %
+// frame time with 2×2 packets, docs/design.md). On GPUs with subgroups of 32 it is the same 8×4
+// packets as rows would be.
 // Sides that are not multiples of 4 keep the plain row order.
 fn packet_in_workgroup(lid: vec2<u32>) -> vec2<u32> {
     if WORKGROUP_SIDE % 4u != 0u {

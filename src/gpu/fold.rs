@@ -3,7 +3,7 @@
 //!
 //! naga's `process_overrides` turns each override (`USE_BVH`, `ALPHA_CUTOUTS`, …) into a
 //! constant but keeps both arms of every `if` on it, so the SPIR-V of the BVH pipeline still
-//! holds the array loop and its four inlined alpha tests. lavapipe (Mesa 22.3) lowers all of it
+//! holds the array loop and its inlined alpha test per ray. lavapipe (Mesa 22.3) lowers all of it
 //! before its own dead-code elimination: without this pass the textured Crytek Sponza pipeline
 //! compiled in 0.94–1.09 s, with it in 0.28–0.32 s (docs/experiments.md has the command).
 //! [`fold_constant_branches`] keeps only the taken arm of an `if` whose condition is a

@@ -101,6 +101,10 @@ pub fn kernel_source(v: Variant) -> String {
 /// `$x`, `$y` its pixel in the block.
 pub fn expand_rays(src: &str, (w, h): (u32, u32)) -> String {
     const MARK: &str = " // each ray";
+    assert!(
+        w * h <= 26,
+        "a packet of {w} × {h} rays has more rays than letters"
+    );
     let mut out = String::with_capacity(src.len() * 2);
     for line in src.lines() {
         match line.strip_suffix(MARK) {

@@ -171,5 +171,15 @@ fn marked_kernel_lines_are_written_once_per_packet_ray() {
             src.contains(&format!("    {last}: PacketRay,")),
             "{textured}"
         );
+        // Every ray is used as often as the first: no per-ray line was left unmarked.
+        let uses = |r: char| {
+            src.matches(&format!("(*p).{r}")).count() + src.matches(&format!(" p.{r}")).count()
+        };
+        let first = uses('a');
+        assert!(first > 10, "{first}");
+        for k in 1..w * h {
+            let r = char::from(b'a' + k as u8);
+            assert_eq!(uses(r), first, "ray {r} ({textured})");
+        }
     }
 }

@@ -31,7 +31,7 @@ fn region_pixels_equal_the_full_render_on_both_engines() {
     cpu.set_geometry(geom.clone());
     let mut gpu = common::gpu();
     gpu.set_scene(&geom).unwrap();
-    // Odd sizes and offsets: regions that cut packets (8×8 on the CPU, 2×2 on the GPU).
+    // Odd sizes and offsets: regions that cut packets (8×8 on the CPU, 4×2 on the GPU for this untextured scene).
     let (w, h) = (37, 23);
     for accel in [Accel::Bvh, Accel::Array] {
         let s = RenderSettings::new(w, h, 2, accel).with_spp(4);
