@@ -5,7 +5,7 @@
 # four (load, BVH build and the bench's check also run, and are left out). With SYM set, the
 # hottest instructions of that function follow (`perf annotate`). Sample counts change with the
 # machine's load; compare shares, or builds in alternating runs.
-# Usage: ci/perf-cpu.sh BIN [bench flags…]   (e.g. SYM=shade_simd ci/perf-cpu.sh target/release/eyerays --no-textures)
+# Usage: ci/perf-cpu.sh BIN [bench flags…]   (e.g. SYM=packet_shade ci/perf-cpu.sh target/release/eyerays --no-textures)
 set -euo pipefail
 b=$(realpath "$1")
 shift
@@ -17,7 +17,7 @@ trap 'rm -rf "$T"' EXIT
 perf record -q -o "$T/perf.data" -F 4000 "$b" bench scenes/crytek-sponza.toml --engine cpu \
   --threads 1 --repeats 25 --size 1280x720 "$@" >/dev/null 2>"$T/log" || { cat "$T/log" >&2; exit 1; }
 perf report -i "$T/perf.data" --no-children --sort sym -g none --show-nr-samples 2>/dev/null |
-  grep -E 'eyerays::cpu::(packet::packet_simd|packet_shade::shade_simd|packet::eye_rays|trace_region_until)' |
+  grep -E 'eyerays::cpu::(packet::packet_simd|packet_shade::shade|packet::eye_rays|trace_region_until)' |
   awk '{n[$NF]+=$2; t+=$2} END {for (s in n) printf "%8d samples %5.1f %%  %s\n", n[s], 100*n[s]/t, s}' |
   sort -rn
 if [ -n "${SYM:-}" ]; then

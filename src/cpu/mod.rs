@@ -375,7 +375,7 @@ fn trace_region_until(
                 let row = (y - y0) as usize * w + (px - x0) as usize;
                 prefetch(&out[row..row + ((px + packet::PW).min(x1) - px) as usize]);
                 for x in px..(px + packet::PW).min(x1) {
-                    pix.push((x, y, (y - y0) as usize * w + (x - x0) as usize));
+                    pix.push((x, y, row + (x - px) as usize));
                 }
             }
             sums[..pix.len()].fill(Vec3::ZERO);

@@ -277,8 +277,8 @@ fn slab_lanes<const ONE_OCTANT: bool>(
     let d1 = [max[0] - o.x, max[1] - o.y, max[2] - o.z];
     if (0..3).all(|a| d0[a] < 0.0 && d1[a] > 0.0) {
         // The box holds the packet's origin (every box above the eye): each axis's two slab
-        // distances have opposite signs or are zero, so every lane
-        // enters at 0 and leaves at or after 0, as the loop below would find.
+        // distances have opposite signs or are zero, so every lane enters at 0 and leaves at
+        // or after 0, as the loop below would find.
         *near = [0.0; N];
         return 0.0;
     }

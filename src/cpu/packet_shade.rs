@@ -63,22 +63,10 @@ impl Default for ShadeLanes {
     }
 }
 
-/// Radiance of each ray of a packet: direct light at its hit, or the background for a miss.
-pub fn shade(
-    geom: &PackedScene,
-    rays: &[Ray],
-    hits: &[Option<Hit>],
-    cone: RayCone,
-    lanes: &mut ShadeLanes,
-    out: &mut [Vec3],
-) {
-    assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
-    shade_simd(geom, rays, hits, cone, lanes, out)
-}
-
 simd_variants! {
-    /// [`shade_lanes`] compiled for the widest vectors the CPU has.
-    fn shade_simd(
+    /// Radiance of each ray of a packet: direct light at its hit, or the background for a miss
+    /// ([`shade_lanes`], compiled for the widest vectors the CPU has).
+    pub fn shade(
         geom: &PackedScene,
         rays: &[Ray],
         hits: &[Option<Hit>],
@@ -86,6 +74,7 @@ simd_variants! {
         lanes: &mut ShadeLanes,
         out: &mut [Vec3],
     ) {
+        assert!(rays.len() <= N && hits.len() == rays.len() && out.len() == rays.len());
         shade_lanes(geom, rays, hits, cone, lanes, out)
     }
 }

@@ -215,12 +215,21 @@ fn decode_used_images(
         .image_bytes_limit
         .unwrap_or(MAX_SCENE_IMAGE_BYTES)
         .min(MAX_SCENE_IMAGE_BYTES);
-    let sizes: Vec<u64> = order
+    // Where each image's bytes are, found once for both passes (a data: URI's base64 decoded
+    // once, a buffer view's bytes borrowed).
+    let sources: Vec<Result<ImageSource>> = order
         .par_iter()
         .map(|(gi, element)| {
             let gi = doc.images().nth(*gi as usize).expect("validated index");
-            image_dimensions(&gi, buffers, path, base_dir, element)
+            image_source(&gi, buffers, path, base_dir, element)
+        })
+        .collect();
+    let sizes: Vec<u64> = sources
+        .par_iter()
+        .map(|src| {
+            src.as_ref()
                 .ok()
+                .and_then(ImageSource::dimensions)
                 .map(|(w, h)| w as u64 * h as u64 * 4)
                 .filter(|&b| b <= MAX_IMAGE_BYTES)
                 .unwrap_or(0)
@@ -240,9 +249,10 @@ fn decode_used_images(
             ));
         }
     }
-    let decoded: Vec<Result<Image>> = order
-        .par_iter()
-        .map(|(gi, element)| {
+    let decoded: Vec<Result<Image>> = sources
+        .into_par_iter()
+        .zip(&order)
+        .map(|(src, (gi, element))| {
             let gi = doc.images().nth(*gi as usize).expect("validated index");
             let name = gi
                 .name()
@@ -252,7 +262,7 @@ fn decode_used_images(
                 })
                 .unwrap_or("image")
                 .to_string();
-            read_image_bytes(&gi, buffers, path, base_dir, element)
+            src.and_then(|src| src.bytes(path, element))
                 .and_then(|bytes| decode_image(&bytes, path, element))
                 .map(|img| Image { name, ..img })
         })
@@ -278,13 +288,56 @@ fn decode_used_images(
     Ok(())
 }
 
-fn read_image_bytes(
+/// Where an image's encoded bytes are: in a glTF buffer, decoded from a `data:` URI, or in a
+/// file beside the glTF (read only when the image is decoded).
+enum ImageSource<'a> {
+    Slice(&'a [u8]),
+    Owned(Vec<u8>),
+    File(PathBuf),
+}
+
+impl<'a> ImageSource<'a> {
+    /// The width and height the image's header states, without decoding it (of a file, only
+    /// its header is read); `None` where the header cannot be read (the decode reports it).
+    fn dimensions(&self) -> Option<(u32, u32)> {
+        match self {
+            ImageSource::File(file) => image::ImageReader::open(file)
+                .and_then(|r| r.with_guessed_format())
+                .ok()?
+                .into_dimensions()
+                .ok(),
+            ImageSource::Slice(b) => dimensions_of(b),
+            ImageSource::Owned(b) => dimensions_of(b),
+        }
+    }
+
+    /// The encoded bytes, reading a file.
+    fn bytes(self, path: &Path, element: &str) -> Result<Cow<'a, [u8]>> {
+        Ok(match self {
+            ImageSource::Slice(b) => Cow::Borrowed(b),
+            ImageSource::Owned(b) => Cow::Owned(b),
+            ImageSource::File(file) => Cow::Owned(read_file(&file, path, element)?),
+        })
+    }
+}
+
+/// The width and height the header of encoded image bytes states.
+fn dimensions_of(bytes: &[u8]) -> Option<(u32, u32)> {
+    image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .ok()?
+        .into_dimensions()
+        .ok()
+}
+
+/// Where `image`'s bytes are ([`ImageSource`]); an error names `element` of the glTF at `path`.
+fn image_source<'a>(
     image: &gltf::Image,
-    buffers: &[Vec<u8>],
+    buffers: &'a [Vec<u8>],
     path: &Path,
     base_dir: Option<&Path>,
     element: &str,
-) -> Result<Vec<u8>> {
+) -> Result<ImageSource<'a>> {
     match image.source() {
         gltf::image::Source::View { view, .. } => {
             let b = &buffers[view.buffer().index()];
@@ -293,7 +346,7 @@ fn read_image_bytes(
                 .checked_add(view.length())
                 .filter(|&e| e <= b.len());
             match end {
-                Some(end) => Ok(b[view.offset()..end].to_vec()),
+                Some(end) => Ok(ImageSource::Slice(&b[view.offset()..end])),
                 None => Err(Error::gltf(
                     path,
                     element,
@@ -301,45 +354,12 @@ fn read_image_bytes(
                 )),
             }
         }
-        gltf::image::Source::Uri { uri, .. } => read_uri(uri, path, base_dir, element),
-    }
-}
-
-/// The width and height an image's header states, read without decoding it (of an external
-/// file only its header is read; a `data:` URI is decoded from base64 first).
-fn image_dimensions(
-    image: &gltf::Image,
-    buffers: &[Vec<u8>],
-    path: &Path,
-    base_dir: Option<&Path>,
-    element: &str,
-) -> Result<(u32, u32)> {
-    let err = |e: image::ImageError| Error::gltf(path, element, format!("cannot read image: {e}"));
-    let dims = |bytes: &[u8]| {
-        image::ImageReader::new(std::io::Cursor::new(bytes))
-            .with_guessed_format()
-            .map_err(|e| err(e.into()))?
-            .into_dimensions()
-            .map_err(err)
-    };
-    match image.source() {
-        gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => {
-            let file = uri_file(uri, path, base_dir, element)?;
-            image::ImageReader::open(&file)
-                .and_then(|r| r.with_guessed_format())
-                .map_err(|e| err(e.into()))?
-                .into_dimensions()
-                .map_err(err)
+        gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
+            read_uri(uri, path, base_dir, element).map(ImageSource::Owned)
         }
-        gltf::image::Source::View { view, .. } => {
-            let b = &buffers[view.buffer().index()];
-            match view.offset().checked_add(view.length()) {
-                Some(end) if end <= b.len() => dims(&b[view.offset()..end]),
-                // The decode reports it.
-                _ => Ok((0, 0)),
-            }
+        gltf::image::Source::Uri { uri, .. } => {
+            uri_file(uri, path, base_dir, element).map(ImageSource::File)
         }
-        _ => dims(&read_image_bytes(image, buffers, path, base_dir, element)?),
     }
 }
 
@@ -598,8 +618,12 @@ pub(crate) fn read_uri(
             .decode(payload)
             .map_err(|e| Error::gltf(path, element, format!("bad base64 in data: URI: {e}")));
     }
-    let file = uri_file(uri, path, base_dir, element)?;
-    std::fs::read(&file).map_err(|e| {
+    read_file(&uri_file(uri, path, base_dir, element)?, path, element)
+}
+
+/// The bytes of `file`, which `element` of the glTF at `path` names.
+fn read_file(file: &Path, path: &Path, element: &str) -> Result<Vec<u8>> {
+    std::fs::read(file).map_err(|e| {
         Error::gltf(
             path,
             element,
