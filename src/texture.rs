@@ -581,29 +581,74 @@ impl<'a> Levels<'a> {
     #[inline(always)]
     fn at_lambda(tex: &'a Textures, image: u32, sampler: u32, lambda: f32) -> Levels<'a> {
         let img = &tex.images[image as usize];
-        if img.first_mip == INVALID_INDEX || lambda.is_nan() || lambda <= 0.0 {
-            return Levels {
-                a: img,
-                b: img,
-                sampler,
-                f: 0.0,
-            };
-        }
-        let top = mip_levels(img.width, img.height) - 1;
-        let l = lambda.min(top as f32);
-        let l0 = l.floor();
-        let level = |k: u32| match k {
-            0 => img,
-            _ => &tex.images[(img.first_mip + k - 1) as usize],
-        };
-        let k = l0 as u32;
+        let c = LevelChoice::new(image, img, lambda);
         Levels {
-            a: level(k),
-            b: level((k + 1).min(top)),
-            sampler: sampler | 16,
-            f: l - l0,
+            a: &tex.images[c.a as usize],
+            b: &tex.images[c.b as usize],
+            sampler: if c.mipped { sampler | 16 } else { sampler },
+            f: c.f,
         }
     }
+}
+
+/// [`Levels`]' choice as plain numbers, so the packet path computes it for every lane at once
+/// (branch-free: both arms are computed and one selected): the table indices of the two levels,
+/// the second's weight, and whether the lookup reads the mip chain (bilinear) or level 0 with
+/// the sampler's filter.
+#[derive(Clone, Copy)]
+struct LevelChoice {
+    a: u32,
+    b: u32,
+    f: f32,
+    mipped: bool,
+}
+
+impl LevelChoice {
+    /// The choice for image `image` (level 0 `img`) at λ `lambda`.
+    #[inline(always)]
+    fn new(image: u32, img: &GpuImage, lambda: f32) -> LevelChoice {
+        LevelChoice::of(image, img.first_mip, top_level(img), lambda)
+    }
+
+    /// [`LevelChoice::new`] from the image's first mip index and last level's number.
+    #[inline(always)]
+    fn of(image: u32, first_mip: u32, top: u32, lambda: f32) -> LevelChoice {
+        // `lambda > 0` is false for NaN: level 0, as for λ ≤ 0 or no chain.
+        let mipped = first_mip != INVALID_INDEX && lambda > 0.0;
+        let l = lambda.min(top as f32);
+        let l0 = l.floor();
+        // 0 ≤ l0 ≤ top where mipped; the select keeps NaN and negatives out of the conversion.
+        let k = to_index(if mipped { l0 } else { 0.0 }) as u32;
+        // Wrapping: both arms are computed for every lane, also with no chain.
+        let level = |k: u32| {
+            if k == 0 {
+                image
+            } else {
+                first_mip.wrapping_add(k.wrapping_sub(1))
+            }
+        };
+        if mipped {
+            LevelChoice {
+                a: level(k),
+                b: level((k + 1).min(top)),
+                f: l - l0,
+                mipped,
+            }
+        } else {
+            LevelChoice {
+                a: image,
+                b: image,
+                f: 0.0,
+                mipped,
+            }
+        }
+    }
+}
+
+/// The number of the last level of level 0 `img`'s full chain.
+#[inline(always)]
+fn top_level(img: &GpuImage) -> u32 {
+    mip_levels(img.width, img.height) - 1
 }
 
 /// What one texture lookup reads: the footprints of the two levels it blends and the weight of
@@ -788,10 +833,14 @@ pub struct BaseColorLanes<const N: usize> {
     /// |det T| and the image's texel count, the two terms λ adds to a lane's level of detail.
     det: [f32; N],
     count: [f32; N],
+    /// The image's first mip index and last level ([`LevelChoice::of`]).
+    first_mip: [u32; N],
+    top: [u32; N],
     /// Scratch of `resolve` (as its locals they measured 3–5 % slower): per level (a, b) and
     /// lane, the level's first texel and size, whether the lane filters bilinearly; per level,
     /// footprint corner and lane, the texel's index; the lanes whose wrap modes need the scalar
     /// footprint; the weights and the level blend.
+    level: [[u32; N]; 2],
     offset: [[u32; N]; 2],
     size: [[[u32; N]; 2]; 2],
     bilinear: [bool; N],
@@ -812,6 +861,10 @@ impl<const N: usize> Default for BaseColorLanes<N> {
             uv: [[0.0; N]; 2],
             det: [1.0; N],
             count: [1.0; N],
+            // Image 0 without a chain: its level 0, in the table whenever a lane is textured.
+            first_mip: [INVALID_INDEX; N],
+            top: [0; N],
+            level: [[0; N]; 2],
             offset: [[0; N]; 2],
             // 1 × 1 for the lanes without a texture: their index is 0, always in the array.
             size: [[[1; N]; 2]; 2],
@@ -859,7 +912,10 @@ impl<const N: usize> BaseColorLanes<N> {
             self.image[i] = m.texture;
             self.sampler[i] = m.sampler_bits;
             self.det[i] = transform_det(&m.uv_row0, &m.uv_row1);
-            self.count[i] = texel_count(&tex.images[m.texture as usize]);
+            let img = &tex.images[m.texture as usize];
+            self.count[i] = texel_count(img);
+            self.first_mip[i] = img.first_mip;
+            self.top[i] = top_level(img);
             self.textured[i] = true;
         }
     }
@@ -876,16 +932,22 @@ impl<const N: usize> BaseColorLanes<N> {
         for i in 0..N {
             lambda[i] = plus_half_log2(plus_half_log2(lod[i], self.det[i]), self.count[i]);
         }
-        // Each lane's two levels: a walk of the image table, one lane at a time.
-        for i in (0..N).filter(|&i| self.textured[i]) {
-            let l = Levels::at_lambda(tex, self.image[i], self.sampler[i], lambda[i]);
-            for (p, img) in [l.a, l.b].into_iter().enumerate() {
-                self.offset[p][i] = img.offset;
-                self.size[p][0][i] = img.width;
-                self.size[p][1][i] = img.height;
+        // Every lane's two levels at once ([`Levels::at_lambda`] lane by lane), then their
+        // entries of the image table (gathers; every lane's index is in the table, see `clear`).
+        for (i, &lambda) in lambda.iter().enumerate() {
+            let c = LevelChoice::of(self.image[i], self.first_mip[i], self.top[i], lambda);
+            self.level[0][i] = c.a;
+            self.level[1][i] = c.b;
+            self.bilinear[i] = c.mipped || self.sampler[i] & 16 != 0;
+            self.f[i] = c.f;
+        }
+        for p in 0..2 {
+            for i in 0..N {
+                let img = tex.images.get(self.level[p][i] as usize);
+                self.offset[p][i] = img.map_or(0, |m| m.offset);
+                self.size[p][0][i] = img.map_or(1, |m| m.width);
+                self.size[p][1][i] = img.map_or(1, |m| m.height);
             }
-            self.bilinear[i] = l.sampler & 16 != 0;
-            self.f[i] = l.f;
         }
         // Every lane's footprint at once ([`Footprint::new`] lane by lane, with the wrap modes
         // that need no division; `slow` marks the lanes redone below).
