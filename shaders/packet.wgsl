@@ -12,7 +12,7 @@
 // does not unroll a loop over an array of rays, and then every array access is a per-lane memory
 // access. The host writes each line marked `// each ray` once per ray of the variant's packet
 // (gpu::shader::expand_rays: `$r` the ray's field, `$k` its number, `$x`, `$y` its pixel in the
-// block) and declares PACKET_W and PACKET_H (4×2 untextured, 2×2 textured).
+// block) and declares PACKET_W and PACKET_H (4×2).
 
 // Whether some surface of the scene may be cut out by its alpha mask (the host sets it from
 // SceneGeometry::may_cut_out). Without cut-outs the kernel has no alpha test at all: no
@@ -308,19 +308,28 @@ fn settle(q: PacketRay) -> PacketRay {
     return r;
 }
 
-// Shades the packet's visible hits and adds each ray's sample to its pixel. The light loop runs
-// once for the packet, so each light is fetched once for all its rays; each ray still sums its
-// lights in the CPU engine's order (L_e + L_0 + L_1 + ...).
+// Shades the packet's visible hits one ray at a time and adds each ray's sample to its pixel;
+// each ray sums its lights in the CPU engine's order (L_e + L_0 + L_1 + ...). A loop, not a line
+// per ray: the shading (texture lookups, emission) is the kernel's largest code, and one copy of
+// it compiles in a fraction of the time of one per ray (the textured kernel with 4×2 packets:
+// 0.28-0.32 s on lavapipe against 0.49-0.70 s). `k` is the same in every invocation, so neither
+// the loop nor the switch diverges.
 fn store_packet(p: ptr<function, Packet>, samples: u32) {
-    let s_$r = surface_point((*p).$r.result, (*p).$r.dir); // each ray
-    var l_$r = s_$r.emission; // each ray
-    var i = 0u;
-    for (; i < params.light_count; i++) {
-        let l = load_light(i);
-        l_$r += light_term(l, s_$r); // each ray
+    for (var k = 0u; k < PACKET_W * PACKET_H; k++) {
+        var q: PacketRay;
+        switch k {
+            case $ku: { q = (*p).$r; } // each ray
+            default: {}
+        }
+        let s = surface_point(q.result, q.dir);
+        var lit = s.emission;
+        var i = 0u;
+        for (; i < params.light_count; i++) {
+            lit += light_term(load_light(i), s);
+        }
+        cut_short = cut_short || i != params.light_count;
+        store_sample(q, lit, samples);
     }
-    cut_short = cut_short || i != params.light_count;
-    store_sample((*p).$r, l_$r, samples); // each ray
 }
 
 // Adds the ray's radiance (`lit`, its shading if it hit) to its pixel's running sum over the

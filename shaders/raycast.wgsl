@@ -9,7 +9,7 @@ override USE_BVH: bool = true;
 override WORKGROUP_SIDE: u32 = 8u;
 
 // The packet (in packets from the workgroup's corner) that invocation `lid` traces. Each run of 8
-// consecutive invocations takes a 4×2 block of packets (16×4 pixels untextured, 8×4 textured)
+// consecutive invocations takes a 4×2 block of packets (16×4 pixels)
 // instead of a row of 8: llvmpipe runs 8 consecutive invocations in the lanes of one 256-bit
 // vector, each lane walking its own path, and a squarer block makes those paths more alike (−3 %
 // frame time with 2×2 packets, docs/design.md). On GPUs with subgroups of 32 it is the same 8×4

@@ -66,14 +66,11 @@ pub struct Variant {
 
 impl Variant {
     /// `(PACKET_W, PACKET_H)`: the pixel block one image-kernel invocation draws, whose rays
-    /// are also the rays one ray-list invocation traces. 4×2 untextured; 2×2 textured, where
-    /// eight rays doubled the compile for a few per cent of a frame (docs/experiments.md).
+    /// are also the rays one ray-list invocation traces: 4×2 for every variant today (the
+    /// textured kernel's shading is one loop over the rays, so eight rays do not double its
+    /// compile; docs/experiments.md). A method so that a variant may take another shape.
     pub fn packet_shape(self) -> (u32, u32) {
-        if self.textured {
-            (2, 2)
-        } else {
-            (4, 2)
-        }
+        (4, 2)
     }
 }
 

@@ -176,7 +176,7 @@ fn marked_kernel_lines_are_written_once_per_packet_ray() {
             src.matches(&format!("(*p).{r}")).count() + src.matches(&format!(" p.{r}")).count()
         };
         let first = uses('a');
-        assert!(first > 10, "{first}");
+        assert!(first > 5, "{first}");
         for k in 1..w * h {
             let r = char::from(b'a' + k as u8);
             assert_eq!(uses(r), first, "ray {r} ({textured})");

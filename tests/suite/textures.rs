@@ -421,9 +421,16 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
 
 #[test]
 fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
-    // The cut-out scene at odd sizes and with supersampling: the GPU traces 2×2
-    // pixel packets, so some packets hold rays that retrace past the cut-out texel and rays
-    // that do not, and the last packet row and column stick out of the image.
+    // The cut-out scene at odd sizes and with supersampling: the GPU traces pixel packets
+    // (the textured kernel's shape), so some packets hold rays that retrace past the cut-out
+    // texel and rays that do not, and the last packet row and column stick out of the image.
+    let (pw, ph) = eyerays::gpu::shader::Variant {
+        textured: true,
+        float64: false,
+        robust_images: false,
+    }
+    .packet_shape();
+    assert!(pw >= 2 && pw % 2 == 0, "a packet {pw} wide");
     let scene = cut_out_scene();
     let geom = PackedScene::new(&scene, BvhPreset::Fast);
     let mut g = common::gpu();
@@ -431,8 +438,8 @@ fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
     let mut cpu = RayTracer::new();
     cpu.set_geometry(geom.clone());
     for (w, h) in [(15u32, 7u32), (21, 9)] {
-        // Aim so that the texel edge (x = 0) falls 0.4 pixel into an odd column: inside a
-        // 2×2 block, between its two columns.
+        // Aim so that the texel edge (x = 0) falls 0.4 pixel into an odd column: between
+        // two columns of one packet (packets are an even number of columns wide).
         let half_w = 3.0 * 6f32.to_radians().tan() * w as f32 / h as f32;
         let edge = (2 * (w / 4) + 1) as f32 + 0.4;
         let x = half_w - edge * 2.0 * half_w / w as f32;
@@ -451,14 +458,15 @@ fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
                     >= 2
             })
             .collect();
-        let mixed = (0..h / 2).any(|by| {
-            (0..w / 2).any(|bx| {
-                let p = |x: u32, y: u32| back[(y * w + x) as usize];
-                let b = [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(x, y)| p(2 * bx + x, 2 * by + y));
+        let mixed = (0..h / ph).any(|by| {
+            (0..w / pw).any(|bx| {
+                let b: Vec<bool> = (0..pw * ph)
+                    .map(|k| back[((by * ph + k / pw) * w + bx * pw + k % pw) as usize])
+                    .collect();
                 b.contains(&true) && b.contains(&false)
             })
         });
-        assert!(mixed, "{w}x{h}: no 2×2 block mixes the two quads");
+        assert!(mixed, "{w}x{h}: no {pw}×{ph} packet mixes the two quads");
         for accel in [Accel::Array, Accel::Bvh] {
             for spp in [1, 4] {
                 let s = RenderSettings::new(w, h, 1, accel).with_spp(spp);

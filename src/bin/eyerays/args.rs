@@ -27,7 +27,7 @@ pub struct GpuArgs {
     /// Enable the Vulkan validation layer.
     #[arg(long, env = "EYERAYS_VALIDATION", value_parser = clap::builder::FalseyValueParser::new())]
     pub validation: bool,
-    /// N×N workgroups for the Vulkan image kernel (each invocation a 4×2-pixel packet untextured, 2×2 textured; same image).
+    /// N×N workgroups for the Vulkan image kernel (each invocation a 4×2-pixel packet; same image).
     #[arg(long = "gpu-workgroup", env = "EYERAYS_GPU_WORKGROUP", hide = true)]
     pub workgroup: Option<u32>,
     /// A Vulkan loader library other than the system's.
