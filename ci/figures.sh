@@ -5,6 +5,7 @@
 #   docs/bench/matrix.*, *.svg eyerays bench matrix (speed, error, memory; plots)
 #   docs/bench/preview.md      eyerays bench preview (the viewer's preview loop)
 #   docs/bench/embree.md       ci/bench-embree.sh (needs the peer's venv, see that script)
+#   docs/bench/textured.md     ci/textured-ratio.sh (what textures cost the CPU, paired)
 #   docs/bench/bench.md        the eyerays bench / render runs docs/benchmarks.md cites
 #   docs/bench/stress.md       eyerays stress (docs/robustness.md)
 #   docs/bench/stamp.md        the stamp itself
@@ -62,6 +63,11 @@ print(f\"| $s | $e | {f('load_seconds')} ({f('decode_seconds')}) | {f('mip_secon
   done; done
 } > docs/bench/bench.md
 { echo "$stamp"; echo; "$B" stress; } > docs/bench/stress.md
+{
+  echo "$stamp"; echo; echo '```'
+  for t in 1 2; do EYERAYS_BIN=$B bash ci/textured-ratio.sh 5 "$t"; done
+  echo '```'
+} > docs/bench/textured.md
 if [ "${1:-}" != --no-embree ]; then
   { echo "$stamp"; echo; echo '```'; bash ci/bench-embree.sh 9; echo '```'; } > docs/bench/embree.md
 fi
