@@ -837,7 +837,7 @@ pub struct BaseColorLanes<const N: usize> {
     first_mip: [u32; N],
     top: [u32; N],
     /// Scratch of `resolve` (as its locals they measured 3–5 % slower): per level (a, b) and
-    /// lane, the level's first texel and size, whether the lane filters bilinearly; per level,
+    /// lane, the level's table index, first texel and size, whether the lane filters bilinearly; per level,
     /// footprint corner and lane, the texel's index; the lanes whose wrap modes need the scalar
     /// footprint; the weights and the level blend.
     level: [[u32; N]; 2],
@@ -932,8 +932,8 @@ impl<const N: usize> BaseColorLanes<N> {
         for i in 0..N {
             lambda[i] = plus_half_log2(plus_half_log2(lod[i], self.det[i]), self.count[i]);
         }
-        // Every lane's two levels at once ([`Levels::at_lambda`] lane by lane), then their
-        // entries of the image table (gathers; every lane's index is in the table, see `clear`).
+        // Every lane's two levels at once ([`Levels::at_lambda`] lane by lane), then those
+        // levels' entries of the image table (an untextured lane's are valid ones, see `clear`).
         for (i, &lambda) in lambda.iter().enumerate() {
             let c = LevelChoice::of(self.image[i], self.first_mip[i], self.top[i], lambda);
             self.level[0][i] = c.a;
