@@ -36,8 +36,9 @@ struct PacketRay {
 }
 
 // Ray k draws pixel (k % PACKET_W, k / PACKET_W) of the block. Every packet operation
-// below is one line per ray (a function of that ray's PacketRay, by value: naga 27's SPIR-V
-// writer fails on a pointer to a member passed to a function).
+// below but the surface points of store_packet is one line per ray (a function of that ray's
+// PacketRay, by value: naga 27's SPIR-V writer fails on a pointer to a member passed to a
+// function).
 struct Packet {
     $r: PacketRay, // each ray
 }
@@ -308,28 +309,38 @@ fn settle(q: PacketRay) -> PacketRay {
     return r;
 }
 
-// Shades the packet's visible hits one ray at a time and adds each ray's sample to its pixel;
-// each ray sums its lights in the CPU engine's order (L_e + L_0 + L_1 + ...). A loop, not a line
-// per ray: the shading (texture lookups, emission) is the kernel's largest code, and one copy of
-// it compiles in a fraction of the time of one per ray (the textured kernel with 4×2 packets:
-// 0.28-0.32 s on lavapipe against 0.49-0.70 s). `k` is the same in every invocation, so neither
-// the loop nor the switch diverges.
+// Shades the packet's visible hits and adds each ray's sample to its pixel. The surface points
+// are found one ray at a time, in a loop, not a line per ray: surface_point (texture lookups,
+// emission) is the kernel's largest code, and one copy of it compiles in a fraction of the time
+// of one per ray (the textured kernel with 4×2 packets: 0.28-0.32 s on lavapipe against
+// 0.49-0.70 s). `k` is the same in every invocation, so neither the loop nor the switches
+// diverge. The light loop runs once for the packet, so each light is fetched once for all its
+// rays; each ray still sums its lights in the CPU engine's order (L_e + L_0 + L_1 + ...). Both
+// loops count against llvmpipe's budget, so both report a cut.
 fn store_packet(p: ptr<function, Packet>, samples: u32) {
-    for (var k = 0u; k < PACKET_W * PACKET_H; k++) {
+    var s_$r: SurfacePoint; // each ray
+    var k = 0u;
+    for (; k < PACKET_W * PACKET_H; k++) {
         var q: PacketRay;
         switch k {
             case $ku: { q = (*p).$r; } // each ray
             default: {}
         }
         let s = surface_point(q.result, q.dir);
-        var lit = s.emission;
-        var i = 0u;
-        for (; i < params.light_count; i++) {
-            lit += light_term(load_light(i), s);
+        switch k {
+            case $ku: { s_$r = s; } // each ray
+            default: {}
         }
-        cut_short = cut_short || i != params.light_count;
-        store_sample(q, lit, samples);
     }
+    cut_short = cut_short || k != PACKET_W * PACKET_H;
+    var l_$r = s_$r.emission; // each ray
+    var i = 0u;
+    for (; i < params.light_count; i++) {
+        let l = load_light(i);
+        l_$r += light_term(l, s_$r); // each ray
+    }
+    cut_short = cut_short || i != params.light_count;
+    store_sample((*p).$r, l_$r, samples); // each ray
 }
 
 // Adds the ray's radiance (`lit`, its shading if it hit) to its pixel's running sum over the

@@ -866,7 +866,7 @@ impl<const N: usize> Default for BaseColorLanes<N> {
             top: [0; N],
             level: [[0; N]; 2],
             offset: [[0; N]; 2],
-            // 1 × 1 for the lanes without a texture: their index is 0, always in the array.
+            // Overwritten by every `resolve` (image 0's level 0 for a lane never textured).
             size: [[[1; N]; 2]; 2],
             bilinear: [false; N],
             index: [[[0; N]; 4]; 2],
@@ -883,8 +883,9 @@ impl<const N: usize> Default for BaseColorLanes<N> {
 impl<const N: usize> BaseColorLanes<N> {
     /// Starts a packet: no lane is textured until [`BaseColorLanes::set`] says so. The other
     /// arrays keep an earlier packet's values, which `resolve` reads only as valid inputs: an
-    /// untextured lane's level and texel indices stay inside some level (the defaults' 1 × 1
-    /// level at texel 0, or a level of an earlier lookup), and its result is the factor alone.
+    /// untextured lane's image is one of the table (the defaults' image 0 without a chain, or an
+    /// earlier lookup's), so its levels and texel indices stay inside the arrays, and its result
+    /// is the factor alone.
     #[inline(always)]
     pub fn clear(&mut self) {
         self.textured = [false; N];
