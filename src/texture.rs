@@ -1023,7 +1023,32 @@ impl<const N: usize> BaseColorLanes<N> {
 
 #[cfg(test)]
 mod tests {
-    use super::{wrap, wrap_by_select, wraps_by_select};
+    use super::{wrap, wrap_by_select, wraps_by_select, LevelChoice};
+    use crate::layout::INVALID_INDEX;
+
+    /// The level choice by hand for the example of `GpuImage::first_mip`: image 3, 4 × 2, its
+    /// levels 1 (2 × 1) and 2 (1 × 1) at table indices 5 and 6.
+    #[test]
+    fn level_choice_picks_the_levels_around_lambda() {
+        let choose = |lambda: f32| {
+            let c = LevelChoice::of(3, 5, 2, lambda);
+            (c.a, c.b, c.f, c.mipped)
+        };
+        // No footprint wider than a texel (and NaN): level 0 with the sampler's own filter.
+        for lambda in [f32::NAN, f32::NEG_INFINITY, -1.0, 0.0] {
+            assert_eq!(choose(lambda), (3, 3, 0.0, false), "λ {lambda}");
+        }
+        assert_eq!(choose(0.25), (3, 5, 0.25, true));
+        assert_eq!(choose(1.0), (5, 6, 0.0, true));
+        assert_eq!(choose(1.5), (5, 6, 0.5, true));
+        // At and past the last level: the last level alone.
+        for lambda in [2.0, 7.0, f32::INFINITY] {
+            assert_eq!(choose(lambda), (6, 6, 0.0, true), "λ {lambda}");
+        }
+        // Without a chain, level 0 whatever λ.
+        let c = LevelChoice::of(3, INVALID_INDEX, 2, 1.5);
+        assert_eq!((c.a, c.b, c.f, c.mipped), (3, 3, 0.0, false));
+    }
 
     /// The packet path's selects give `wrap`'s index wherever `wraps_by_select` allows them,
     /// and an index inside the level everywhere (the lanes it does not allow are redone).
