@@ -837,9 +837,9 @@ pub struct BaseColorLanes<const N: usize> {
     first_mip: [u32; N],
     top: [u32; N],
     /// Scratch of `resolve` (as its locals they measured 3–5 % slower): per level (a, b) and
-    /// lane, the level's table index, first texel and size, whether the lane filters bilinearly; per level,
-    /// footprint corner and lane, the texel's index; the lanes whose wrap modes need the scalar
-    /// footprint; the weights and the level blend.
+    /// lane, the level's table index, first texel and size, whether the lane filters
+    /// bilinearly; per level, footprint corner and lane, the texel's index; the lanes whose wrap
+    /// modes need the scalar footprint; the weights and the level blend.
     level: [[u32; N]; 2],
     offset: [[u32; N]; 2],
     size: [[[u32; N]; 2]; 2],
@@ -977,9 +977,12 @@ impl<const N: usize> BaseColorLanes<N> {
         }
         for i in (0..N).filter(|&i| self.slow[i] && self.textured[i]) {
             let st = Vec2::new(self.uv[0][i], self.uv[1][i]);
-            let l = Levels::at_lambda(tex, self.image[i], self.sampler[i], lambda[i]);
-            for (p, img) in [l.a, l.b].into_iter().enumerate() {
-                let (index, tx, ty) = corners(img, l.sampler, st, |k| k as u32);
+            // The levels and filter chosen above (Levels::at_lambda's sampler: the lane's wrap
+            // modes, bilinear where it filters so).
+            let sampler = (self.sampler[i] & !16) | if self.bilinear[i] { 16 } else { 0 };
+            for p in 0..2 {
+                let img = &tex.images[self.level[p][i] as usize];
+                let (index, tx, ty) = corners(img, sampler, st, |k| k as u32);
                 for (k, &t) in index.iter().enumerate() {
                     self.index[p][k][i] = t;
                 }

@@ -139,11 +139,6 @@ impl GpuEngine {
         }
     }
 
-    /// The packet shape of the uploaded scene's kernel ([`shader::Variant::packet_shape`]).
-    fn packet_shape(&self) -> Result<(u32, u32)> {
-        Ok(self.variant(self.uploaded()?.textured).packet_shape())
-    }
-
     fn kernel(&mut self, textured: bool, entry: shader::Entry) -> Result<&mut Kernel> {
         let key = (textured, entry);
         let i = match self.kernels.iter().position(|(k, _)| *k == key) {
@@ -282,7 +277,7 @@ impl GpuEngine {
             Accel::Bvh => 64,
         };
         let max_groups = self.ctx.info.max_compute_work_group_count[0] as u64;
-        let (pw, ph) = self.packet_shape()?;
+        let (pw, ph) = shader::PACKET_SHAPE;
         let packet_rays = (pw * ph) as u64;
         let chunk = (ARRAY_TESTS_PER_SUBMISSION / per_ray.max(1))
             .clamp(64 * packet_rays, max_groups * 64 * packet_rays);
@@ -353,7 +348,7 @@ impl GpuEngine {
             let s = self.uploaded()?;
             (s.tri_count, s.light_count, s.background)
         };
-        let (pw, ph) = self.packet_shape()?;
+        let (pw, ph) = shader::PACKET_SHAPE;
         // See packet_hits_array in shaders/packet.wgsl: the array loop tests 8 triangles per
         // iteration.
         if settings.accel == Accel::Array

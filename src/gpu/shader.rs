@@ -38,8 +38,8 @@ pub const TEXTURE_NONE: &str = include_str!("../../shaders/texture_none.wgsl");
 /// The kernel's entry points.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Entry {
-    /// `main`: one invocation per packet of pixels of a camera image
-    /// ([`Variant::packet_shape`]), traced together.
+    /// `main`: one invocation per packet of pixels of a camera image ([`PACKET_SHAPE`]),
+    /// traced together.
     Image,
     /// `trace_rays`: one invocation per packet's worth of rays of a ray list, traced together.
     Rays,
@@ -64,22 +64,18 @@ pub struct Variant {
     pub robust_images: bool,
 }
 
-impl Variant {
-    /// `(PACKET_W, PACKET_H)`: the pixel block one image-kernel invocation draws, whose rays
-    /// are also the rays one ray-list invocation traces: 4×2 for every variant today (the
-    /// textured kernel's shading is one loop over the rays, so eight rays do not double its
-    /// compile; docs/experiments.md). A method so that a variant may take another shape.
-    pub fn packet_shape(self) -> (u32, u32) {
-        (4, 2)
-    }
-}
+/// `(PACKET_W, PACKET_H)`, which the host prepends to every kernel: the pixel block one
+/// image-kernel invocation draws, whose rays are also the rays one ray-list invocation traces.
+/// The same for every variant (the surface points are one loop over the rays, so eight rays do
+/// not double the textured compile; docs/experiments.md).
+pub const PACKET_SHAPE: (u32, u32) = (4, 2);
 
 /// The whole kernel source of a variant: its packet shape's constants, then the files, each
 /// line marked `// each ray` written once per ray of the packet ([`expand_rays`]).
 pub fn kernel_source(v: Variant) -> String {
     let edge = if v.float64 { EDGE_F64 } else { EDGE_F32 };
     let tex = if v.textured { TEXTURE } else { TEXTURE_NONE };
-    let (w, h) = v.packet_shape();
+    let (w, h) = PACKET_SHAPE;
     let shape = format!("const PACKET_W: u32 = {w}u;\nconst PACKET_H: u32 = {h}u;\n");
     std::iter::once(shape)
         .chain(

@@ -161,6 +161,7 @@ fn decode_used_images(
         used[t.material as usize] = true;
     }
     // Each image once, in order of first use; decoded in parallel.
+    let images: Vec<gltf::Image> = doc.images().collect();
     let mut order: Vec<(u32, String)> = Vec::new();
     let mut remap: std::collections::BTreeMap<u32, u32> = Default::default();
     for (mi, m) in scene.materials.iter_mut().enumerate() {
@@ -182,20 +183,20 @@ fn decode_used_images(
                 continue;
             };
             // The core `source` is validated by the gltf crate, an EXT_texture_webp one is not.
-            if tex.image as usize >= doc.images().len() {
+            if tex.image as usize >= images.len() {
                 return Err(Error::gltf(
                     path,
                     format!("materials[{mi}]"),
                     format!(
                         "{role} texture refers to image {} of {}",
                         tex.image,
-                        doc.images().len()
+                        images.len()
                     ),
                 ));
             }
             let next = remap.len() as u32;
             let new = *remap.entry(tex.image).or_insert_with(|| {
-                let gi = doc.images().nth(tex.image as usize).expect("checked above");
+                let gi = &images[tex.image as usize];
                 let element = format!(
                     "images[{}]{} ({role} of material '{name}')",
                     gi.index(),
@@ -219,10 +220,7 @@ fn decode_used_images(
     // once, a buffer view's bytes borrowed).
     let sources: Vec<Result<ImageSource>> = order
         .par_iter()
-        .map(|(gi, element)| {
-            let gi = doc.images().nth(*gi as usize).expect("validated index");
-            image_source(&gi, buffers, path, base_dir, element)
-        })
+        .map(|(gi, element)| image_source(&images[*gi as usize], buffers, path, base_dir, element))
         .collect();
     let sizes: Vec<u64> = sources
         .par_iter()
@@ -253,7 +251,7 @@ fn decode_used_images(
         .into_par_iter()
         .zip(&order)
         .map(|(src, (gi, element))| {
-            let gi = doc.images().nth(*gi as usize).expect("validated index");
+            let gi = &images[*gi as usize];
             let name = gi
                 .name()
                 .or(match gi.source() {

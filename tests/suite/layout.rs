@@ -139,7 +139,7 @@ fn wgsl_constants_match_rust_constants() {
 /// variant's source keeps a marker or a placeholder.
 #[test]
 fn marked_kernel_lines_are_written_once_per_packet_ray() {
-    use eyerays::gpu::shader::{expand_rays, kernel_source, Variant};
+    use eyerays::gpu::shader::{expand_rays, kernel_source, Variant, PACKET_SHAPE};
     let out = expand_rays("a\n    p.$r = f($k, $x, $y); // each ray\nb\n", (4, 2));
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines.len(), 10, "{out}");
@@ -155,7 +155,7 @@ fn marked_kernel_lines_are_written_once_per_packet_ray() {
             float64: true,
             robust_images: false,
         };
-        let (w, h) = v.packet_shape();
+        let (w, h) = PACKET_SHAPE;
         let src = kernel_source(v);
         for line in src.lines() {
             let code = line.split("//").next().unwrap();

@@ -422,14 +422,9 @@ fn parity_with_light(name: &str, mut scene: Scene, w: u32, h: u32) {
 #[test]
 fn packets_mixing_cut_out_and_opaque_rays_match_the_cpu() {
     // The cut-out scene at odd sizes and with supersampling: the GPU traces pixel packets
-    // (the textured kernel's shape), so some packets hold rays that retrace past the cut-out
-    // texel and rays that do not, and the last packet row and column stick out of the image.
-    let (pw, ph) = eyerays::gpu::shader::Variant {
-        textured: true,
-        float64: false,
-        robust_images: false,
-    }
-    .packet_shape();
+    // (`PACKET_SHAPE`), so some packets hold rays that retrace past the cut-out texel and rays
+    // that do not, and the last packet row and column stick out of the image.
+    let (pw, ph) = eyerays::gpu::shader::PACKET_SHAPE;
     assert!(pw >= 2 && pw % 2 == 0, "a packet {pw} wide");
     let scene = cut_out_scene();
     let geom = PackedScene::new(&scene, BvhPreset::Fast);
