@@ -15,7 +15,7 @@ use super::dispatch::{
 use super::kernel::Kernel;
 use super::readback::Outputs;
 use super::shader;
-use super::upload::{Limits, SceneImages, UploadStats};
+use super::upload::{Limits, SceneFlags, SceneImages, UploadStats};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::image::RadianceImage;
@@ -155,16 +155,8 @@ impl GpuEngine {
 
     /// The uploaded scene's kernel variant and the specialization `accel` needs for it.
     fn scene_spec(&self, accel: Accel) -> Result<(bool, shader::Specialization)> {
-        let s = self.uploaded()?;
-        Ok((
-            s.textured,
-            shader::Specialization {
-                use_bvh: accel == Accel::Bvh,
-                cutouts: s.cutouts,
-                emission: s.emits,
-                mipmaps: s.mipmaps,
-            },
-        ))
+        let flags = self.uploaded()?.flags;
+        Ok((flags.textured, flags.spec(accel)))
     }
 
     /// The kernel of `entry` for the uploaded scene, its pipeline for `accel` compiled if need
@@ -237,6 +229,53 @@ impl GpuEngine {
         let (scene, stats) = SceneImages::upload(&self.ctx, geom, self.limits)?;
         self.scene = Some(scene);
         Ok(stats)
+    }
+
+    /// [`GpuEngine::set_scene`] and [`GpuEngine::prepare`] for `accel` at once: the image
+    /// pipeline compiles on a thread of its own while the scene uploads. Both are mostly one
+    /// thread's work (the driver's shader compiler, the copies into device memory), so on a
+    /// machine with a core to spare the first image comes one of them sooner. Returns the
+    /// upload's figures and the compile's seconds (0 if it was compiled already), each timed on
+    /// its own thread.
+    pub fn set_scene_prepared(
+        &mut self,
+        geom: &PackedScene,
+        accel: Accel,
+    ) -> Result<(UploadStats, f64)> {
+        let flags = SceneFlags::of(geom);
+        self.kernel(flags.textured, shader::Entry::Image)?;
+        self.scene = None;
+        let key = (flags.textured, shader::Entry::Image);
+        let GpuEngine {
+            kernels,
+            ctx,
+            limits,
+            ..
+        } = self;
+        let kernel = &mut kernels
+            .iter_mut()
+            .find(|(k, _)| *k == key)
+            .expect("made just above")
+            .1;
+        let spec = flags.spec(accel);
+        let (uploaded, compiled) = std::thread::scope(|s| {
+            let compile = s.spawn(move || -> Result<f64> {
+                if kernel.find_pipeline(spec).is_some() {
+                    return Ok(0.0);
+                }
+                let start = Instant::now();
+                kernel.pipeline(spec)?;
+                Ok(start.elapsed().as_secs_f64())
+            });
+            let uploaded = SceneImages::upload(ctx, geom, *limits);
+            let compiled = compile
+                .join()
+                .unwrap_or_else(|p| std::panic::resume_unwind(p));
+            (uploaded, compiled)
+        });
+        let (scene, stats) = uploaded?;
+        self.scene = Some(scene);
+        Ok((stats, compiled?))
     }
 
     /// Closest hits of arbitrary rays (origin, direction; the direction need not be unit):

@@ -41,19 +41,48 @@ pub struct UploadStats {
     pub bytes: u64,
 }
 
+/// What of a scene decides the kernel that renders it: its variant and its pipelines'
+/// override constants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct SceneFlags {
+    /// [`PackedScene::textured`]: the textured variant.
+    pub textured: bool,
+    /// [`PackedScene::may_cut_out`]: whether the alpha test is compiled in.
+    pub cutouts: bool,
+    /// [`PackedScene::emits`]: whether its renders add emission.
+    pub emits: bool,
+    /// [`PackedScene::has_mips`]: whether its textures are read at a level of detail.
+    pub mipmaps: bool,
+}
+
+impl SceneFlags {
+    pub fn of(geom: &PackedScene) -> SceneFlags {
+        SceneFlags {
+            textured: geom.textured(),
+            cutouts: geom.may_cut_out(),
+            emits: geom.emits(),
+            mipmaps: geom.has_mips(),
+        }
+    }
+
+    /// The override constants of this scene's pipeline for `accel`.
+    pub fn spec(&self, accel: crate::settings::Accel) -> shader::Specialization {
+        shader::Specialization {
+            use_bvh: accel == crate::settings::Accel::Bvh,
+            cutouts: self.cutouts,
+            emission: self.emits,
+            mipmaps: self.mipmaps,
+        }
+    }
+}
+
 /// The uploaded scene: every read-only array is a row image, by its binding's name.
 pub(crate) struct SceneImages {
     pub images: Vec<(&'static str, RowImage)>,
     pub tri_count: u32,
     pub light_count: u32,
     pub background: Vec3,
-    pub textured: bool,
-    /// [`PackedScene::may_cut_out`]: which pipelines its renders use.
-    pub cutouts: bool,
-    /// [`PackedScene::emits`]: whether its renders add emission.
-    pub emits: bool,
-    /// [`PackedScene::has_mips`]: whether its textures are read at a level of detail.
-    pub mipmaps: bool,
+    pub flags: SceneFlags,
 }
 
 /// A row image's name, its records as words and the rows per record (the layouts are whole
@@ -100,7 +129,7 @@ impl SceneImages {
             )));
         }
         let start = Instant::now();
-        let textured = geom.textured();
+        let flags = SceneFlags::of(geom);
         let mut arrays = vec![
             row_array("node_rows", &geom.nodes),
             row_array("triangle_rows", &geom.triangles),
@@ -110,7 +139,7 @@ impl SceneImages {
             row_array("material_rows", &geom.materials),
             row_array("light_rows", &geom.lights),
         ];
-        if textured {
+        if flags.textured {
             arrays.extend([
                 // Two texture coordinates to a 16-byte row.
                 ("uv_rows", bytemuck::cast_slice(&geom.uvs), 1),
@@ -140,10 +169,7 @@ impl SceneImages {
             tri_count: geom.triangles.len() as u32,
             light_count: geom.lights.len() as u32,
             background: geom.background,
-            textured,
-            cutouts: geom.may_cut_out(),
-            emits: geom.emits(),
-            mipmaps: geom.has_mips(),
+            flags,
         };
         let stats = UploadStats {
             upload_seconds: start.elapsed().as_secs_f64(),

@@ -425,7 +425,8 @@ impl Worker {
                         .cpu
                         .geometry()
                         .ok_or_else(|| (job.id, "no scene loaded".to_string()))?;
-                    g.set_scene(geom).map_err(err)?;
+                    g.set_scene_prepared(geom, job.settings.accel)
+                        .map_err(err)?;
                     self.gpu_has_scene = true;
                 }
                 g.relight(&lights, job.background).map_err(err)?;

@@ -219,6 +219,46 @@ fn pipelines_compile_once_and_only_when_needed() {
     );
 }
 
+/// The upload with its pipeline compiled beside it renders what the two steps one after the
+/// other render, leaves that pipeline compiled, and a refused upload keeps no scene.
+#[test]
+fn upload_with_its_pipeline_compiled_beside_it_matches_the_two_steps() {
+    let scene = Scene::cornell_box();
+    let geom = PackedScene::new(&scene, BvhPreset::Fast);
+    let cam = scene.camera(None).unwrap();
+    let settings = RenderSettings::new(32, 24, 1, Accel::Bvh);
+    let mut apart = common::gpu();
+    apart.set_scene(&geom).unwrap();
+    let expected = apart.render(&settings, &cam).unwrap();
+    let mut g = common::gpu();
+    let (up, compile) = g.set_scene_prepared(&geom, Accel::Bvh).unwrap();
+    assert!(compile > 0.0, "nothing was compiled");
+    assert!(up.bytes > 0 && up.upload_seconds > 0.0, "{up:?}");
+    assert_eq!(
+        g.prepare(Accel::Bvh).unwrap(),
+        0.0,
+        "compiled with the upload"
+    );
+    let r = g.render(&settings, &cam).unwrap();
+    assert!(r.image == expected.image, "images differ");
+    assert_eq!(r.hit_ids, expected.hit_ids);
+    let (_, again) = g.set_scene_prepared(&geom, Accel::Bvh).unwrap();
+    assert_eq!(again, 0.0, "the kernel keeps its pipelines across scenes");
+    // The node and triangle images are 4096 texels wide: a 2048 limit refuses the scene.
+    let mut small = GpuEngine::new(&GpuOptions {
+        image_dimension_limit: Some(2048),
+        ..common::gpu_options()
+    })
+    .unwrap();
+    let err = small
+        .set_scene_prepared(&geom, Accel::Bvh)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("maxImageDimension2D is 2048"), "{err}");
+    let err = small.render(&settings, &cam).unwrap_err().to_string();
+    assert!(err.contains("no scene uploaded"), "{err}");
+}
+
 #[test]
 fn gpu_analytic_triangle() {
     let s = 10.0;

@@ -321,8 +321,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
             eyerays::reference::render(&geom, &camera, width, height, settings.spp_side(), threads);
         image = r.image;
     } else if let Some(g) = gpu.as_mut() {
-        let up = g.set_scene(&geom)?;
-        fig.compile_seconds = Some(g.prepare(settings.accel)?);
+        let (up, compile_seconds) = g.set_scene_prepared(&geom, settings.accel)?;
+        fig.compile_seconds = Some(compile_seconds);
         t1 = Instant::now();
         let r = g.render(&settings, &camera)?;
         image = r.image;
