@@ -180,25 +180,58 @@ fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut
     let (xs, ys) = (spans(w, nw), spans(h, nh));
     let scale = (ENCODE_STEPS - 1) as f32;
     assert_eq!(out.len(), (nw * nh) as usize, "the level below {w} × {h}");
-    let mut out = out.iter_mut();
-    for &(y0, y1) in &ys {
-        for &(x0, x1) in &xs {
-            let (mut r, mut g, mut b, mut a) = (0f32, 0f32, 0f32, 0u32);
-            for row in src[y0 * w as usize..y1 * w as usize].chunks_exact(w as usize) {
-                for &t in &row[x0..x1] {
-                    r += lut[(t & 0xff) as usize];
-                    g += lut[((t >> 8) & 0xff) as usize];
-                    b += lut[((t >> 16) & 0xff) as usize];
-                    a += t >> 24;
-                }
-            }
-            let count = ((y1 - y0) * (x1 - x0)) as u32;
-            let k = scale / count as f32;
+    let w = w as usize;
+    // Output texels of a row whose span is 2 × 2 (all but an odd row's or column's last).
+    let pairs = if w.is_multiple_of(2) { nw } else { nw - 1 } as usize;
+    for (&(y0, y1), out) in ys.iter().zip(out.chunks_exact_mut(nw as usize)) {
+        let mut x_from = 0;
+        if y1 - y0 == 2 {
+            // `span_average` for a 2 × 2 span, written out: the same sums in the same order, so
+            // the same bits, in a loop without the spans' bookkeeping (a third faster).
+            let (r0, r1) = (&src[y0 * w..][..w], &src[(y0 + 1) * w..][..w]);
+            let k = scale / 4.0;
             let enc = |v: f32| encode[(v * k + 0.5) as usize] as u32;
-            let a = (2 * a + count) / (2 * count);
-            *out.next().unwrap() = enc(r) | enc(g) << 8 | enc(b) << 16 | a << 24;
+            for (x, o) in out[..pairs].iter_mut().enumerate() {
+                let t = [r0[2 * x], r0[2 * x + 1], r1[2 * x], r1[2 * x + 1]];
+                let c = |s: u32| {
+                    let d = |t: u32| lut[((t >> s) & 0xff) as usize];
+                    d(t[0]) + d(t[1]) + d(t[2]) + d(t[3])
+                };
+                let a = (t[0] >> 24) + (t[1] >> 24) + (t[2] >> 24) + (t[3] >> 24);
+                *o = enc(c(0)) | enc(c(8)) << 8 | enc(c(16)) << 16 | (2 * a + 4) / 8 << 24;
+            }
+            x_from = pairs;
+        }
+        for (&x, o) in xs[x_from..].iter().zip(&mut out[x_from..]) {
+            *o = span_average(src, w, x, (y0, y1), lut, encode);
         }
     }
+}
+
+/// The texel of the level below averaging source texels [x0, x1) × [y0, y1) of `src` (`w`
+/// wide) in linear light, row by row: [`downsample`]'s rule for any span.
+fn span_average(
+    src: &[u32],
+    w: usize,
+    (x0, x1): (usize, usize),
+    (y0, y1): (usize, usize),
+    lut: &[f32],
+    encode: &[u8],
+) -> u32 {
+    let (mut r, mut g, mut b, mut a) = (0f32, 0f32, 0f32, 0u32);
+    for row in src[y0 * w..y1 * w].chunks_exact(w) {
+        for &t in &row[x0..x1] {
+            r += lut[(t & 0xff) as usize];
+            g += lut[((t >> 8) & 0xff) as usize];
+            b += lut[((t >> 16) & 0xff) as usize];
+            a += t >> 24;
+        }
+    }
+    let count = ((y1 - y0) * (x1 - x0)) as u32;
+    let k = (ENCODE_STEPS - 1) as f32 / count as f32;
+    let enc = |v: f32| encode[(v * k + 0.5) as usize] as u32;
+    let a = (2 * a + count) / (2 * count);
+    enc(r) | enc(g) << 8 | enc(b) << 16 | a << 24
 }
 
 /// Entries of the linear → sRGB8 table of [`downsample`]: fine enough that the darkest sRGB
@@ -1028,6 +1061,37 @@ impl<const N: usize> BaseColorLanes<N> {
 mod tests {
     use super::{wrap, wrap_by_select, wraps_by_select, LevelChoice};
     use crate::layout::INVALID_INDEX;
+
+    /// Every texel of the level below is `span_average` of its span, for even and odd sizes
+    /// (the 2 × 2 spans take a loop of their own).
+    #[test]
+    fn downsample_averages_every_span() {
+        use super::{downsample, span_average, srgb_encode_table, srgb_lut};
+        let (lut, encode) = (srgb_lut(), srgb_encode_table());
+        let mut seed = 12345u32;
+        for (w, h) in (1..=7).flat_map(|w| (1..=5).map(move |h| (w, h))) {
+            let src: Vec<u32> = (0..w * h)
+                .map(|_| {
+                    seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    seed
+                })
+                .collect();
+            let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
+            let mut out = vec![0; (nw * nh) as usize];
+            downsample(&src, w, h, &lut, &encode, &mut out);
+            let span = |i: u32, nn: u32, n: u32| {
+                let hi = if i + 1 == nn { n } else { (2 * i + 2).min(n) };
+                ((2 * i).min(n - 1) as usize, hi as usize)
+            };
+            for y in 0..nh {
+                for x in 0..nw {
+                    let (xs, ys) = (span(x, nw, w), span(y, nh, h));
+                    let expect = span_average(&src, w as usize, xs, ys, &lut, &encode);
+                    assert_eq!(out[(y * nw + x) as usize], expect, "{w} × {h}, ({x}, {y})");
+                }
+            }
+        }
+    }
 
     /// The level choice by hand for the example of `GpuImage::first_mip`: image 3, 4 × 2, its
     /// levels 1 (2 × 1) and 2 (1 × 1) at table indices 5 and 6.
