@@ -362,16 +362,17 @@ fn image_source<'a>(
 }
 
 /// Decodes PNG, JPEG or WebP into RGBA8; the header's size is checked against the limits first.
+/// 8-bit RGBA images decode straight into the texels and 8-bit RGB ones through one buffer of
+/// their own; other formats go through the `image` crate's conversion (a copy more).
 pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<Image> {
+    use image::{ColorType, ImageDecoder};
     let err = |m: String| Error::gltf(path, element, m);
-    let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .map_err(|e| err(format!("cannot read image: {e}")))?;
-    let (w, h) = image::ImageReader::new(std::io::Cursor::new(bytes))
+    let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| err(format!("cannot read image: {e}")))?
-        .into_dimensions()
+        .into_decoder()
         .map_err(|e| err(format!("cannot decode image: {e}")))?;
+    let (w, h) = decoder.dimensions();
     if w == 0
         || h == 0
         || w > MAX_IMAGE_SIDE
@@ -387,18 +388,39 @@ pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<I
     limits.max_image_width = Some(MAX_IMAGE_SIDE);
     limits.max_image_height = Some(MAX_IMAGE_SIDE);
     limits.max_alloc = Some(MAX_IMAGE_BYTES * 2);
-    let mut reader = reader;
-    reader.limits(limits);
-    let img = reader
-        .decode()
-        .map_err(|e| err(format!("cannot decode image: {e}")))?
-        .to_rgba8();
-    let (width, height) = img.dimensions();
-    let texels = img.pixels().map(|p| u32::from_le_bytes(p.0)).collect();
+    decoder
+        .set_limits(limits)
+        .map_err(|e| err(format!("cannot decode image: {e}")))?;
+    let decoded = |e: image::ImageError| err(format!("cannot decode image: {e}"));
+    let n = w as usize * h as usize;
+    let texels = match decoder.color_type() {
+        ColorType::Rgba8 => {
+            let mut texels = vec![0u32; n];
+            decoder
+                .read_image(bytemuck::cast_slice_mut(&mut texels))
+                .map_err(decoded)?;
+            // The bytes are R, G, B, A: a no-op on little-endian machines.
+            texels.iter_mut().for_each(|t| *t = u32::from_le(*t));
+            texels
+        }
+        ColorType::Rgb8 => {
+            let mut rgb = vec![0u8; n * 3];
+            decoder.read_image(&mut rgb).map_err(decoded)?;
+            rgb.chunks_exact(3)
+                .map(|p| u32::from_le_bytes([p[0], p[1], p[2], 255]))
+                .collect()
+        }
+        _ => image::DynamicImage::from_decoder(decoder)
+            .map_err(decoded)?
+            .into_rgba8()
+            .pixels()
+            .map(|p| u32::from_le_bytes(p.0))
+            .collect(),
+    };
     Ok(Image {
         name: String::new(),
-        width,
-        height,
+        width: w,
+        height: h,
         texels,
     })
 }

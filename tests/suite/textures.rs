@@ -655,6 +655,50 @@ fn textured_gltf(uri: &str) -> String {
     v.to_string()
 }
 
+/// Every pixel layout loads as the `image` crate's RGBA8 conversion of it: RGBA and RGB decode
+/// straight into the texels (PNG, and JPEG through its own decoder), the others (grey, grey and
+/// alpha, 16-bit) through the conversion.
+#[test]
+fn images_of_every_pixel_layout_load_as_their_rgba8() {
+    let tmp = common::TempDir::new("layouts");
+    let rgba = image::RgbaImage::from_fn(13, 7, |x, y| {
+        image::Rgba([
+            (37 * x + 11 * y) as u8,
+            (5 * x * y) as u8,
+            (200 - 9 * y) as u8,
+            (17 * x + 3) as u8,
+        ])
+    });
+    let all = image::DynamicImage::ImageRgba8(rgba);
+    let cases = [
+        ("rgba.png", all.clone(), image::ImageFormat::Png),
+        ("rgb.png", all.to_rgb8().into(), image::ImageFormat::Png),
+        ("rgb.jpg", all.to_rgb8().into(), image::ImageFormat::Jpeg),
+        ("grey.png", all.to_luma8().into(), image::ImageFormat::Png),
+        (
+            "grey-alpha.png",
+            all.to_luma_alpha8().into(),
+            image::ImageFormat::Png,
+        ),
+        ("rgb16.png", all.to_rgb16().into(), image::ImageFormat::Png),
+    ];
+    for (name, img, format) in cases {
+        img.save_with_format(tmp.path(name), format).unwrap();
+        let expect: Vec<u32> = image::open(tmp.path(name))
+            .unwrap()
+            .to_rgba8()
+            .pixels()
+            .map(|p| u32::from_le_bytes(p.0))
+            .collect();
+        let p = tmp.path(&format!("{name}.gltf"));
+        std::fs::write(&p, textured_gltf(name)).unwrap();
+        let scene = Scene::load(&p).unwrap();
+        let got = &scene.images[0];
+        assert_eq!((got.width, got.height), (13, 7), "{name}");
+        assert!(got.texels == expect, "{name}: texels differ");
+    }
+}
+
 #[test]
 fn missing_corrupt_and_huge_images_are_clear_errors() {
     let tmp = common::TempDir::new("badimg");
