@@ -198,7 +198,7 @@ fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut
                     d(t[0]) + d(t[1]) + d(t[2]) + d(t[3])
                 };
                 let a = (t[0] >> 24) + (t[1] >> 24) + (t[2] >> 24) + (t[3] >> 24);
-                *o = enc(c(0)) | enc(c(8)) << 8 | enc(c(16)) << 16 | (2 * a + 4) / 8 << 24;
+                *o = enc(c(0)) | enc(c(8)) << 8 | enc(c(16)) << 16 | ((2 * a + 4) / 8) << 24;
             }
             x_from = pairs;
         }
