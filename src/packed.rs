@@ -25,6 +25,9 @@ pub struct PackedScene {
     pub corners: Vec<GpuCorners>,
     /// The shading vertices' normals ([`octahedral`] bits).
     pub normals: Vec<u32>,
+    /// The same normals decoded ([`octahedral::decode`], zero where a corner has none), for
+    /// the CPU: its packet shading read the bits through a decode per lane and corner.
+    pub normal_vectors: Vec<[f32; 3]>,
     pub nodes: Vec<BvhNode>,
     pub materials: Vec<GpuMaterial>,
     pub lights: Vec<GpuLight>,
@@ -119,6 +122,7 @@ impl PackedScene {
         PackedScene {
             triangles,
             corners,
+            normal_vectors: normals.iter().map(|&b| octahedral::decode(b)).collect(),
             normals,
             nodes: bvh.nodes,
             materials,
@@ -185,7 +189,9 @@ impl PackedScene {
     /// The unit shading normals of `tri`'s corners (zero where a corner has none).
     #[inline]
     pub fn shading_normals(&self, tri: &GpuTriangle) -> [[f32; 3]; 3] {
-        self.normal_bits(tri).map(octahedral::decode)
+        self.corners[tri.prim as usize]
+            .vertex
+            .map(|v| self.normal_vectors[v as usize])
     }
 
     /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`, for a
@@ -293,8 +299,9 @@ impl PackedScene {
         use std::mem::size_of_val;
         PackedBytes {
             triangles: size_of_val(self.triangles.as_slice()) as u64,
-            shading: (size_of_val(self.corners.as_slice()) + size_of_val(self.normals.as_slice()))
-                as u64,
+            shading: (size_of_val(self.corners.as_slice())
+                + size_of_val(self.normals.as_slice())
+                + size_of_val(self.normal_vectors.as_slice())) as u64,
             bvh: size_of_val(self.nodes.as_slice()) as u64,
             materials: size_of_val(self.materials.as_slice()) as u64,
             lights: size_of_val(self.lights.as_slice()) as u64,
@@ -308,7 +315,8 @@ impl PackedScene {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PackedBytes {
     pub triangles: u64,
-    /// Corners (16 bytes a scene triangle) and shading-vertex normals (4 bytes a vertex).
+    /// Corners (16 bytes a scene triangle) and shading-vertex normals (4 bytes a vertex, and
+    /// 12 more decoded for the CPU).
     pub shading: u64,
     pub bvh: u64,
     pub materials: u64,
@@ -508,6 +516,23 @@ impl PackedScene {
         }
         if !self.uvs.is_empty() && self.uvs.len() != self.normals.len() {
             return Err("texture coordinates and normals differ in length".into());
+        }
+        // Bit for bit: the CPU shades with these, the GPU and the f64 reference decode the bits.
+        let decoded = |(&b, v): (&u32, &[f32; 3])| {
+            octahedral::decode(b).map(f32::to_bits) == v.map(f32::to_bits)
+        };
+        if self.normal_vectors.len() != self.normals.len() {
+            return Err("decoded normals and normal bits differ in length".into());
+        }
+        if let Some(i) = self
+            .normals
+            .iter()
+            .zip(&self.normal_vectors)
+            .position(|p| !decoded(p))
+        {
+            return Err(format!(
+                "shading vertex {i}'s decoded normal is not its bits' decode"
+            ));
         }
         if self.nodes.is_empty() {
             return Err("BVH has no root".into());

@@ -14,7 +14,6 @@ use super::simd::simd_variants;
 use crate::accel::Hit;
 use crate::camera::Ray;
 use crate::lights::LightModel;
-use crate::octahedral;
 use crate::packed::PackedScene;
 use crate::shading;
 use crate::texture::{self, RayCone};
@@ -33,7 +32,6 @@ pub struct ShadeLanes {
     t: [f32; N],
     bias: [f32; N],
     has_uv: [bool; N],
-    normal_bits: [[u32; N]; 3],
     lod: [f32; N],
     albedo: Lanes3,
     pos: Lanes3,
@@ -53,7 +51,6 @@ impl Default for ShadeLanes {
             t: [0.0; N],
             bias: [0.0; N],
             has_uv: [false; N],
-            normal_bits: [[0; N]; 3],
             lod: [texture::NO_LOD; N],
             albedo: [[0.0; N]; 3],
             pos: [[0.0; N]; 3],
@@ -100,7 +97,6 @@ fn shade_lanes(
         t,
         bias,
         has_uv,
-        normal_bits,
         lod,
         albedo,
         pos,
@@ -117,12 +113,12 @@ fn shade_lanes(
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         let Some(h) = hit else { continue };
         let tri = &geom.triangles[h.slot as usize];
-        let bits = geom.normal_bits(tri);
+        let normals = geom.shading_normals(tri);
         for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
             for c in 0..3 {
                 v[k][c][i] = p[c];
+                nv[k][c][i] = normals[k][c];
             }
-            normal_bits[k][i] = bits[k];
         }
         for c in 0..3 {
             b[c][i] = h.bary[c];
@@ -141,14 +137,6 @@ fn shade_lanes(
             uv.as_ref(),
             h.bary,
         );
-    }
-    for (k, bits) in normal_bits.iter().enumerate() {
-        for (i, &b) in bits.iter().enumerate() {
-            let n = octahedral::decode(b);
-            for c in 0..3 {
-                nv[k][c][i] = n[c];
-            }
-        }
     }
     // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane); none
     // when no lane's triangle has texture coordinates (an untextured scene).

@@ -136,7 +136,8 @@ fn equal_corners_share_one_shading_vertex() {
 }
 
 /// `validate` (which the Vulkan upload runs) refuses corners that point past the shading
-/// vertices, triangles without corners, and coordinates that do not match the vertices.
+/// vertices, triangles without corners, coordinates that do not match the vertices, and
+/// decoded normals (the CPU's) that are not their bits' decode (the GPU's).
 #[test]
 fn validate_refuses_broken_corners() {
     let scene = crate::common::scene_from(&[[Vec3::ZERO, Vec3::X, Vec3::Y]]);
@@ -148,6 +149,12 @@ fn validate_refuses_broken_corners() {
     let mut g = good.clone();
     g.corners.clear();
     assert!(g.validate().unwrap_err().contains("has no corners"));
+    let mut g = good.clone();
+    g.normal_vectors[0][1] = f32::from_bits(g.normal_vectors[0][1].to_bits() ^ 1);
+    assert!(g.validate().unwrap_err().contains("decoded normal"));
+    let mut g = good.clone();
+    g.normal_vectors.pop();
+    assert!(g.validate().unwrap_err().contains("differ in length"));
     let mut g = good;
     g.uvs = vec![[0.0; 2]; g.normals.len() + 1];
     assert!(g.validate().unwrap_err().contains("differ in length"));
