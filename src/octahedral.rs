@@ -67,7 +67,7 @@ pub fn decode(bits: u32) -> [f32; 3] {
 }
 
 /// [`decode`] in the precision `R` (f64: the f64 reference's normals). Branch-free (selects
-/// only), so a loop over a packet's lanes vectorises.
+/// only), as the shader's decode is.
 #[inline(always)]
 pub fn decode_as<R: Real>(bits: u32) -> [R; 3] {
     let [x, y, z] = octahedron_point::<R>(bits);

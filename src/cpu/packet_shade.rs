@@ -106,8 +106,8 @@ fn shade_lanes(
     // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
     // unused lanes keep an earlier packet's values, overwritten at the end). Each lane's sum
     // starts from its emission (L = L_e + Σ lights, as shading::shade), Δ is a marker for a
-    // triangle without texture coordinates (level 0), and each lane's corner normals are
-    // decoded below all lanes at once.
+    // triangle without texture coordinates (level 0), and the corner normals come decoded
+    // (`PackedScene::shading_normals`).
     *acc = [[0.0; N]; 3];
     colors.clear();
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {

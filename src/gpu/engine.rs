@@ -2,8 +2,6 @@
 //! kernel (`kernel.rs`), in tiled submissions (`dispatch.rs`), read back in place
 //! (`readback.rs`).
 
-use std::time::Instant;
-
 use bytemuck::Zeroable;
 
 use super::buffer::Buffer;
@@ -140,8 +138,14 @@ impl GpuEngine {
     }
 
     fn kernel(&mut self, textured: bool, entry: shader::Entry) -> Result<&mut Kernel> {
+        let i = self.kernel_index(textured, entry)?;
+        Ok(&mut self.kernels[i].1)
+    }
+
+    /// Where the kernel variant for `textured` and `entry` is in `kernels`, made if need be.
+    fn kernel_index(&mut self, textured: bool, entry: shader::Entry) -> Result<usize> {
         let key = (textured, entry);
-        let i = match self.kernels.iter().position(|(k, _)| *k == key) {
+        Ok(match self.kernels.iter().position(|(k, _)| *k == key) {
             Some(i) => i,
             None => {
                 let v = self.variant(textured);
@@ -149,8 +153,7 @@ impl GpuEngine {
                 self.kernels.push((key, k));
                 self.kernels.len() - 1
             }
-        };
-        Ok(&mut self.kernels[i].1)
+        })
     }
 
     /// The uploaded scene's kernel variant and the specialization `accel` needs for it.
@@ -187,13 +190,8 @@ impl GpuEngine {
     /// render does not include it; returns the seconds it took (0 if it was compiled already).
     pub fn prepare(&mut self, accel: Accel) -> Result<f64> {
         let (textured, spec) = self.scene_spec(accel)?;
-        let k = self.kernel(textured, shader::Entry::Image)?;
-        if k.find_pipeline(spec).is_some() {
-            return Ok(0.0);
-        }
-        let start = Instant::now();
-        k.pipeline(spec)?;
-        Ok(start.elapsed().as_secs_f64())
+        self.kernel(textured, shader::Entry::Image)?
+            .compile_timed(spec)
     }
 
     fn uploaded(&self) -> Result<&SceneImages> {
@@ -243,30 +241,18 @@ impl GpuEngine {
         accel: Accel,
     ) -> Result<(UploadStats, f64)> {
         let flags = SceneFlags::of(geom);
-        self.kernel(flags.textured, shader::Entry::Image)?;
+        let i = self.kernel_index(flags.textured, shader::Entry::Image)?;
         self.scene = None;
-        let key = (flags.textured, shader::Entry::Image);
         let GpuEngine {
             kernels,
             ctx,
             limits,
             ..
         } = self;
-        let kernel = &mut kernels
-            .iter_mut()
-            .find(|(k, _)| *k == key)
-            .expect("made just above")
-            .1;
+        let kernel = &mut kernels[i].1;
         let spec = flags.spec(accel);
         let (uploaded, compiled) = std::thread::scope(|s| {
-            let compile = s.spawn(move || -> Result<f64> {
-                if kernel.find_pipeline(spec).is_some() {
-                    return Ok(0.0);
-                }
-                let start = Instant::now();
-                kernel.pipeline(spec)?;
-                Ok(start.elapsed().as_secs_f64())
-            });
+            let compile = s.spawn(move || kernel.compile_timed(spec));
             let uploaded = SceneImages::upload(ctx, geom, *limits);
             let compiled = compile
                 .join()

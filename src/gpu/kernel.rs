@@ -142,6 +142,16 @@ impl Kernel {
     }
 
     /// The pipeline of `spec`, compiled now if this is its first use.
+    /// Compiles the pipeline of `spec` unless it exists: the seconds it took, or 0.
+    pub fn compile_timed(&mut self, spec: shader::Specialization) -> Result<f64> {
+        if self.find_pipeline(spec).is_some() {
+            return Ok(0.0);
+        }
+        let start = std::time::Instant::now();
+        self.pipeline(spec)?;
+        Ok(start.elapsed().as_secs_f64())
+    }
+
     pub fn pipeline(&mut self, spec: shader::Specialization) -> Result<vk::Pipeline> {
         if let Some(p) = self.find_pipeline(spec) {
             return Ok(p);

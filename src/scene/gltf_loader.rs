@@ -388,8 +388,10 @@ pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<I
     limits.max_image_width = Some(MAX_IMAGE_SIDE);
     limits.max_image_height = Some(MAX_IMAGE_SIDE);
     limits.max_alloc = Some(MAX_IMAGE_BYTES * 2);
-    decoder
-        .set_limits(limits)
+    // As `ImageReader::decode` does: the decoded buffer counts against the allocation limit.
+    limits
+        .reserve(decoder.total_bytes())
+        .and_then(|()| decoder.set_limits(limits))
         .map_err(|e| err(format!("cannot decode image: {e}")))?;
     let decoded = |e: image::ImageError| err(format!("cannot decode image: {e}"));
     let n = w as usize * h as usize;

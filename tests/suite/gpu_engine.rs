@@ -244,6 +244,16 @@ fn upload_with_its_pipeline_compiled_beside_it_matches_the_two_steps() {
     assert_eq!(r.hit_ids, expected.hit_ids);
     let (_, again) = g.set_scene_prepared(&geom, Accel::Bvh).unwrap();
     assert_eq!(again, 0.0, "the kernel keeps its pipelines across scenes");
+    // A scene that fails its checks replaces the uploaded one by none.
+    let mut bad = geom.clone();
+    bad.normal_vectors.pop();
+    let err = g
+        .set_scene_prepared(&bad, Accel::Bvh)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("failed validation"), "{err}");
+    let err = g.render(&settings, &cam).unwrap_err().to_string();
+    assert!(err.contains("no scene uploaded"), "{err}");
     // The node and triangle images are 4096 texels wide: a 2048 limit refuses the scene.
     let mut small = GpuEngine::new(&GpuOptions {
         image_dimension_limit: Some(2048),

@@ -154,7 +154,7 @@ fn validate_refuses_broken_corners() {
     assert!(g.validate().unwrap_err().contains("decoded normal"));
     let mut g = good.clone();
     g.normal_vectors.pop();
-    assert!(g.validate().unwrap_err().contains("differ in length"));
+    assert!(g.validate().unwrap_err().contains("decoded normals"));
     let mut g = good;
     g.uvs = vec![[0.0; 2]; g.normals.len() + 1];
     assert!(g.validate().unwrap_err().contains("differ in length"));

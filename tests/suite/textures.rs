@@ -656,8 +656,8 @@ fn textured_gltf(uri: &str) -> String {
 }
 
 /// Every pixel layout loads as the `image` crate's RGBA8 conversion of it: RGBA and RGB decode
-/// straight into the texels (PNG, and JPEG through its own decoder), the others (grey, grey and
-/// alpha, 16-bit) through the conversion.
+/// straight into the texels (PNG, lossless WebP, a one-texel-wide PNG and JPEG, each through its
+/// own decoder), the others (grey, grey and alpha, 16-bit) through the conversion.
 #[test]
 fn images_of_every_pixel_layout_load_as_their_rgba8() {
     let tmp = common::TempDir::new("layouts");
@@ -670,8 +670,15 @@ fn images_of_every_pixel_layout_load_as_their_rgba8() {
         ])
     });
     let all = image::DynamicImage::ImageRgba8(rgba);
+    let column = all.crop_imm(4, 0, 1, 7);
     let cases = [
         ("rgba.png", all.clone(), image::ImageFormat::Png),
+        ("rgba.webp", all.clone(), image::ImageFormat::WebP),
+        (
+            "column.png",
+            column.to_rgb8().into(),
+            image::ImageFormat::Png,
+        ),
         ("rgb.png", all.to_rgb8().into(), image::ImageFormat::Png),
         ("rgb.jpg", all.to_rgb8().into(), image::ImageFormat::Jpeg),
         ("grey.png", all.to_luma8().into(), image::ImageFormat::Png),
@@ -694,7 +701,11 @@ fn images_of_every_pixel_layout_load_as_their_rgba8() {
         std::fs::write(&p, textured_gltf(name)).unwrap();
         let scene = Scene::load(&p).unwrap();
         let got = &scene.images[0];
-        assert_eq!((got.width, got.height), (13, 7), "{name}");
+        assert_eq!(
+            (got.width, got.height),
+            (img.width(), img.height()),
+            "{name}"
+        );
         assert!(got.texels == expect, "{name}: texels differ");
     }
 }
