@@ -25,8 +25,9 @@ pub struct PackedScene {
     pub corners: Vec<GpuCorners>,
     /// The shading vertices' normals ([`octahedral`] bits).
     pub normals: Vec<u32>,
-    /// The same normals decoded ([`octahedral::decode`], zero where a corner has none), for
-    /// the CPU: its packet shading read the bits through a decode per lane and corner.
+    /// The same normals decoded ([`octahedral::decode`], zero where a corner has none), which
+    /// the CPU reads: three decodes per lane in every packet were a fifth of its untextured
+    /// shading.
     pub normal_vectors: Vec<[f32; 3]>,
     pub nodes: Vec<BvhNode>,
     pub materials: Vec<GpuMaterial>,
