@@ -5,13 +5,15 @@
 # minimum and median. Alternating rounds and minima because this machine's run-to-run noise
 # (10-20 %) is larger than many of the differences measured with it.
 # Usage: ci/compare-builds.sh ROUNDS SIZE BIN... (e.g. ci/compare-builds.sh 3 1280x720 /tmp/a /tmp/b)
-# TEXTURES=1 times the textured scene instead; ENGINE=cpu times the CPU engine on 2 threads.
+# TEXTURES=1 times the textured scene instead; ENGINE=cpu times the CPU engine on 2 threads
+# (THREADS=1: one thread, the steadiest on a shared machine); REPEATS sets the renders a round
+# (default 7).
 set -euo pipefail
 rounds=$1 size=$2
 shift 2
 cd "$(dirname "$0")/.."
 export EYERAYS_SCENE_PATH=${EYERAYS_SCENE_PATH:-$(cd .. && pwd)/shared/scenes}
-flags=(--engine "${ENGINE:-vulkan}" --threads 2 --repeats 7 --size "$size")
+flags=(--engine "${ENGINE:-vulkan}" --threads "${THREADS:-2}" --repeats "${REPEATS:-7}" --size "$size")
 [ "${TEXTURES:-0}" = 1 ] || flags+=(--no-textures)
 declare -A runs
 for _ in $(seq "$rounds"); do

@@ -168,16 +168,7 @@ pub fn mip_levels(width: u32, height: u32) -> u32 {
 /// third neighbour, so every source texel counts.
 fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut [u32]) {
     let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
-    let spans = |n: u32, nn: u32| -> Vec<(usize, usize)> {
-        (0..nn)
-            .map(|i| {
-                let lo = (2 * i).min(n - 1);
-                let hi = if i + 1 == nn { n } else { (2 * i + 2).min(n) };
-                (lo as usize, hi as usize)
-            })
-            .collect()
-    };
-    let (xs, ys) = (spans(w, nw), spans(h, nh));
+    let (xs, ys) = (spans(w), spans(h));
     let scale = (ENCODE_STEPS - 1) as f32;
     assert_eq!(out.len(), (nw * nh) as usize, "the level below {w} × {h}");
     let w = w as usize;
@@ -206,6 +197,19 @@ fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut
             *o = span_average(src, w, x, (y0, y1), lut, encode);
         }
     }
+}
+
+/// The source texels [lo, hi) each texel of the level below an `n`-texel side covers: texel i
+/// covers 2i and 2i + 1, and the last of an odd side also the third neighbour.
+fn spans(n: u32) -> Vec<(usize, usize)> {
+    let nn = (n / 2).max(1);
+    (0..nn)
+        .map(|i| {
+            let lo = (2 * i).min(n - 1);
+            let hi = if i + 1 == nn { n } else { (2 * i + 2).min(n) };
+            (lo as usize, hi as usize)
+        })
+        .collect()
 }
 
 /// The texel of the level below averaging source texels [x0, x1) × [y0, y1) of `src` (`w`
@@ -1066,7 +1070,7 @@ mod tests {
     /// (the 2 × 2 spans take a loop of their own).
     #[test]
     fn downsample_averages_every_span() {
-        use super::{downsample, span_average, srgb_encode_table, srgb_lut};
+        use super::{downsample, span_average, spans, srgb_encode_table, srgb_lut};
         let (lut, encode) = (srgb_lut(), srgb_encode_table());
         let mut seed = 12345u32;
         for (w, h) in (1..=7).flat_map(|w| (1..=5).map(move |h| (w, h))) {
@@ -1079,13 +1083,10 @@ mod tests {
             let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
             let mut out = vec![0; (nw * nh) as usize];
             downsample(&src, w, h, &lut, &encode, &mut out);
-            let span = |i: u32, nn: u32, n: u32| {
-                let hi = if i + 1 == nn { n } else { (2 * i + 2).min(n) };
-                ((2 * i).min(n - 1) as usize, hi as usize)
-            };
+            let (xs, ys) = (spans(w), spans(h));
             for y in 0..nh {
                 for x in 0..nw {
-                    let (xs, ys) = (span(x, nw, w), span(y, nh, h));
+                    let (xs, ys) = (xs[x as usize], ys[y as usize]);
                     let expect = span_average(&src, w as usize, xs, ys, &lut, &encode);
                     assert_eq!(out[(y * nw + x) as usize], expect, "{w} × {h}, ({x}, {y})");
                 }

@@ -222,9 +222,10 @@ impl GpuEngine {
     /// lights, texture data) after checking its indices and every size against the device
     /// limits. On failure the previous scene is gone and nothing of the new one is kept.
     pub fn set_scene(&mut self, geom: &PackedScene) -> Result<UploadStats> {
-        self.kernel(geom.textured(), shader::Entry::Image)?;
+        let flags = SceneFlags::of(geom);
+        self.kernel(flags.textured, shader::Entry::Image)?;
         self.scene = None;
-        let (scene, stats) = SceneImages::upload(&self.ctx, geom, self.limits)?;
+        let (scene, stats) = SceneImages::upload(&self.ctx, geom, flags, self.limits)?;
         self.scene = Some(scene);
         Ok(stats)
     }
@@ -253,7 +254,7 @@ impl GpuEngine {
         let spec = flags.spec(accel);
         let (uploaded, compiled) = std::thread::scope(|s| {
             let compile = s.spawn(move || kernel.compile_timed(spec));
-            let uploaded = SceneImages::upload(ctx, geom, *limits);
+            let uploaded = SceneImages::upload(ctx, geom, flags, *limits);
             let compiled = compile
                 .join()
                 .unwrap_or_else(|p| std::panic::resume_unwind(p));

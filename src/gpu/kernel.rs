@@ -141,7 +141,6 @@ impl Kernel {
             .map(|(_, p)| *p)
     }
 
-    /// The pipeline of `spec`, compiled now if this is its first use.
     /// Compiles the pipeline of `spec` unless it exists: the seconds it took, or 0.
     pub fn compile_timed(&mut self, spec: shader::Specialization) -> Result<f64> {
         if self.find_pipeline(spec).is_some() {
@@ -152,6 +151,7 @@ impl Kernel {
         Ok(start.elapsed().as_secs_f64())
     }
 
+    /// The pipeline of `spec`, compiled now if this is its first use.
     pub fn pipeline(&mut self, spec: shader::Specialization) -> Result<vk::Pipeline> {
         if let Some(p) = self.find_pipeline(spec) {
             return Ok(p);

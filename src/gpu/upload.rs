@@ -111,11 +111,13 @@ impl SceneImages {
         Ok(())
     }
 
-    /// Checks `geom` (indices, triangle count, image sizes) and uploads it. Nothing is created
-    /// when a check fails; what was created is freed when a later step fails.
+    /// Checks `geom` (indices, triangle count, image sizes) and uploads it; `flags` are
+    /// [`SceneFlags::of`] it. Nothing is created when a check fails; what was created is freed
+    /// when a later step fails.
     pub fn upload(
         ctx: &Context,
         geom: &PackedScene,
+        flags: SceneFlags,
         limits: Limits,
     ) -> Result<(SceneImages, UploadStats)> {
         geom.validate()
@@ -129,7 +131,6 @@ impl SceneImages {
             )));
         }
         let start = Instant::now();
-        let flags = SceneFlags::of(geom);
         let mut arrays = vec![
             row_array("node_rows", &geom.nodes),
             row_array("triangle_rows", &geom.triangles),

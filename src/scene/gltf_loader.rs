@@ -367,11 +367,12 @@ fn image_source<'a>(
 pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<Image> {
     use image::{ColorType, ImageDecoder};
     let err = |m: String| Error::gltf(path, element, m);
+    let decoded = |e: image::ImageError| err(format!("cannot decode image: {e}"));
     let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| err(format!("cannot read image: {e}")))?
         .into_decoder()
-        .map_err(|e| err(format!("cannot decode image: {e}")))?;
+        .map_err(decoded)?;
     let (w, h) = decoder.dimensions();
     if w == 0
         || h == 0
@@ -392,8 +393,7 @@ pub(crate) fn decode_image(bytes: &[u8], path: &Path, element: &str) -> Result<I
     limits
         .reserve(decoder.total_bytes())
         .and_then(|()| decoder.set_limits(limits))
-        .map_err(|e| err(format!("cannot decode image: {e}")))?;
-    let decoded = |e: image::ImageError| err(format!("cannot decode image: {e}"));
+        .map_err(decoded)?;
     let n = w as usize * h as usize;
     let texels = match decoder.color_type() {
         ColorType::Rgba8 => {

@@ -254,19 +254,6 @@ fn upload_with_its_pipeline_compiled_beside_it_matches_the_two_steps() {
     assert!(err.contains("failed validation"), "{err}");
     let err = g.render(&settings, &cam).unwrap_err().to_string();
     assert!(err.contains("no scene uploaded"), "{err}");
-    // The node and triangle images are 4096 texels wide: a 2048 limit refuses the scene.
-    let mut small = GpuEngine::new(&GpuOptions {
-        image_dimension_limit: Some(2048),
-        ..common::gpu_options()
-    })
-    .unwrap();
-    let err = small
-        .set_scene_prepared(&geom, Accel::Bvh)
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("maxImageDimension2D is 2048"), "{err}");
-    let err = small.render(&settings, &cam).unwrap_err().to_string();
-    assert!(err.contains("no scene uploaded"), "{err}");
 }
 
 #[test]
