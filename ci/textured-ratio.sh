@@ -1,28 +1,30 @@
 #!/usr/bin/env bash
-# What textures cost the CPU engine, paired: each round runs `eyerays bench` (7 checked renders)
-# on Crytek Sponza 1280×720 from the benchmark camera textured (trilinear, the default), then
-# untextured (`--no-textures`), and prints the ratio of their throughputs (textured / untextured,
-# each from its fastest render: a burst of load on this shared machine slows several renders in
-# a row, which moves even a median of 7); the last line gives the median and range of the
-# rounds' ratios. Paired in one run, because the load drifts more between separate runs than
-# the textures cost.
-# Usage: ci/textured-ratio.sh [ROUNDS] [THREADS]   (EYERAYS_BIN: the binary, default target/release/eyerays)
+# What textures cost the CPU engine, paired render by render: each round runs one
+# `eyerays bench --against-untextured` on Crytek Sponza 1280×720 from the benchmark camera, which
+# renders the scene as it ships (trilinear, the default) and then loaded with `--no-textures`,
+# one right after the other, REPEATS times (both checked), and prints textured / untextured
+# throughput as the median of those pairs. Paired within one process because this shared
+# machine's speed shifts by tens of per cent between runs seconds apart, more than textures
+# cost; the last line gives the median and range of the rounds' medians.
+# Usage: ci/textured-ratio.sh [ROUNDS] [THREADS] [REPEATS]   (EYERAYS_BIN: the binary, default target/release/eyerays)
 set -euo pipefail
-rounds=${1:-5} threads=${2:-2}
+rounds=${1:-5} threads=${2:-2} repeats=${3:-15}
 cd "$(dirname "$0")/.."
 export EYERAYS_SCENE_PATH=${EYERAYS_SCENE_PATH:-$(cd .. && pwd)/shared/scenes}
 B=${EYERAYS_BIN:-target/release/eyerays}
-mrays() {
-  "$B" bench scenes/crytek-sponza.toml --size 1280x720 --threads "$threads" --engine cpu --repeats 7 \
-    --json "$@" | python3 -c 'import json,sys; d=json.loads(sys.stdin.readline()); assert d["check"]["ok"]; print(d["width"]*d["height"]*d["spp"]/d["render_seconds"]["min"]/1e6)'
-}
 ratios=()
 for r in $(seq "$rounds"); do
-  t=$(mrays)
-  u=$(mrays --no-textures)
-  ratio=$(python3 -c "print(f'{$t / $u:.3f}')")
-  ratios+=("$ratio")
-  echo "round $r: textured $(printf %.2f "$t") Mrays/s, untextured $(printf %.2f "$u") Mrays/s, ratio ${ratio}x"
+  line=$("$B" bench scenes/crytek-sponza.toml --size 1280x720 --threads "$threads" --engine cpu \
+    --repeats "$repeats" --against-untextured --json | python3 -c '
+import json, sys
+runs = [json.loads(l) for l in sys.stdin if l.startswith("{")]
+run = next(d for d in runs if "check" in d)
+assert run["check"]["ok"]
+ratio = next(d for d in runs if d.get("ratio") == "textured_over_untextured_throughput")
+print("%.3f %.3f %.3f %d %.2f" % (ratio["median"], ratio["min"], ratio["max"], ratio["pairs"], run["rays_per_second"] / 1e6))')
+  read -r med lo hi pairs mrays <<<"$line"
+  ratios+=("$med")
+  echo "round $r: textured $mrays Mrays/s (median render); textured / untextured ${med}x (median of $pairs pairs, ${lo}-${hi}x)"
 done
 python3 - "$threads" "${ratios[@]}" <<'PY'
 import statistics, sys

@@ -1,7 +1,8 @@
-// Texture sampling, step for step as src/texture.rs: sRGB through the host's 256-entry table,
-// wrap modes, nearest, bilinear and trilinear filtering with ray-cone level of detail, the
-// texture transform, and the alpha-mask test. Only the textured variant of the kernel includes this file (an untextured
-// scene gets texture_none.wgsl and uploads no texel, UV or table buffer).
+// Texture sampling, step for step as src/texture.rs: levels 0 in sRGB through the host's
+// 256-entry table, mip levels as squared 10-bit codes; wrap modes, nearest, bilinear and
+// trilinear filtering with ray-cone level of detail, the texture transform, and the alpha-mask
+// test. Only the textured variant of the kernel includes this file (an untextured scene gets
+// texture_none.wgsl and uploads no texel, UV or table buffer).
 
 // Row images like those of common.wgsl; texels and the sRGB table four 32-bit words per texel.
 @group(0) @binding(7) var uv_rows: texture_storage_2d<rgba32uint, read>;
@@ -50,8 +51,19 @@ fn to_index(x: f32) -> i32 {
     return i32(c);
 }
 
+// MIP_LEVEL, MIP_CODE_MAX and MIP_CODE_SCALE of src/texture.rs: a mip level's table entry
+// and its texels' 10-bit square roots of linear RGB.
+const MIP_LEVEL: u32 = 0u;
+const MIP_CODE_MAX: u32 = 1023u;
+const MIP_CODE_SCALE: f32 = 0.0009775171;
+
 fn fetch_texel(img: GpuImage, x: i32, y: i32) -> vec4<f32> {
     let t = packed_word(texel_rows, img.offset + u32(y) * img.width + u32(x));
+    if img.first_mip == MIP_LEVEL {
+        // mip_channel: (code · MIP_CODE_SCALE)², alpha 1 (a mip level keeps none).
+        let c = vec3<f32>(vec3<u32>(t, t >> 10u, t >> 20u) & vec3<u32>(MIP_CODE_MAX)) * MIP_CODE_SCALE;
+        return vec4<f32>(c * c, 1.0);
+    }
     return vec4<f32>(
         srgb(t & 0xffu),
         srgb((t >> 8u) & 0xffu),

@@ -163,13 +163,19 @@ pub fn mip_levels(width: u32, height: u32) -> u32 {
     32 - width.max(height).max(1).leading_zeros()
 }
 
-/// The texels of one level below the `w` × `h` level `src`, averaged in linear light: texel
-/// (x, y) covers (2x, 2y) to (2x + 1, 2y + 1), and the last one of an odd row or column also its
-/// third neighbour, so every source texel counts.
-fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut [u32]) {
+/// The texels of one level below the `w` × `h` level `src`, averaged in linear light (each
+/// source texel's RGB by `decode`) and stored as mip codes ([`mip_texel`]): texel (x, y) covers
+/// (2x, 2y) to (2x + 1, 2y + 1), and the last one of an odd row or column also its third
+/// neighbour, so every source texel counts.
+fn downsample(
+    src: &[u32],
+    w: u32,
+    h: u32,
+    decode: impl Fn(u32) -> [f32; 3] + Copy,
+    out: &mut [u32],
+) {
     let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
     let (xs, ys) = (spans(w), spans(h));
-    let scale = (ENCODE_STEPS - 1) as f32;
     assert_eq!(out.len(), (nw * nh) as usize, "the level below {w} × {h}");
     let w = w as usize;
     // Output texels of a row whose span is 2 × 2 (all but an odd row's or column's last).
@@ -180,21 +186,15 @@ fn downsample(src: &[u32], w: u32, h: u32, lut: &[f32], encode: &[u8], out: &mut
             // `span_average` for a 2 × 2 span, written out: the same sums in the same order, so
             // the same bits, in a loop without the spans' bookkeeping (a third faster).
             let (r0, r1) = (&src[y0 * w..][..w], &src[(y0 + 1) * w..][..w]);
-            let k = scale / 4.0;
-            let enc = |v: f32| encode[(v * k + 0.5) as usize] as u32;
             for (x, o) in out[..pairs].iter_mut().enumerate() {
-                let t = [r0[2 * x], r0[2 * x + 1], r1[2 * x], r1[2 * x + 1]];
-                let c = |s: u32| {
-                    let d = |t: u32| lut[((t >> s) & 0xff) as usize];
-                    d(t[0]) + d(t[1]) + d(t[2]) + d(t[3])
-                };
-                let a = (t[0] >> 24) + (t[1] >> 24) + (t[2] >> 24) + (t[3] >> 24);
-                *o = enc(c(0)) | enc(c(8)) << 8 | enc(c(16)) << 16 | ((2 * a + 4) / 8) << 24;
+                let t = [r0[2 * x], r0[2 * x + 1], r1[2 * x], r1[2 * x + 1]].map(decode);
+                let c = |k: usize| t[0][k] + t[1][k] + t[2][k] + t[3][k];
+                *o = mip_texel([c(0), c(1), c(2)], 4);
             }
             x_from = pairs;
         }
         for (&x, o) in xs[x_from..].iter().zip(&mut out[x_from..]) {
-            *o = span_average(src, w, x, (y0, y1), lut, encode);
+            *o = span_average(src, w, x, (y0, y1), decode);
         }
     }
 }
@@ -219,42 +219,78 @@ fn span_average(
     w: usize,
     (x0, x1): (usize, usize),
     (y0, y1): (usize, usize),
-    lut: &[f32],
-    encode: &[u8],
+    decode: impl Fn(u32) -> [f32; 3],
 ) -> u32 {
-    let (mut r, mut g, mut b, mut a) = (0f32, 0f32, 0f32, 0u32);
+    let mut sum = [0f32; 3];
     for row in src[y0 * w..y1 * w].chunks_exact(w) {
         for &t in &row[x0..x1] {
-            r += lut[(t & 0xff) as usize];
-            g += lut[((t >> 8) & 0xff) as usize];
-            b += lut[((t >> 16) & 0xff) as usize];
-            a += t >> 24;
+            let c = decode(t);
+            for k in 0..3 {
+                sum[k] += c[k];
+            }
         }
     }
-    let count = ((y1 - y0) * (x1 - x0)) as u32;
-    let k = (ENCODE_STEPS - 1) as f32 / count as f32;
-    let enc = |v: f32| encode[(v * k + 0.5) as usize] as u32;
-    let a = (2 * a + count) / (2 * count);
-    enc(r) | enc(g) << 8 | enc(b) << 16 | a << 24
+    mip_texel(sum, ((y1 - y0) * (x1 - x0)) as u32)
 }
 
-/// Entries of the linear → sRGB8 table of [`downsample`]: fine enough that the darkest sRGB
-/// step (linear 3 × 10⁻⁴) spans 20 entries.
-const ENCODE_STEPS: usize = 65_536;
+/// `GpuImage::first_mip` of a mip level's table entry (levels ≥ 1): what tells a reader that the
+/// level's texels are mip codes ([`mip_rgb`]) rather than sRGB RGBA8. A level 0's entry never
+/// holds it (its chain's index is past every level 0, or [`INVALID_INDEX`]).
+pub const MIP_LEVEL: u32 = 0;
 
-/// Linear [0, 1] in `ENCODE_STEPS` steps → the nearest sRGB8 code.
-fn srgb_encode_table() -> Vec<u8> {
-    (0..ENCODE_STEPS)
-        .map(|i| {
-            let c = crate::image::linear_to_srgb(i as f32 / (ENCODE_STEPS - 1) as f32);
-            (c * 255.0 + 0.5) as u8
-        })
-        .collect()
+/// The largest code of a mip texel's channel: 10 bits each, red in bits 0–9, green 10–19, blue
+/// 20–29 (a mip level keeps no alpha: alpha tests read level 0).
+pub const MIP_CODE_MAX: u32 = 1023;
+
+/// 1 / [`MIP_CODE_MAX`] in f32: channel code c decodes to (c · `MIP_CODE_SCALE`)².
+pub const MIP_CODE_SCALE: f32 = 1.0 / 1023.0;
+
+/// Whether table entry `img` is a mip level (its texels mip codes).
+#[inline(always)]
+pub fn is_mip_level(img: &GpuImage) -> bool {
+    img.first_mip == MIP_LEVEL
+}
+
+/// Linear channel `c` (0 red, 1 green, 2 blue) of mip texel `t`: the square of its 10-bit code
+/// over 1023. Square roots in 10 bits are finer than sRGB's 8 bits at every level of light
+/// (a step of at most 2/1023 near white against sRGB's 9 × 10⁻³, and 10⁻⁶ near black against
+/// 3 × 10⁻⁴), and decode with a multiply where sRGB needs a table read.
+#[inline(always)]
+pub fn mip_channel(t: u32, c: usize) -> f32 {
+    let x = ((t >> (10 * c)) & MIP_CODE_MAX) as f32 * MIP_CODE_SCALE;
+    x * x
+}
+
+/// Linear RGB of mip texel `t` ([`mip_channel`]).
+#[inline(always)]
+pub fn mip_rgb(t: u32) -> [f32; 3] {
+    [mip_channel(t, 0), mip_channel(t, 1), mip_channel(t, 2)]
+}
+
+/// The mip texel of the average of `count` linear RGB values summing to `sum`: each channel's
+/// square root rounded to the nearest of 1023 steps.
+#[inline(always)]
+fn mip_texel(sum: [f32; 3], count: u32) -> u32 {
+    let k = 1.0 / count as f32;
+    let code =
+        |v: f32| ((v * k).sqrt() * MIP_CODE_MAX as f32 + 0.5).min(MIP_CODE_MAX as f32) as u32;
+    code(sum[0]) | code(sum[1]) << 10 | code(sum[2]) << 20
+}
+
+/// Linear RGB of level-0 texel `t` (sRGB RGBA8) through `lut` ([`srgb_lut`]).
+#[inline(always)]
+fn srgb_rgb(t: u32, lut: &[f32]) -> [f32; 3] {
+    [
+        lut[(t & 0xff) as usize],
+        lut[((t >> 8) & 0xff) as usize],
+        lut[((t >> 16) & 0xff) as usize],
+    ]
 }
 
 /// The images as both engines read them: an image table (levels 0 in material-index order, then
-/// the mip levels), the packed sRGB RGBA8 texels of every level back to back, and the sRGB →
-/// linear table; and the alpha planes only the CPU reads. All empty when untextured.
+/// the mip levels), the texels of every level back to back (levels 0 packed sRGB RGBA8 as the
+/// files hold them, levels ≥ 1 mip codes of linear RGB, [`mip_rgb`]), and the sRGB → linear
+/// table; and the alpha planes only the CPU reads. All empty when untextured.
 #[derive(Clone, Debug, Default)]
 pub struct Textures {
     pub images: Vec<GpuImage>,
@@ -335,7 +371,6 @@ impl Textures {
     /// sized first, then each chain fills its own slice of the array.
     fn build_mips(&mut self) {
         let t0 = std::time::Instant::now();
-        let encode = srgb_encode_table();
         let base = self.texels.len();
         let level0 = self.images.len();
         // The table entries of every level ≥ 1, chain after chain, back to back after the
@@ -353,7 +388,7 @@ impl Textures {
                     offset: next as u32,
                     width: w,
                     height: h,
-                    first_mip: 0,
+                    first_mip: MIP_LEVEL,
                 });
                 next += (w * h) as usize;
             }
@@ -374,14 +409,19 @@ impl Textures {
         }
         let lut = &self.srgb_lut;
         jobs.into_par_iter().for_each(|(img, chain, mut dst)| {
-            // Each level reads the one above it, written just before in the same slice.
+            // Each level reads the one above it, written just before in the same slice: level 1
+            // decodes level 0's sRGB, the others their mip codes.
             let start = img.offset as usize;
             let mut src: &[u32] = &levels0[start..start + (img.width * img.height) as usize];
             let (mut w, mut h) = (img.width, img.height);
-            for level in chain {
+            for (k, level) in chain.iter().enumerate() {
                 let (out, tail) =
                     std::mem::take(&mut dst).split_at_mut((level.width * level.height) as usize);
-                downsample(src, w, h, lut, &encode, out);
+                if k == 0 {
+                    downsample(src, w, h, |t| srgb_rgb(t, lut), out);
+                } else {
+                    downsample(src, w, h, mip_rgb, out);
+                }
                 (src, dst) = (out, tail);
                 (w, h) = (level.width, level.height);
             }
@@ -534,6 +574,8 @@ pub struct Footprint {
     pub texels: [u32; 4],
     pub tx: f32,
     pub ty: f32,
+    /// Whether the texels are a mip level's codes ([`mip_rgb`]) rather than sRGB RGBA8.
+    pub mip: bool,
 }
 
 impl Footprint {
@@ -542,27 +584,35 @@ impl Footprint {
     #[inline(always)]
     pub fn new(tex: &Textures, img: &GpuImage, sampler: u32, uv: Vec2) -> Footprint {
         let (texels, tx, ty) = corners(img, sampler, uv, |k| tex.texels[k]);
-        Footprint { texels, tx, ty }
+        let mip = is_mip_level(img);
+        Footprint {
+            texels,
+            tx,
+            ty,
+            mip,
+        }
     }
 
-    /// Linear RGBA: the texels decoded through `lut` (sRGB → linear; alpha is linear in glTF)
-    /// and blended, first along x, then along y.
+    /// Linear RGBA: the texels decoded (level 0 through `lut`, sRGB → linear, its alpha linear
+    /// as in glTF; a mip level's codes squared, alpha 1) and blended, first along x, then
+    /// along y.
     #[inline(always)]
     pub fn blend(&self, lut: &[f32]) -> Vec4 {
         let c = self.texels.map(|t| {
-            Vec4::new(
-                lut[(t & 0xff) as usize],
-                lut[((t >> 8) & 0xff) as usize],
-                lut[((t >> 16) & 0xff) as usize],
-                alpha_of((t >> 24) as u8),
-            )
+            if self.mip {
+                Vec3::from(mip_rgb(t)).extend(1.0)
+            } else {
+                Vec3::from(srgb_rgb(t, lut)).extend(alpha_of((t >> 24) as u8))
+            }
         });
         bilerp(c, self.tx, self.ty)
     }
 
-    /// The alpha of [`Footprint::blend`] alone (the same operations on that channel).
+    /// The alpha of [`Footprint::blend`] alone (the same operations on that channel) at level
+    /// 0, the only level that keeps alpha.
     #[inline(always)]
     pub fn alpha(&self) -> f32 {
+        debug_assert!(!self.mip, "a mip level keeps no alpha");
         let c = self.texels.map(|t| alpha_of((t >> 24) as u8));
         bilerp(c, self.tx, self.ty)
     }
@@ -1030,9 +1080,39 @@ impl<const N: usize> BaseColorLanes<N> {
         let lut: &[f32; 256] = tex.srgb_lut[..]
             .try_into()
             .expect("a textured scene's sRGB table has 256 entries");
+        // Runs of RUN lanes (a 512-bit vector): a run none of whose textured lanes reads a level
+        // 0 decodes mip codes alone, without the sRGB table's gathers (most runs: the ray cones
+        // of Crytek Sponza's benchmark view put 95 % of its lookups on levels ≥ 1). A lane's
+        // level is its image's level 0 exactly where its table index is the image's own.
+        const { assert!(N.is_multiple_of(RUN), "lanes come in whole runs") };
+        for run in 0..N / RUN {
+            let lanes = run * RUN;
+            let mut level0 = false;
+            for i in lanes..lanes + RUN {
+                level0 |= self.textured[i] & (self.level[0][i] == self.image[i]);
+            }
+            if level0 {
+                self.blend_run::<true>(tex, lut, lanes, out);
+            } else {
+                self.blend_run::<false>(tex, lut, lanes, out);
+            }
+        }
+    }
+
+    /// Lanes `lanes..lanes + RUN` of [`BaseColorLanes::resolve`]: fetch, decode and blend each
+    /// lane's texels. Without `LEVEL0`, no textured lane of the run reads a level 0 and every
+    /// texel decodes as mip codes (an untextured lane's result is its factor either way).
+    #[inline(always)]
+    fn blend_run<const LEVEL0: bool>(
+        &self,
+        tex: &Textures,
+        lut: &[f32; 256],
+        lanes: usize,
+        out: &mut [[f32; N]; 3],
+    ) {
         // Lane i of a dozen arrays: an index reads more plainly than a zip of them all.
         #[allow(clippy::needless_range_loop)]
-        for i in 0..N {
+        for i in lanes..lanes + RUN {
             let mut s = [[0.0f32; 3]; 2];
             for (p, level) in s.iter_mut().enumerate() {
                 let (tx, ty) = (self.tx[p][i], self.ty[p][i]);
@@ -1046,8 +1126,15 @@ impl<const N: usize> BaseColorLanes<N> {
                     tex.texels.get(at).copied().unwrap_or(0)
                 };
                 let t = [texel(0), texel(1), texel(2), texel(3)];
+                let mip = !LEVEL0 || self.level[p][i] != self.image[i];
                 for (c, v) in level.iter_mut().enumerate() {
-                    let d = |k: usize| lut[((t[k] >> (8 * c)) & 0xff) as usize];
+                    let d = |k: usize| {
+                        if mip {
+                            mip_channel(t[k], c)
+                        } else {
+                            lut[((t[k] >> (8 * c)) & 0xff) as usize]
+                        }
+                    };
                     *v = bilerp([d(0), d(1), d(2), d(3)], tx, ty);
                 }
             }
@@ -1061,6 +1148,9 @@ impl<const N: usize> BaseColorLanes<N> {
     }
 }
 
+/// Lanes [`BaseColorLanes::resolve`] decodes together: one 512-bit vector of f32.
+const RUN: usize = 16;
+
 #[cfg(test)]
 mod tests {
     use super::{wrap, wrap_by_select, wraps_by_select, LevelChoice};
@@ -1070,8 +1160,8 @@ mod tests {
     /// (the 2 × 2 spans take a loop of their own).
     #[test]
     fn downsample_averages_every_span() {
-        use super::{downsample, span_average, spans, srgb_encode_table, srgb_lut};
-        let (lut, encode) = (srgb_lut(), srgb_encode_table());
+        use super::{downsample, mip_rgb, span_average, spans, srgb_lut, srgb_rgb};
+        let lut = srgb_lut();
         let mut seed = 12345u32;
         for (w, h) in (1..=7).flat_map(|w| (1..=5).map(move |h| (w, h))) {
             let src: Vec<u32> = (0..w * h)
@@ -1081,14 +1171,29 @@ mod tests {
                 })
                 .collect();
             let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
-            let mut out = vec![0; (nw * nh) as usize];
-            downsample(&src, w, h, &lut, &encode, &mut out);
-            let (xs, ys) = (spans(w), spans(h));
-            for y in 0..nh {
-                for x in 0..nw {
-                    let (xs, ys) = (xs[x as usize], ys[y as usize]);
-                    let expect = span_average(&src, w as usize, xs, ys, &lut, &encode);
-                    assert_eq!(out[(y * nw + x) as usize], expect, "{w} × {h}, ({x}, {y})");
+            // From a level 0 (sRGB) and from a mip level (codes).
+            let srgb = |t: u32| srgb_rgb(t, &lut);
+            for mip in [false, true] {
+                let mut out = vec![0; (nw * nh) as usize];
+                let at = |x: &(usize, usize), y: &(usize, usize)| {
+                    if mip {
+                        span_average(&src, w as usize, *x, *y, mip_rgb)
+                    } else {
+                        span_average(&src, w as usize, *x, *y, srgb)
+                    }
+                };
+                if mip {
+                    downsample(&src, w, h, mip_rgb, &mut out);
+                } else {
+                    downsample(&src, w, h, srgb, &mut out);
+                }
+                let (xs, ys) = (spans(w), spans(h));
+                for y in 0..nh {
+                    for x in 0..nw {
+                        let expect = at(&xs[x as usize], &ys[y as usize]);
+                        let got = out[(y * nw + x) as usize];
+                        assert_eq!(got, expect, "{w} × {h}, ({x}, {y}), mip {mip}");
+                    }
                 }
             }
         }

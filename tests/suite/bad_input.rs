@@ -272,6 +272,58 @@ fn accessor_past_its_view_nan_positions_and_zero_triangles() {
     expect_failure(&p, &["scenes[0]", "no triangles"], &tmp);
 }
 
+/// `bench --against-untextured` renders the scene without textures after each textured render
+/// and reports the paired ratio; with `--no-textures` it is a usage error.
+#[test]
+fn bench_against_untextured_pairs_every_render() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/texture-showcase.gltf");
+    let bench = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_eyerays"))
+            .args([
+                "bench",
+                scene,
+                "--size",
+                "16x10",
+                "--repeats",
+                "3",
+                "--warmup",
+                "0",
+            ])
+            .args(["--threads", "1", "--against-untextured", "--json"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = bench(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let records: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let r = records
+        .iter()
+        .find(|r| r["ratio"] == "textured_over_untextured_throughput")
+        .unwrap_or_else(|| panic!("no textured / untextured ratio: {records:?}"));
+    assert_eq!(
+        (r["threads"].as_u64(), r["pairs"].as_u64()),
+        (Some(1), Some(3)),
+        "{r}"
+    );
+    let (lo, med, hi) = (
+        r["min"].as_f64().unwrap(),
+        r["median"].as_f64().unwrap(),
+        r["max"].as_f64().unwrap(),
+    );
+    assert!(0.0 < lo && lo <= med && med <= hi && hi.is_finite(), "{r}");
+    let o = bench(&["--no-textures"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 /// `bench --json` and `devices --json` follow the documented schema (README, "JSON output").
 #[test]
 fn bench_and_devices_json_follow_the_schema() {

@@ -108,6 +108,8 @@ fn wgsl_constants_match_rust_constants() {
         ("MAX_DEPTH", eyerays::accel::bvh::MAX_DEPTH as u32),
         ("WRAP_CLAMP", eyerays::texture::WRAP_CLAMP),
         ("WRAP_MIRROR", eyerays::texture::WRAP_MIRROR),
+        ("MIP_LEVEL", eyerays::texture::MIP_LEVEL),
+        ("MIP_CODE_MAX", eyerays::texture::MIP_CODE_MAX),
         ("NODE_ROWS", rows(size_of::<BvhNode>())),
         ("TRIANGLE_ROWS", rows(size_of::<GpuTriangle>())),
         ("CORNER_ROWS", rows(size_of::<GpuCorners>())),
@@ -122,7 +124,7 @@ fn wgsl_constants_match_rust_constants() {
     use eyerays::gpu::shader::f32_constant;
     let [c1, c2, c3, c4, c5] = eyerays::texture::LOG2_POLY;
     #[rustfmt::skip]
-    let floats = [("NO_LOD", eyerays::texture::NO_LOD), ("LOG2_C1", c1), ("LOG2_C2", c2), ("LOG2_C3", c3), ("LOG2_C4", c4), ("LOG2_C5", c5)];
+    let floats = [("NO_LOD", eyerays::texture::NO_LOD), ("LOG2_C1", c1), ("LOG2_C2", c2), ("LOG2_C3", c3), ("LOG2_C4", c4), ("LOG2_C5", c5), ("MIP_CODE_SCALE", eyerays::texture::MIP_CODE_SCALE)];
     for (name, value) in floats {
         assert_eq!(
             f32_constant(name).to_bits(),

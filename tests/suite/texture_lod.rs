@@ -58,16 +58,24 @@ fn mip_chains_average_in_linear_light_and_follow_their_image() {
         let img = &t.images[i];
         &t.texels[img.offset as usize..(img.offset + img.width * img.height) as usize]
     };
-    // Linear light: half black, half white is linear 0.5, sRGB code 188 (not 128).
-    let half = (eyerays::image::linear_to_srgb(0.5) * 255.0 + 0.5) as u32;
-    assert_eq!(half, 188);
-    assert_eq!(texels(3), [rgba(half, half, half, 128), g]);
-    // Level 2 from level 1's codes: (lut[188] + lut[100]) / 2, alpha (128 + 255) / 2.
-    let lut = texture::srgb_lut();
-    let mix = (eyerays::image::linear_to_srgb((lut[188] + lut[100]) / 2.0) * 255.0 + 0.5) as u32;
-    assert_eq!(texels(4), [rgba(mix, mix, mix, 192)]);
-    let two_thirds = (eyerays::image::linear_to_srgb(2.0 / 3.0) * 255.0 + 0.5) as u32;
-    assert_eq!(texels(5), [rgba(two_thirds, two_thirds, two_thirds, 85)]);
+    // Levels ≥ 1 hold linear light as 10-bit square roots, no alpha (red bits 0–9, green
+    // 10–19, blue 20–29). Half black, half white is linear 0.5: code round(√0.5 · 1023) = 723.
+    let grey = |c: u32| c | c << 10 | c << 20;
+    assert!(t.images[3..].iter().all(texture::is_mip_level));
+    assert!(!t.images[..3].iter().any(texture::is_mip_level));
+    // Grey: sRGB 100 is linear 0.12744 (((100/255 + 0.055)/1.055)^2.4), code 365.
+    assert_eq!(texels(3), [grey(723), grey(365)]);
+    assert_eq!(texture::mip_rgb(grey(723))[0], (723.0f32 / 1023.0).powi(2));
+    // Level 2 from level 1's codes: ((723/1023)² + (365/1023)²) / 2 = 0.31339, code 573.
+    assert_eq!(texels(4), [grey(573)]);
+    // 3 × 1 to 1 × 1: (0 + 1 + 1) / 3, code round(√(2/3) · 1023) = 835.
+    assert_eq!(texels(5), [grey(835)]);
+    // White and black keep their ends of the scale.
+    let bw = Textures::new(
+        &[image(2, 1, vec![w, w]), image(2, 1, vec![k, k])],
+        TextureFilter::Trilinear,
+    );
+    assert_eq!(bw.texels[4..], [grey(1023), grey(0)]);
     // Without trilinear filtering no chain is built.
     for f in [TextureFilter::Bilinear, TextureFilter::Nearest] {
         let t = Textures::new(&[a.clone(), one.clone(), three.clone()], f);

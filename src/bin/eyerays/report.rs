@@ -154,7 +154,8 @@ pub struct BenchCheck {
 /// A median of per-repeat ratios of back-to-back renders.
 #[derive(Serialize)]
 pub struct BenchRatio {
-    /// "speedup_over_1_thread" or "vulkan_over_cpu_throughput".
+    /// "speedup_over_1_thread", "vulkan_over_cpu_throughput" or
+    /// "textured_over_untextured_throughput".
     pub ratio: &'static str,
     pub accel: &'static str,
     pub threads: usize,

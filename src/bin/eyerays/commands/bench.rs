@@ -74,6 +74,11 @@ struct OneSceneArgs {
     /// Engines to time, comma-separated: cpu, vulkan.
     #[arg(long, value_delimiter = ',', default_value = "cpu")]
     engine: Vec<Engine>,
+    /// Also time the CPU engine on the scene loaded without textures, each untextured render
+    /// right after the textured one, and print textured / untextured throughput as the median
+    /// of those pairs (what textures cost, unmoved by a change in the machine's load).
+    #[arg(long, conflicts_with = "no_textures")]
+    against_untextured: bool,
     #[command(flatten)]
     gpu: GpuArgs,
 }
@@ -144,6 +149,25 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     rt.set_geometry(geom);
     let geom = rt.geometry().expect("set");
     let frame = camera.frame(w, h);
+    let untextured = if args.against_untextured {
+        if !want_cpu(&args) {
+            bail!("--against-untextured times the CPU engine: add cpu to --engine");
+        }
+        let mut load = args.scene.clone();
+        load.load.no_textures = true;
+        let (scene, _) = load.load_lit()?;
+        let mut rt = RayTracer::with_preset(args.bvh_preset);
+        rt.set_geometry(PackedScene::new(
+            &scene,
+            BvhBuild {
+                preset: args.bvh_preset,
+                max_leaf: args.bvh_max_leaf,
+            },
+        ));
+        Some(rt)
+    } else {
+        None
+    };
 
     let threads = if args.threads.is_empty() {
         let all = default_threads();
@@ -162,7 +186,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         println!("| engine | accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
         println!("|---|---|---|---|---|---|---|---|---|");
     }
-    let want_cpu = args.engine.iter().any(|e| *e != Engine::Vulkan);
+    let want_cpu = want_cpu(&args);
     let want_gpu = args.engine.contains(&Engine::Vulkan);
     let mut gpu = if want_gpu {
         Some(GpuBench::new(&args, geom)?)
@@ -186,6 +210,9 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             settings.validate()?;
             for _ in 0..args.warmup {
                 rt.render(settings, &camera, None)?;
+                if let Some(u) = &untextured {
+                    u.render(settings, &camera, None)?;
+                }
             }
         }
         // The engines and thread counts take turns within each repeat, so a change in the
@@ -193,6 +220,8 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         // like.
         let mut all_times = vec![Vec::new(); threads.len()];
         let mut images = vec![None; threads.len()];
+        let mut untextured_times = vec![Vec::new(); threads.len()];
+        let mut untextured_images = vec![None; threads.len()];
         for _ in 0..args.repeats {
             if let (Some(g), Some(run)) = (gpu.as_mut(), gpu_run.as_mut()) {
                 g.time_render(run, &camera)?;
@@ -202,6 +231,12 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
                 let img = rt.render(settings, &camera, None)?;
                 all_times[k].push(s.elapsed().as_secs_f64());
                 images[k] = Some(img);
+                if let Some(u) = &untextured {
+                    let s = Instant::now();
+                    let img = u.render(settings, &camera, None)?;
+                    untextured_times[k].push(s.elapsed().as_secs_f64());
+                    untextured_images[k] = Some(img);
+                }
             }
         }
         if let (Some(g), Some(run)) = (gpu.as_ref(), gpu_run.as_mut()) {
@@ -215,24 +250,8 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             let times = &all_times[k];
             let settings = *settings;
             let image = image.expect("repeats >= 1");
-            // Check sampled pixels against the other closest-hit query (exact equality).
-            let other = match accel {
-                Accel::Array => Accel::Bvh,
-                Accel::Bvh => Accel::Array,
-            };
-            let n = (w as usize * h as usize).max(1);
-            let step = (n / args.check_pixels.max(1)).max(1);
-            let mut mismatches = 0;
-            let mut checked = 0;
-            for i in (0..n).step_by(step) {
-                let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
-                if cpu::trace_pixel(geom, &frame, other, settings.spp_side(), x, y)
-                    != image.get(x, y)
-                {
-                    mismatches += 1;
-                }
-                checked += 1;
-            }
+            let (mismatches, checked) =
+                check_pixels(geom, &frame, &settings, &image, args.check_pixels);
             let nonfinite = image.non_finite_count();
             let ok = mismatches == 0 && nonfinite == 0;
             let encode_seconds = time_png_encode(&image)?;
@@ -292,11 +311,71 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
             }
         }
         print_speedups(args.json, accel, &threads, &all_times)?;
+        if let Some(u) = &untextured {
+            let geom = u.geometry().expect("set");
+            for (k, (settings, image)) in all_settings.iter().zip(untextured_images).enumerate() {
+                let image = image.expect("repeats >= 1");
+                let (mismatches, checked) =
+                    check_pixels(geom, &frame, settings, &image, args.check_pixels);
+                let nonfinite = image.non_finite_count();
+                if mismatches != 0 || nonfinite != 0 {
+                    bail!("the untextured benchmark result disagrees with the reference: {mismatches} of {checked} checked pixels differ, {nonfinite} non-finite");
+                }
+                let t = threads[k];
+                // Equal work per render: throughput ratio = untextured time / textured time.
+                let r = paired_ratio(
+                    "textured_over_untextured_throughput",
+                    accel,
+                    t,
+                    &untextured_times[k],
+                    &all_times[k],
+                );
+                let s = if t == 1 { "" } else { "s" };
+                print_ratio(
+                    args.json,
+                    r,
+                    &format!("textured / untextured throughput on {t} thread{s} (untextured: {checked} px identical)"),
+                )?;
+            }
+        }
         if let Some(run) = &gpu_run {
             print_engine_ratios(args.json, accel, &threads, &all_times, &run.times)?;
         }
     }
     Ok(())
+}
+
+/// Whether `args` time the CPU engine.
+fn want_cpu(args: &OneSceneArgs) -> bool {
+    args.engine.iter().any(|e| *e != Engine::Vulkan)
+}
+
+/// Sampled pixels of CPU render `image` against the other closest-hit query (exact equality):
+/// `(mismatches, checked)` over about `count` pixels spread evenly over the image.
+fn check_pixels(
+    geom: &PackedScene,
+    frame: &eyerays::camera::CameraFrame,
+    settings: &RenderSettings,
+    image: &eyerays::image::RadianceImage,
+    count: usize,
+) -> (usize, usize) {
+    let other = match settings.accel {
+        Accel::Array => Accel::Bvh,
+        Accel::Bvh => Accel::Array,
+    };
+    let w = settings.width as usize;
+    let n = (w * settings.height as usize).max(1);
+    let step = (n / count.max(1)).max(1);
+    let mut mismatches = 0;
+    let mut checked = 0;
+    for i in (0..n).step_by(step) {
+        let (x, y) = ((i % w) as u32, (i / w) as u32);
+        if cpu::trace_pixel(geom, frame, other, settings.spp_side(), x, y) != image.get(x, y) {
+            mismatches += 1;
+        }
+        checked += 1;
+    }
+    (mismatches, checked)
 }
 
 /// The identity of a bench run: scene, image, engine, acceleration, threads or device.
