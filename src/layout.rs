@@ -96,7 +96,9 @@ pub struct GpuImage {
     pub height: u32,
     /// For an image's level 0: the table index of its level 1, levels 1, 2, … at consecutive
     /// indices down to 1 × 1 ([`crate::texture::mip_levels`] in all); [`INVALID_INDEX`] without
-    /// a mip chain. 0 in the entries of levels ≥ 1. Chains follow the levels 0 in image order: with
+    /// a mip chain. [`crate::texture::MIP_LEVEL`] (0) in the entries of levels ≥ 1, which is what
+    /// tells both engines that those texels are mip codes, not sRGB (a level 0 never holds it:
+    /// its chain's index is past every level 0). Chains follow the levels 0 in image order: with
     /// five images of which only the one at index 3 is larger than 1 × 1, a 4 × 2 one, its
     /// levels 2 × 1 and 1 × 1 are at indices 5 and 6: `first_mip` 5.
     pub first_mip: u32,

@@ -195,7 +195,7 @@ impl PackedScene {
             .map(|v| self.normal_vectors[v as usize])
     }
 
-    /// Linear RGBA base colour (factor × texture) of triangle `tri` at barycentrics `b`, for a
+    /// Linear RGBA base colour (factor × texture; alpha as [`texture::base_color`]'s) of triangle `tri` at barycentrics `b`, for a
     /// footprint of level of detail `lod` ([`PackedScene::surface_lod`]; [`texture::NO_LOD`]:
     /// level 0).
     #[inline]

@@ -1,6 +1,7 @@
-//! Texture sampling, shared step for step with `shaders/texture.wgsl`: sRGB decoding through one
-//! 256-entry table (built here, uploaded to the GPU), wrap modes, nearest, bilinear and
-//! trilinear filtering, the texture transform, and the alpha-mask test.
+//! Texture sampling, shared step for step with `shaders/texture.wgsl`: level 0's sRGB decoded
+//! through one 256-entry table (built here, uploaded to the GPU) and the mip levels' 10-bit
+//! square roots by a square ([`mip_channel`]), wrap modes, nearest, bilinear and trilinear
+//! filtering, the texture transform, and the alpha-mask test.
 //!
 //! Level of detail comes from ray cones (Akenine-Möller, Nilsson, Andersson, Barré-Brisebois,
 //! Toth and Karras, "Texture Level of Detail Strategies for Real-Time Ray Tracing", Ray Tracing
@@ -11,7 +12,7 @@
 //! multiplies and adds, so the GPU gets the same bits as the CPU.
 //!
 //! Mip chains are built at load in linear light (2 × 2 box, 3 texels wide at an odd edge) for
-//! the images a scene samples, only with [`TextureFilter::Trilinear`]. Alpha tests read level 0
+//! the images a scene samples, only with [`TextureFilter::Trilinear`]; they keep no alpha. Alpha tests read level 0
 //! whatever the filter, so what a ray hits never depends on it.
 
 use std::ops::{Add, Mul};
@@ -243,7 +244,7 @@ pub const MIP_LEVEL: u32 = 0;
 pub const MIP_CODE_MAX: u32 = 1023;
 
 /// 1 / [`MIP_CODE_MAX`] in f32: channel code c decodes to (c · `MIP_CODE_SCALE`)².
-pub const MIP_CODE_SCALE: f32 = 1.0 / 1023.0;
+pub const MIP_CODE_SCALE: f32 = 1.0 / MIP_CODE_MAX as f32;
 
 /// Whether table entry `img` is a mip level (its texels mip codes).
 #[inline(always)]
@@ -772,7 +773,8 @@ impl Lookup {
         Lookup { a, b, f: l.f }
     }
 
-    /// Linear RGBA: the two levels blended, `a · (1 − f) + b · f`.
+    /// Linear RGBA: the two levels blended, `a · (1 − f) + b · f` (alpha is the texture's only
+    /// where both are level 0: a mip level decodes to alpha 1).
     #[inline(always)]
     pub fn blend(&self, lut: &[f32]) -> Vec4 {
         let a = self.a.blend(lut);
@@ -784,7 +786,7 @@ impl Lookup {
     }
 }
 
-/// Linear RGBA of image `image` at texture coordinate `uv` for a footprint of level of detail
+/// Linear RGBA (alpha as [`Lookup::blend`]'s) of image `image` at texture coordinate `uv` for a footprint of level of detail
 /// `lod` ([`Lookup::new`]).
 #[inline]
 pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lod: f32) -> Vec4 {
@@ -832,7 +834,7 @@ fn uv_at(uv: &TriangleUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
     )
 }
 
-/// Linear RGBA base colour of material `m` (factor × texture) at barycentrics `b` of a triangle
+/// Linear RGBA base colour (its alpha the texture's at level 0 only; see [`base_alpha`]) of material `m` (factor × texture) at barycentrics `b` of a triangle
 /// with texture coordinates `uv` (`None`: untextured triangle), for a footprint of level of
 /// detail `lod` ([`surface_lod`]; [`NO_LOD`] reads level 0, as the alpha test does).
 pub fn base_color(
@@ -910,7 +912,7 @@ pub fn emission(
 /// coordinate one lane at a time ([`BaseColorLanes::set`]); then [`BaseColorLanes::resolve`]
 /// computes every lane's λ together (the logarithms vectorise), picks each lane's two levels,
 /// computes every lane's texel indices and weights together, then fetches, decodes and blends
-/// the texels together (the texel fetches and sRGB table reads become gathers, the weights
+/// the texels together (the texel fetches, and sRGB table reads where a level 0 is read, become gathers, the weights
 /// vectorise). Each lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the
 /// same order.
 pub struct BaseColorLanes<const N: usize> {
@@ -1082,8 +1084,12 @@ impl<const N: usize> BaseColorLanes<N> {
             .expect("a textured scene's sRGB table has 256 entries");
         // Runs of RUN lanes (a 512-bit vector): a run none of whose textured lanes reads a level
         // 0 decodes mip codes alone, without the sRGB table's gathers (most runs: the ray cones
-        // of Crytek Sponza's benchmark view put 95 % of its lookups on levels ≥ 1). A lane's
-        // level is its image's level 0 exactly where its table index is the image's own.
+        // of Crytek Sponza's benchmark view put 95 % of its lookups on levels ≥ 1, and 94 % of
+        // its runs). A lane's level is its image's level 0 exactly where its table index is the
+        // image's own (`Textures::pack` puts every mip entry after the levels 0, so a mip level
+        // never has an image's index), and only the first of its two levels can be a level 0
+        // while the second is not (`LevelChoice::of`: the second is level ≥ 1 wherever a chain
+        // is read), so the first alone decides the run.
         const { assert!(N.is_multiple_of(RUN), "lanes come in whole runs") };
         for run in 0..N / RUN {
             let lanes = run * RUN;
@@ -1127,6 +1133,11 @@ impl<const N: usize> BaseColorLanes<N> {
                 };
                 let t = [texel(0), texel(1), texel(2), texel(3)];
                 let mip = !LEVEL0 || self.level[p][i] != self.image[i];
+                debug_assert!(
+                    !self.textured[i]
+                        || mip == is_mip_level(&tex.images[self.level[p][i] as usize]),
+                    "lane {i}, level {p}: the run's decode and the table's mark disagree"
+                );
                 for (c, v) in level.iter_mut().enumerate() {
                     let d = |k: usize| {
                         if mip {

@@ -30,7 +30,8 @@ fn image(width: u32, height: u32, texels: Vec<u32>) -> Image {
 
 #[test]
 fn mip_chains_average_in_linear_light_and_follow_their_image() {
-    // 4 × 2: the left 2 × 2 block black and white in a checker (alpha 255 and 0), the right
+    // 4 × 2: the left 2 × 2 block black and white in a checker (alpha 255 and 0, which no mip
+    // level keeps), the right
     // block one grey; then a 1 × 1 image (no chain) and a 3 × 1 one (odd: one level of all 3).
     let (k, w) = (rgba(0, 0, 0, 255), rgba(255, 255, 255, 0));
     let g = rgba(100, 100, 100, 255);

@@ -114,6 +114,9 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     if args.repeats == 0 {
         bail!("--repeats must be at least 1");
     }
+    if args.against_untextured && !want_cpu(&args) {
+        bail!("--against-untextured times the CPU engine: add cpu to --engine");
+    }
     let t0 = Instant::now();
     let (scene, camera) = args.scene.load_lit()?;
     let load_seconds = t0.elapsed().as_secs_f64();
@@ -150,9 +153,6 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     let geom = rt.geometry().expect("set");
     let frame = camera.frame(w, h);
     let untextured = if args.against_untextured {
-        if !want_cpu(&args) {
-            bail!("--against-untextured times the CPU engine: add cpu to --engine");
-        }
         let mut load = args.scene.clone();
         load.load.no_textures = true;
         let (scene, _) = load.load_lit()?;
@@ -222,20 +222,23 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         let mut images = vec![None; threads.len()];
         let mut untextured_times = vec![Vec::new(); threads.len()];
         let mut untextured_images = vec![None; threads.len()];
-        for _ in 0..args.repeats {
+        for repeat in 0..args.repeats {
             if let (Some(g), Some(run)) = (gpu.as_mut(), gpu_run.as_mut()) {
                 g.time_render(run, &camera)?;
             }
             for (k, settings) in all_settings.iter().enumerate() {
-                let s = Instant::now();
-                let img = rt.render(settings, &camera, None)?;
-                all_times[k].push(s.elapsed().as_secs_f64());
-                images[k] = Some(img);
-                if let Some(u) = &untextured {
+                // The textured and untextured renders swap places every other repeat, so
+                // neither always follows the other.
+                for untextured_turn in [repeat % 2 == 1, repeat % 2 == 0] {
+                    let (rt, times, image) = match (&untextured, untextured_turn) {
+                        (None, true) => continue,
+                        (Some(u), true) => (u, &mut untextured_times[k], &mut untextured_images[k]),
+                        (_, false) => (&rt, &mut all_times[k], &mut images[k]),
+                    };
                     let s = Instant::now();
-                    let img = u.render(settings, &camera, None)?;
-                    untextured_times[k].push(s.elapsed().as_secs_f64());
-                    untextured_images[k] = Some(img);
+                    let img = rt.render(settings, &camera, None)?;
+                    times.push(s.elapsed().as_secs_f64());
+                    *image = Some(img);
                 }
             }
         }
