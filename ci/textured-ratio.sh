@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # What textures cost the CPU engine, paired render by render: each round runs one
 # `eyerays bench --against-untextured` on Crytek Sponza 1280×720 from the benchmark camera, which
-# renders the scene as it ships (trilinear, the default) and then loaded with `--no-textures`,
-# one right after the other, REPEATS times (both checked), and prints textured / untextured
+# renders the scene as it ships (trilinear, the default) and loaded with `--no-textures`, back
+# to back (the order swapping every other repeat), REPEATS times (both checked), and prints textured / untextured
 # throughput as the median of those pairs. Paired within one process because this shared
 # machine's speed shifts by tens of per cent between runs seconds apart, more than textures
 # cost; the last line gives the median and range of the rounds' medians.

@@ -12,8 +12,8 @@
 //! multiplies and adds, so the GPU gets the same bits as the CPU.
 //!
 //! Mip chains are built at load in linear light (2 × 2 box, 3 texels wide at an odd edge) for
-//! the images a scene samples, only with [`TextureFilter::Trilinear`]; they keep no alpha. Alpha tests read level 0
-//! whatever the filter, so what a ray hits never depends on it.
+//! the images a scene samples, only with [`TextureFilter::Trilinear`]; they keep no alpha. Alpha
+//! tests read level 0 whatever the filter, so what a ray hits never depends on it.
 
 use std::ops::{Add, Mul};
 

@@ -75,8 +75,9 @@ struct OneSceneArgs {
     #[arg(long, value_delimiter = ',', default_value = "cpu")]
     engine: Vec<Engine>,
     /// Also time the CPU engine on the scene loaded without textures, each untextured render
-    /// right after the textured one, and print textured / untextured throughput as the median
-    /// of those pairs (what textures cost, unmoved by a change in the machine's load).
+    /// back to back with a textured one (the two swap order every other repeat), and print
+    /// textured / untextured throughput as the median of those pairs (what textures cost,
+    /// unmoved by a change in the machine's load).
     #[arg(long, conflicts_with = "no_textures")]
     against_untextured: bool,
     #[command(flatten)]
