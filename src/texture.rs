@@ -1210,6 +1210,107 @@ mod tests {
         }
     }
 
+    /// The packet path against the scalar [`super::base_color`], bit for bit, on lanes set by
+    /// hand so that both kinds of run occur: run 0 reads mip levels alone (and holds an
+    /// untextured lane), run 1 mixes level 0 (magnified), a level-0/level-1 blend, a 1 × 1
+    /// image without a chain, a clamped non-square image and untextured lanes. The second
+    /// packet leaves the first one's values in its untextured lanes.
+    #[test]
+    fn packet_runs_with_and_without_level_0_match_the_scalar_path() {
+        use super::{
+            base_color, is_mip_level, BaseColorLanes, TextureFilter, Textures, TriangleUv, RUN,
+        };
+        use crate::layout::GpuMaterial;
+        use crate::scene::Image;
+        let mut seed = 99u32;
+        let mut image = |width: u32, height: u32| Image {
+            name: format!("{width}x{height}"),
+            width,
+            height,
+            texels: (0..width * height)
+                .map(|_| {
+                    seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    seed
+                })
+                .collect(),
+        };
+        let tex = Textures::new(
+            &[image(8, 8), image(1, 1), image(4, 2)],
+            TextureFilter::Trilinear,
+        );
+        assert!(tex.images[3..].iter().all(is_mip_level));
+        let material = |texture: u32, sampler_bits: u32| GpuMaterial {
+            base_color: [0.9, 0.7, 0.5, 1.0],
+            texture,
+            sampler_bits,
+            uv_row0: [1.0, 0.0, 0.0, 0.0],
+            uv_row1: [0.0, 1.0, 0.0, 0.0],
+            ..bytemuck::Zeroable::zeroed()
+        };
+        // Repeat and bilinear; the 1 × 1 image; clamp (bits 0–3) and nearest; no texture.
+        let mats = [
+            material(0, 16),
+            material(1, 16),
+            material(2, 1 | 1 << 2),
+            material(INVALID_INDEX, 0),
+        ];
+        let uv = TriangleUv([[0.1, 0.2], [1.7, 0.4], [0.3, 1.9]]);
+        const N: usize = 2 * RUN;
+        // (material, level of detail) per lane; the 8 × 8 image adds ½·log2(64) = 3 to λ.
+        let mip_only = |i: usize| {
+            if i == 5 {
+                (3, 0.0)
+            } else {
+                (0, -2.0 + 0.13 * i as f32)
+            }
+        };
+        let mixed = |i: usize| match i % 5 {
+            0 => (0, -5.0),
+            1 => (0, -2.6),
+            2 => (1, 1.5),
+            3 => (2, -0.4),
+            _ => (3, 0.0),
+        };
+        let mut lanes = BaseColorLanes::<N>::default();
+        for packet in 0..2 {
+            let lane = |i: usize| match (packet, i < RUN) {
+                (0, _) => (0, -0.5 - 0.2 * i as f32),
+                (_, true) => mip_only(i),
+                (_, false) => mixed(i - RUN),
+            };
+            lanes.clear();
+            let mut lod = [0.0f32; N];
+            let mut bary = [[0.0f32; 3]; N];
+            for (i, (lod, b)) in lod.iter_mut().zip(&mut bary).enumerate() {
+                let (m, l) = lane(i);
+                *lod = l;
+                let (u, v) = (0.05 + 0.029 * i as f32, 0.11 + 0.017 * i as f32);
+                *b = [1.0 - u - v, u, v];
+                if packet == 0 || m != 3 {
+                    lanes.set(i, &tex, &mats[m], Some(&uv), *b);
+                } else {
+                    // An untextured lane: set as the shading gather does for a factor-only
+                    // material, over the first packet's values.
+                    lanes.set(i, &tex, &mats[m], None, *b);
+                }
+            }
+            let mut out = [[0.0f32; N]; 3];
+            lanes.resolve(&tex, &lod, &mut out);
+            for i in 0..N {
+                let (m, _) = lane(i);
+                let uv = (m != 3).then_some(&uv);
+                let want = base_color(&tex, &mats[m], uv, bary[i], lod[i]).truncate();
+                for c in 0..3 {
+                    assert_eq!(
+                        out[c][i].to_bits(),
+                        want[c].to_bits(),
+                        "packet {packet}, lane {i}, channel {c}"
+                    );
+                }
+            }
+        }
+    }
+
     /// The level choice by hand for the example of `GpuImage::first_mip`: image 3, 4 × 2, its
     /// levels 1 (2 × 1) and 2 (1 × 1) at table indices 5 and 6.
     #[test]
