@@ -195,8 +195,8 @@ impl PackedScene {
             .map(|v| self.normal_vectors[v as usize])
     }
 
-    /// Linear RGBA base colour (factor × texture; alpha as [`texture::base_color`]'s) of triangle `tri` at barycentrics `b`, for a
-    /// footprint of level of detail `lod` ([`PackedScene::surface_lod`]; [`texture::NO_LOD`]:
+    /// Linear RGBA base colour (factor × texture; alpha as [`texture::base_color`]'s) of triangle
+    /// `tri` at barycentrics `b`, for a footprint of level of detail `lod` ([`PackedScene::surface_lod`]; [`texture::NO_LOD`]:
     /// level 0).
     #[inline]
     pub fn base_color(&self, tri: &GpuTriangle, b: [f32; 3], lod: f32) -> Vec4 {

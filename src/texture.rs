@@ -1083,9 +1083,8 @@ impl<const N: usize> BaseColorLanes<N> {
             .try_into()
             .expect("a textured scene's sRGB table has 256 entries");
         // Runs of RUN lanes (a 512-bit vector): a run none of whose textured lanes reads a level
-        // 0 decodes mip codes alone, without the sRGB table's gathers (most runs: the ray cones
-        // of Crytek Sponza's benchmark view put 95 % of its lookups on levels ≥ 1, and 94 % of
-        // its runs). A lane's level is its image's level 0 exactly where its table index is the
+        // 0 decodes mip codes alone, without the sRGB table's gathers (most runs: ray cones put
+        // most lookups of a view like Crytek Sponza's benchmark one on levels ≥ 1). A lane's level is its image's level 0 exactly where its table index is the
         // image's own (`Textures::pack` puts every mip entry after the levels 0, so a mip level
         // never has an image's index), and only the first of its two levels can be a level 0
         // while the second is not (`LevelChoice::of`: the second is level ≥ 1 wherever a chain

@@ -225,7 +225,7 @@ impl GpuEngine {
         let flags = SceneFlags::of(geom);
         self.kernel(flags.textured, shader::Entry::Image)?;
         self.scene = None;
-        let (scene, stats) = SceneImages::upload(&self.ctx, geom, flags, self.limits)?;
+        let (scene, stats) = SceneImages::upload(&self.ctx, geom, self.limits)?;
         self.scene = Some(scene);
         Ok(stats)
     }
@@ -254,7 +254,7 @@ impl GpuEngine {
         let spec = flags.spec(accel);
         let (uploaded, compiled) = std::thread::scope(|s| {
             let compile = s.spawn(move || kernel.compile_timed(spec));
-            let uploaded = SceneImages::upload(ctx, geom, flags, *limits);
+            let uploaded = SceneImages::upload(ctx, geom, *limits);
             let compiled = compile
                 .join()
                 .unwrap_or_else(|p| std::panic::resume_unwind(p));

@@ -111,15 +111,14 @@ impl SceneImages {
         Ok(())
     }
 
-    /// Checks `geom` (indices, triangle count, image sizes) and uploads it; `flags` are
-    /// [`SceneFlags::of`] it. Nothing is created when a check fails; what was created is freed
-    /// when a later step fails.
+    /// Checks `geom` (indices, triangle count, image sizes) and uploads it. Nothing is created
+    /// when a check fails; what was created is freed when a later step fails.
     pub fn upload(
         ctx: &Context,
         geom: &PackedScene,
-        flags: SceneFlags,
         limits: Limits,
     ) -> Result<(SceneImages, UploadStats)> {
+        let flags = SceneFlags::of(geom);
         geom.validate()
             .map_err(|e| Error::Gpu(format!("scene data failed validation: {e}")))?;
         // Hit ids at and above CUT_SHORT are reserved (shaders/common.wgsl).
