@@ -3,9 +3,12 @@
 # Sponza 1280×720 from the benchmark camera, 25 renders of `eyerays bench`): the samples of the
 # packet walk, the packet shading, the eye rays and the band loop, and each one's share of the
 # four (load, BVH build and the bench's check also run, and are left out). With SYM set, the
-# hottest instructions of that function follow (`perf annotate`). Sample counts change with the
-# machine's load; compare shares, or builds in alternating runs.
-# Usage: ci/perf-cpu.sh BIN [bench flags…]   (e.g. SYM=packet_shade ci/perf-cpu.sh target/release/eyerays --no-textures)
+# hottest instructions of that function follow (`perf annotate`); with LINES=N as well, its
+# samples by source line instead, through the outermost N inlined frames (`ci/perf-lines.py`;
+# LINE_PREFIX keeps the chains under one line). Sample counts change with the machine's load;
+# compare shares, or builds in alternating runs.
+# Usage: ci/perf-cpu.sh BIN [bench flags…]   (e.g. SYM=packet_shade ci/perf-cpu.sh target/release/eyerays --no-textures;
+#        SYM=packet_shade::shade::avx512 LINES=3 ci/perf-cpu.sh target/release/eyerays)
 set -euo pipefail
 b=$(realpath "$1")
 shift
@@ -23,6 +26,12 @@ perf report -i "$T/perf.data" --no-children --sort sym -g none --show-nr-samples
 if [ -n "${SYM:-}" ]; then
   s=$(perf report -i "$T/perf.data" --no-children --sort sym -g none 2>/dev/null | grep -o "eyerays::[^ ]*${SYM}[^ ]*" | head -1)
   [ -n "$s" ] || { echo "no sampled function matches $SYM" >&2; exit 1; }
+  if [ -n "${LINES:-}" ]; then
+    command -v addr2line >/dev/null || { echo "addr2line (binutils) is not installed" >&2; exit 1; }
+    perf script -i "$T/perf.data" -F ip,sym,symoff 2>/dev/null |
+      python3 ci/perf-lines.py "$b" "$s" "$LINES" "${LINE_PREFIX:-}"
+    exit 0
+  fi
   echo "hottest instructions of $s:"
   perf annotate -i "$T/perf.data" --stdio -s "$s" 2>/dev/null | grep -E '^ +[0-9]+\.[0-9]+ :' | sort -rn | head -12
 fi
