@@ -909,12 +909,14 @@ pub fn emission(
 }
 
 /// The base colours of a packet's lanes, in three steps: each lane's material and texture
-/// coordinate one lane at a time ([`BaseColorLanes::set`]); then [`BaseColorLanes::resolve`]
+/// coordinate one lane at a time ([`BaseColorLanes::set`], or [`BaseColorLanes::set_all`] for a
+/// packet on one triangle); then [`BaseColorLanes::resolve`]
 /// computes every lane's λ together (the logarithms vectorise), picks each lane's two levels,
 /// computes every lane's texel indices and weights together, then fetches, decodes and blends
 /// the texels together (the texel fetches, and sRGB table reads where a level 0 is read, become gathers, the weights
 /// vectorise). Each lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the
 /// same order.
+#[cfg_attr(test, derive(Debug, PartialEq))]
 pub struct BaseColorLanes<const N: usize> {
     image: [u32; N],
     sampler: [u32; N],
@@ -1008,6 +1010,42 @@ impl<const N: usize> BaseColorLanes<N> {
             self.top[i] = top_level(img);
             self.textured[i] = true;
         }
+    }
+
+    /// [`BaseColorLanes::set`] for every lane at once, all on one triangle: lane `i` at
+    /// barycentrics (`b[0][i]`, `b[1][i]`, `b[2][i]`). The material's and image's terms are read
+    /// once, the texture coordinates interpolated across the lanes (the same operations as
+    /// `set`'s, lane by lane).
+    #[inline(always)]
+    pub fn set_all(
+        &mut self,
+        tex: &Textures,
+        m: &GpuMaterial,
+        uv: Option<&TriangleUv>,
+        b: &[[f32; N]; 3],
+    ) {
+        for c in 0..3 {
+            self.factor[c] = [m.base_color[c]; N];
+        }
+        let Some(uv) = uv.filter(|_| m.texture != INVALID_INDEX) else {
+            self.textured = [false; N];
+            return;
+        };
+        // Lane i of four arrays: an index reads more plainly than a zip of them all.
+        #[allow(clippy::needless_range_loop)]
+        for i in 0..N {
+            let st = interpolate_uv(m, uv, [b[0][i], b[1][i], b[2][i]]);
+            self.uv[0][i] = st.x;
+            self.uv[1][i] = st.y;
+        }
+        self.image = [m.texture; N];
+        self.sampler = [m.sampler_bits; N];
+        self.det = [transform_det(&m.uv_row0, &m.uv_row1); N];
+        let img = &tex.images[m.texture as usize];
+        self.count = [texel_count(img); N];
+        self.first_mip = [img.first_mip; N];
+        self.top = [top_level(img); N];
+        self.textured = [true; N];
     }
 
     /// Linear RGB of every lane into `out` (per channel, per lane), lane `i` at level of

@@ -22,6 +22,7 @@ use crate::texture::{self, RayCone};
 /// (19 KiB) was a few per cent of an untextured frame. A lane's stale values are those of an
 /// earlier hit (or the defaults), always valid inputs; every lane that is shaded is written
 /// afresh, and `shade` resets what it accumulates.
+#[cfg_attr(test, derive(Debug, PartialEq))]
 pub struct ShadeLanes {
     v: [Lanes3; 3],
     nv: [Lanes3; 3],
@@ -87,6 +88,14 @@ fn shade_lanes(
     lanes: &mut ShadeLanes,
     out: &mut [Vec3],
 ) {
+    // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
+    // unused lanes keep an earlier packet's values, overwritten at the end).
+    lanes.acc = [[0.0; N]; 3];
+    lanes.colors.clear();
+    match one_triangle(hits) {
+        Some(slot) => gather_one(geom, rays, hits, slot, lanes),
+        None => gather_each(geom, rays, hits, lanes),
+    }
     let ShadeLanes {
         v,
         nv,
@@ -103,41 +112,6 @@ fn shade_lanes(
         nrm,
         degenerate,
     } = lanes;
-    // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
-    // unused lanes keep an earlier packet's values, overwritten at the end). Each lane's sum
-    // starts from its emission (L = L_e + Σ lights, as shading::shade), Δ is a marker for a
-    // triangle without texture coordinates (level 0), and the corner normals come decoded
-    // (`PackedScene::shading_normals`).
-    *acc = [[0.0; N]; 3];
-    colors.clear();
-    for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
-        let Some(h) = hit else { continue };
-        let tri = &geom.triangles[h.slot as usize];
-        let normals = geom.shading_normals(tri);
-        for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
-            for c in 0..3 {
-                v[k][c][i] = p[c];
-                nv[k][c][i] = normals[k][c];
-            }
-        }
-        for c in 0..3 {
-            b[c][i] = h.bary[c];
-            dir[c][i] = ray.dir[c];
-        }
-        t[i] = h.t;
-        let uv = geom.uv(tri);
-        has_uv[i] = uv.is_some();
-        if uv.is_some() {
-            bias[i] = tri.lod_bias;
-        }
-        colors.set(
-            i,
-            &geom.textures,
-            &geom.materials[tri.material as usize],
-            uv.as_ref(),
-            h.bary,
-        );
-    }
     // Every lane's level of detail at once ([`PackedScene::surface_lod`] lane by lane); none
     // when no lane's triangle has texture coordinates (an untextured scene).
     if !has_uv.iter().any(|&u| u) {
@@ -205,5 +179,197 @@ fn shade_lanes(
             }
             Some(_) => {}
         }
+    }
+}
+
+/// The slot of the triangle every lane of a full packet hit, if they all hit one (two packets
+/// in five of Crytek Sponza's benchmark view).
+#[inline(always)]
+fn one_triangle(hits: &[Option<Hit>]) -> Option<u32> {
+    let slot = hits.first()?.as_ref()?.slot;
+    let same = hits
+        .iter()
+        .fold(true, |same, h| same & h.is_some_and(|h| h.slot == slot));
+    (hits.len() == N && same).then_some(slot)
+}
+
+/// [`shade_lanes`]' gather, lane by lane. Each lane's sum starts from its emission (L = L_e +
+/// Σ lights, as shading::shade), Δ is a marker for a triangle without texture coordinates
+/// (level 0), and the corner normals come decoded (`PackedScene::shading_normals`).
+#[inline(always)]
+fn gather_each(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], lanes: &mut ShadeLanes) {
+    let ShadeLanes {
+        v,
+        nv,
+        b,
+        dir,
+        colors,
+        t,
+        bias,
+        has_uv,
+        ..
+    } = lanes;
+    for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
+        let Some(h) = hit else { continue };
+        let tri = &geom.triangles[h.slot as usize];
+        let normals = geom.shading_normals(tri);
+        for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
+            for c in 0..3 {
+                v[k][c][i] = p[c];
+                nv[k][c][i] = normals[k][c];
+            }
+        }
+        for c in 0..3 {
+            b[c][i] = h.bary[c];
+            dir[c][i] = ray.dir[c];
+        }
+        t[i] = h.t;
+        let uv = geom.uv(tri);
+        has_uv[i] = uv.is_some();
+        if uv.is_some() {
+            bias[i] = tri.lod_bias;
+        }
+        colors.set(
+            i,
+            &geom.textures,
+            &geom.materials[tri.material as usize],
+            uv.as_ref(),
+            h.bary,
+        );
+    }
+}
+
+/// [`gather_each`] for a packet all of whose lanes hit triangle `slot` ([`one_triangle`]): the
+/// triangle's data read once and copied to every lane, the texture coordinates interpolated
+/// across the lanes ([`texture::BaseColorLanes::set_all`]); the same lane values.
+#[inline(always)]
+fn gather_one(
+    geom: &PackedScene,
+    rays: &[Ray],
+    hits: &[Option<Hit>],
+    slot: u32,
+    lanes: &mut ShadeLanes,
+) {
+    let ShadeLanes {
+        v,
+        nv,
+        b,
+        dir,
+        colors,
+        t,
+        bias,
+        has_uv,
+        ..
+    } = lanes;
+    let tri = &geom.triangles[slot as usize];
+    let normals = geom.shading_normals(tri);
+    for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
+        for c in 0..3 {
+            v[k][c] = [p[c]; N];
+            nv[k][c] = [normals[k][c]; N];
+        }
+    }
+    for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
+        // Every lane hit (`one_triangle`); the default only spares an unwrap.
+        let (bary, ht) = hit.map_or(([0.0; 3], 0.0), |h| (h.bary, h.t));
+        for c in 0..3 {
+            b[c][i] = bary[c];
+            dir[c][i] = ray.dir[c];
+        }
+        t[i] = ht;
+    }
+    let uv = geom.uv(tri);
+    *has_uv = [uv.is_some(); N];
+    if uv.is_some() {
+        *bias = [tri.lod_bias; N];
+    }
+    let m = &geom.materials[tri.material as usize];
+    colors.set_all(&geom.textures, m, uv.as_ref(), b);
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use glam::Vec3;
+
+    use super::{gather_each, gather_one, one_triangle, ShadeLanes, N};
+    use crate::accel::bvh::BvhPreset;
+    use crate::accel::Hit;
+    use crate::camera::Ray;
+    use crate::packed::PackedScene;
+    use crate::scene::{LoadOptions, Scene};
+
+    /// A full packet on one triangle is gathered once for all lanes (`gather_one`): every lane
+    /// array it fills equals the lane-by-lane gather's, on every triangle of the texture
+    /// showcase (textured with a texture transform, untextured, nearest and wrapped samplers)
+    /// and of the Cornell box (no texture coordinates).
+    #[test]
+    fn a_packet_on_one_triangle_gathers_what_each_lane_would() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let load = |name: &str| {
+            Scene::load_with(&root.join(name), &LoadOptions::default()).expect("a repo scene")
+        };
+        let mut showcase = load("scenes/texture-showcase.gltf");
+        let t = showcase.materials[0].base_color_texture.as_mut().unwrap();
+        t.transform = [[2.0, 0.5, 0.1], [-0.3, 1.5, 0.2]];
+        let mut textured = 0;
+        for scene in [showcase, load("scenes/cornell-box.gltf")] {
+            let geom = PackedScene::new(&scene, BvhPreset::Fast);
+            for slot in 0..geom.triangles.len() as u32 {
+                // Lanes spread over the triangle, each ray from its own origin.
+                let hits: Vec<Option<Hit>> = (0..N)
+                    .map(|i| {
+                        let (u, v) = ((i % 8) as f32 / 9.0, (i / 8) as f32 / 9.0);
+                        let bary = [1.0 - u * 0.9 - v * 0.1, u * 0.9, v * 0.1];
+                        let (t, prim) = (1.0 + i as f32, geom.triangles[slot as usize].prim);
+                        Some(Hit {
+                            t,
+                            prim,
+                            slot,
+                            bary,
+                        })
+                    })
+                    .collect();
+                let rays: Vec<Ray> = (0..N)
+                    .map(|i| Ray {
+                        origin: Vec3::ZERO,
+                        dir: Vec3::new(i as f32, 1.0, -2.0).normalize(),
+                    })
+                    .collect();
+                assert_eq!(one_triangle(&hits), Some(slot));
+                let (mut one, mut each) = (ShadeLanes::default(), ShadeLanes::default());
+                gather_one(&geom, &rays, &hits, slot, &mut one);
+                gather_each(&geom, &rays, &hits, &mut each);
+                assert!(
+                    one == each,
+                    "{}: triangle slot {slot}",
+                    scene.source.display()
+                );
+                textured += one.has_uv[0] as u32;
+            }
+        }
+        assert!(textured > 0, "some triangle was textured");
+    }
+
+    /// Only a full packet whose lanes all hit one triangle takes the one-triangle gather.
+    #[test]
+    fn one_triangle_needs_every_lane_on_it() {
+        let hit = |slot| {
+            Some(Hit {
+                t: 1.0,
+                prim: slot,
+                slot,
+                bary: [1.0, 0.0, 0.0],
+            })
+        };
+        let mut hits = vec![hit(3); N];
+        assert_eq!(one_triangle(&hits), Some(3));
+        assert_eq!(one_triangle(&hits[..N - 1]), None, "a partial packet");
+        hits[N - 1] = hit(4);
+        assert_eq!(one_triangle(&hits), None, "two triangles");
+        hits[N - 1] = None;
+        assert_eq!(one_triangle(&hits), None, "a miss");
+        assert_eq!(one_triangle(&[]), None);
     }
 }
