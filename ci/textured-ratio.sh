@@ -15,7 +15,7 @@ B=${EYERAYS_BIN:-target/release/eyerays}
 ratios=()
 for r in $(seq "$rounds"); do
   line=$("$B" bench scenes/crytek-sponza.toml --size 1280x720 --threads "$threads" --engine cpu \
-    --repeats "$repeats" --against-untextured --json | python3 -c '
+    --repeats "$repeats" --build-repeats 1 --against-untextured --json | python3 -c '
 import json, sys
 runs = [json.loads(l) for l in sys.stdin if l.startswith("{")]
 run = next(d for d in runs if "check" in d)

@@ -324,6 +324,44 @@ fn bench_against_untextured_pairs_every_render() {
     );
 }
 
+/// `bench --build-repeats N` times N builds whatever `--repeats` is (default: as many), and
+/// refuses 0 naming the flag.
+#[test]
+fn bench_build_repeats_sets_the_timed_builds() {
+    let bench = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_eyerays"))
+            .args([
+                "bench",
+                "--size",
+                "16x10",
+                "--repeats",
+                "3",
+                "--warmup",
+                "0",
+            ])
+            .args(["--threads", "1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    for (extra, want) in [
+        (&[][..], "median of 3)"),
+        (&["--build-repeats", "1"][..], "median of 1)"),
+    ] {
+        let o = bench(extra);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.contains(want), "{extra:?}: {out}");
+    }
+    let o = bench(&["--build-repeats", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("--build-repeats"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 /// `bench --json` and `devices --json` follow the documented schema (README, "JSON output").
 #[test]
 fn bench_and_devices_json_follow_the_schema() {

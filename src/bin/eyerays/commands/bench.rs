@@ -62,6 +62,9 @@ struct OneSceneArgs {
     /// Timed renders; the median is reported.
     #[arg(long, default_value_t = 5)]
     repeats: usize,
+    /// Timed BVH and mip builds, the median reported (default: as many as --repeats).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    build_repeats: Option<u32>,
     /// Pixels checked against the exhaustive reference (spread evenly over the image).
     #[arg(long, default_value_t = 256)]
     check_pixels: usize,
@@ -124,10 +127,11 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     let (w, h) = args.size;
 
     // Build timing: median of the repeats (the build is part of time to first image).
+    let build_repeats = args.build_repeats.map_or(args.repeats, |n| n as usize);
     let mut builds = Vec::new();
     let mut mips = Vec::new();
     let mut geom = None;
-    for _ in 0..args.repeats.max(1) {
+    for _ in 0..build_repeats {
         let g = PackedScene::new_filtered(
             &scene,
             BvhBuild {
@@ -182,7 +186,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     };
     if !args.json {
         println!("scene: {} ({} triangles, BVH {} preset: {} nodes, build {:.3} s median of {}), load {:.3} s (decode {:.3} s), mip chains {:.3} s, {}x{}",
-            scene.source.display(), triangles, args.bvh_preset.name(), nodes, stages.build, args.repeats, stages.load, stages.decode, stages.mips, w, h);
+            scene.source.display(), triangles, args.bvh_preset.name(), nodes, stages.build, build_repeats, stages.load, stages.decode, stages.mips, w, h);
         println!();
         println!("| engine | accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
         println!("|---|---|---|---|---|---|---|---|---|");
