@@ -250,41 +250,32 @@ fn gather_one(
     slot: u32,
     lanes: &mut ShadeLanes,
 ) {
-    let ShadeLanes {
-        v,
-        nv,
-        b,
-        dir,
-        colors,
-        t,
-        bias,
-        has_uv,
-        ..
-    } = lanes;
     let tri = &geom.triangles[slot as usize];
     let normals = geom.shading_normals(tri);
     for (k, p) in [tri.v0, tri.v1, tri.v2].into_iter().enumerate() {
         for c in 0..3 {
-            v[k][c] = [p[c]; N];
-            nv[k][c] = [normals[k][c]; N];
+            lanes.v[k][c] = [p[c]; N];
+            lanes.nv[k][c] = [normals[k][c]; N];
         }
     }
     for (i, (ray, hit)) in rays.iter().zip(hits).enumerate() {
         // Every lane hit (`one_triangle`); the default only spares an unwrap.
         let (bary, ht) = hit.map_or(([0.0; 3], 0.0), |h| (h.bary, h.t));
-        for c in 0..3 {
-            b[c][i] = bary[c];
-            dir[c][i] = ray.dir[c];
+        for (c, &x) in bary.iter().enumerate() {
+            lanes.b[c][i] = x;
+            lanes.dir[c][i] = ray.dir[c];
         }
-        t[i] = ht;
+        lanes.t[i] = ht;
     }
     let uv = geom.uv(tri);
-    *has_uv = [uv.is_some(); N];
+    lanes.has_uv = [uv.is_some(); N];
     if uv.is_some() {
-        *bias = [tri.lod_bias; N];
+        lanes.bias = [tri.lod_bias; N];
     }
     let m = &geom.materials[tri.material as usize];
-    colors.set_all(&geom.textures, m, uv.as_ref(), b);
+    lanes
+        .colors
+        .set_all(&geom.textures, m, uv.as_ref(), &lanes.b);
 }
 
 #[cfg(test)]

@@ -277,23 +277,8 @@ fn accessor_past_its_view_nan_positions_and_zero_triangles() {
 #[test]
 fn bench_against_untextured_pairs_every_render() {
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/texture-showcase.gltf");
-    let bench = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args([
-                "bench",
-                scene,
-                "--size",
-                "16x10",
-                "--repeats",
-                "3",
-                "--warmup",
-                "0",
-            ])
-            .args(["--threads", "1", "--against-untextured", "--json"])
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let bench =
+        |extra: &[&str]| small_bench(&[&[scene, "--against-untextured", "--json"], extra].concat());
     let o = bench(&[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let records: Vec<serde_json::Value> = String::from_utf8_lossy(&o.stdout)
@@ -324,36 +309,38 @@ fn bench_against_untextured_pairs_every_render() {
     );
 }
 
+/// `eyerays bench` at 16×10 on one thread, 3 repeats and no warm-up, with `extra` arguments.
+fn small_bench(extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_eyerays"))
+        .args([
+            "bench",
+            "--size",
+            "16x10",
+            "--repeats",
+            "3",
+            "--warmup",
+            "0",
+        ])
+        .args(["--threads", "1"])
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 /// `bench --build-repeats N` times N builds whatever `--repeats` is (default: as many), and
 /// refuses 0 naming the flag.
 #[test]
 fn bench_build_repeats_sets_the_timed_builds() {
-    let bench = |extra: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_eyerays"))
-            .args([
-                "bench",
-                "--size",
-                "16x10",
-                "--repeats",
-                "3",
-                "--warmup",
-                "0",
-            ])
-            .args(["--threads", "1"])
-            .args(extra)
-            .output()
-            .unwrap()
-    };
     for (extra, want) in [
         (&[][..], "median of 3)"),
         (&["--build-repeats", "1"][..], "median of 1)"),
     ] {
-        let o = bench(extra);
+        let o = small_bench(extra);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let out = String::from_utf8_lossy(&o.stdout);
         assert!(out.contains(want), "{extra:?}: {out}");
     }
-    let o = bench(&["--build-repeats", "0"]);
+    let o = small_bench(&["--build-repeats", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("--build-repeats"),
