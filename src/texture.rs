@@ -168,6 +168,7 @@ pub fn mip_levels(width: u32, height: u32) -> u32 {
 /// source texel's RGB by `decode`) and stored as mip codes ([`mip_texel`]): texel (x, y) covers
 /// (2x, 2y) to (2x + 1, 2y + 1), and the last one of an odd row or column also its third
 /// neighbour, so every source texel counts.
+#[inline(always)]
 fn downsample(
     src: &[u32],
     w: u32,
@@ -197,6 +198,21 @@ fn downsample(
         for (&x, o) in xs[x_from..].iter().zip(&mut out[x_from..]) {
             *o = span_average(src, w, x, (y0, y1), decode);
         }
+    }
+}
+
+crate::cpu::simd::simd_variants! {
+    /// [`downsample`] of a level 0 (sRGB through `lut`), compiled for the widest vectors the CPU
+    /// has (the table reads become gathers).
+    fn downsample_srgb(src: &[u32], w: u32, h: u32, lut: &[f32; 256], out: &mut [u32]) {
+        downsample(src, w, h, |t| srgb_rgb(t, lut), out)
+    }
+}
+
+crate::cpu::simd::simd_variants! {
+    /// [`downsample`] of a mip level (its codes), compiled for the widest vectors the CPU has.
+    fn downsample_mip(src: &[u32], w: u32, h: u32, out: &mut [u32]) {
+        downsample(src, w, h, mip_rgb, out)
     }
 }
 
@@ -273,14 +289,19 @@ pub fn mip_rgb(t: u32) -> [f32; 3] {
 #[inline(always)]
 fn mip_texel(sum: [f32; 3], count: u32) -> u32 {
     let k = 1.0 / count as f32;
-    let code =
-        |v: f32| ((v * k).sqrt() * MIP_CODE_MAX as f32 + 0.5).min(MIP_CODE_MAX as f32) as u32;
+    let code = |v: f32| {
+        let c = ((v * k).sqrt() * MIP_CODE_MAX as f32 + 0.5).min(MIP_CODE_MAX as f32);
+        // SAFETY: `c` is in [0, MIP_CODE_MAX]: the square root is +0 or more (a negative or NaN
+        // sum gives NaN, which `min` turns into MIP_CODE_MAX), so the conversion is the one `as`
+        // would make (whose saturation cost more instructions than the rest of the mip build).
+        unsafe { c.to_int_unchecked::<u32>() }
+    };
     code(sum[0]) | code(sum[1]) << 10 | code(sum[2]) << 20
 }
 
 /// Linear RGB of level-0 texel `t` (sRGB RGBA8) through `lut` ([`srgb_lut`]).
 #[inline(always)]
-fn srgb_rgb(t: u32, lut: &[f32]) -> [f32; 3] {
+fn srgb_rgb(t: u32, lut: &[f32; 256]) -> [f32; 3] {
     [
         lut[(t & 0xff) as usize],
         lut[((t >> 8) & 0xff) as usize],
@@ -408,7 +429,11 @@ impl Textures {
             rest = tail;
             jobs.push((img, chain, mine));
         }
-        let lut = &self.srgb_lut;
+        // A table of fixed size: its reads need no bounds check, which kept the downsampling
+        // loop from vectorising.
+        let lut: &[f32; 256] = self.srgb_lut[..]
+            .try_into()
+            .expect("a textured scene's sRGB table has 256 entries");
         jobs.into_par_iter().for_each(|(img, chain, mut dst)| {
             // Each level reads the one above it, written just before in the same slice: level 1
             // decodes level 0's sRGB, the others their mip codes.
@@ -419,9 +444,9 @@ impl Textures {
                 let (out, tail) =
                     std::mem::take(&mut dst).split_at_mut((level.width * level.height) as usize);
                 if k == 0 {
-                    downsample(src, w, h, |t| srgb_rgb(t, lut), out);
+                    downsample_srgb(src, w, h, lut, out);
                 } else {
-                    downsample(src, w, h, mip_rgb, out);
+                    downsample_mip(src, w, h, out);
                 }
                 (src, dst) = (out, tail);
                 (w, h) = (level.width, level.height);
@@ -599,6 +624,7 @@ impl Footprint {
     /// along y.
     #[inline(always)]
     pub fn blend(&self, lut: &[f32]) -> Vec4 {
+        let lut: &[f32; 256] = lut.try_into().expect("the sRGB table has 256 entries");
         let c = self.texels.map(|t| {
             if self.mip {
                 Vec3::from(mip_rgb(t)).extend(1.0)
@@ -1208,10 +1234,16 @@ mod tests {
     /// (the 2 × 2 spans take a loop of their own).
     #[test]
     fn downsample_averages_every_span() {
-        use super::{downsample, mip_rgb, span_average, spans, srgb_lut, srgb_rgb};
+        use super::{downsample_mip, downsample_srgb, mip_rgb, span_average, spans};
+        use super::{srgb_lut, srgb_rgb};
         let lut = srgb_lut();
         let mut seed = 12345u32;
-        for (w, h) in (1..=7).flat_map(|w| (1..=5).map(move |h| (w, h))) {
+        // Small sizes for the odd edges, wide rows so the vector loops run whole vectors too.
+        let wide = [(37, 3), (64, 4), (67, 5), (130, 2)];
+        for (w, h) in (1..=7)
+            .flat_map(|w| (1..=5).map(move |h| (w, h)))
+            .chain(wide)
+        {
             let src: Vec<u32> = (0..w * h)
                 .map(|_| {
                     seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
@@ -1220,7 +1252,8 @@ mod tests {
                 .collect();
             let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
             // From a level 0 (sRGB) and from a mip level (codes).
-            let srgb = |t: u32| srgb_rgb(t, &lut);
+            let lut: &[f32; 256] = lut[..].try_into().unwrap();
+            let srgb = |t: u32| srgb_rgb(t, lut);
             for mip in [false, true] {
                 let mut out = vec![0; (nw * nh) as usize];
                 let at = |x: &(usize, usize), y: &(usize, usize)| {
@@ -1231,9 +1264,9 @@ mod tests {
                     }
                 };
                 if mip {
-                    downsample(&src, w, h, mip_rgb, &mut out);
+                    downsample_mip(&src, w, h, &mut out);
                 } else {
-                    downsample(&src, w, h, srgb, &mut out);
+                    downsample_srgb(&src, w, h, lut, &mut out);
                 }
                 let (xs, ys) = (spans(w), spans(h));
                 for y in 0..nh {

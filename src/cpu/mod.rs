@@ -6,7 +6,7 @@
 
 pub mod packet;
 mod packet_shade;
-mod simd;
+pub(crate) mod simd;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};

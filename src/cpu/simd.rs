@@ -1,7 +1,7 @@
-//! Run-time choice of vector extension for the packet paths: each hot function is compiled once
-//! per extension ([`simd_variants!`]) and the widest one the CPU has is called. The image is the
-//! same bits whatever the extension (Rust never contracts to fma, and vector division and
-//! square root round like scalar ones).
+//! Run-time choice of vector extension for the packet paths and the mip chains' downsampling:
+//! each hot function is compiled once per extension ([`simd_variants!`]) and the widest one the
+//! CPU has is called. The image is the same bits whatever the extension (Rust never contracts
+//! to fma, and vector division and square root round like scalar ones).
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
@@ -25,7 +25,7 @@ pub fn set_simd_cap(cap: Simd) {
 /// Widest vector extension in use: 2 AVX-512F, 1 AVX2, 0 baseline (what the CPU has, capped
 /// by [`set_simd_cap`]).
 #[cfg(target_arch = "x86_64")]
-pub(super) fn simd_level() -> u8 {
+pub(crate) fn simd_level() -> u8 {
     static HAVE: std::sync::OnceLock<u8> = std::sync::OnceLock::new();
     let have = *HAVE.get_or_init(|| {
         if std::arch::is_x86_feature_detected!("avx512f") {
@@ -74,4 +74,4 @@ macro_rules! simd_variants {
         }
     };
 }
-pub(super) use simd_variants;
+pub(crate) use simd_variants;
