@@ -47,7 +47,7 @@ for line in out:
     else:
         # "file:line (discriminator n)" → "file:line", paths relative to the checkout or the std library.
         frame = line.split(" (")[0]
-        for root in ("/library/", os.getcwd() + "/"):
+        for root in (os.getcwd() + "/", "/library/"):
             if root in frame:
                 frame = frame.split(root, 1)[1]
         chains[-1].append(frame)

@@ -291,9 +291,11 @@ fn mip_texel(sum: [f32; 3], count: u32) -> u32 {
     let k = 1.0 / count as f32;
     let code = |v: f32| {
         let c = ((v * k).sqrt() * MIP_CODE_MAX as f32 + 0.5).min(MIP_CODE_MAX as f32);
-        // SAFETY: `c` is in [0, MIP_CODE_MAX]: the square root is +0 or more (a negative or NaN
-        // sum gives NaN, which `min` turns into MIP_CODE_MAX), so the conversion is the one `as`
-        // would make (whose saturation cost more instructions than the rest of the mip build).
+        // SAFETY: `c` is finite and in [0.5, MIP_CODE_MAX]: the square root is NaN, ±0 or
+        // positive (+∞ included), so · MIP_CODE_MAX + 0.5 is NaN, at least 0.5 or +∞, and `min`
+        // (which returns its non-NaN operand) maps NaN and +∞ to MIP_CODE_MAX. The conversion is
+        // then the one `as` would make, without its saturation (a tenth of the mip build's
+        // instructions, experiments.md).
         unsafe { c.to_int_unchecked::<u32>() }
     };
     code(sum[0]) | code(sum[1]) << 10 | code(sum[2]) << 20
@@ -942,7 +944,7 @@ pub fn emission(
 /// the texels together (the texel fetches, and sRGB table reads where a level 0 is read, become gathers, the weights
 /// vectorise). Each lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the
 /// same order.
-#[cfg_attr(test, derive(Debug, PartialEq))]
+#[cfg_attr(test, derive(Debug))]
 pub struct BaseColorLanes<const N: usize> {
     image: [u32; N],
     sampler: [u32; N],
@@ -998,6 +1000,12 @@ impl<const N: usize> Default for BaseColorLanes<N> {
 }
 
 impl<const N: usize> BaseColorLanes<N> {
+    /// How many lanes [`BaseColorLanes::set`] or [`BaseColorLanes::set_all`] textured.
+    #[cfg(test)]
+    pub fn textured_lanes(&self) -> usize {
+        self.textured.iter().filter(|&&t| t).count()
+    }
+
     /// Starts a packet: no lane is textured until [`BaseColorLanes::set`] says so. The other
     /// arrays keep an earlier packet's values, which `resolve` reads only as valid inputs: an
     /// untextured lane's image is one of the table (the defaults' image 0 without a chain, or an

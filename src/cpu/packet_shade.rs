@@ -22,7 +22,7 @@ use crate::texture::{self, RayCone};
 /// (19 KiB) was a few per cent of an untextured frame. A lane's stale values are those of an
 /// earlier hit (or the defaults), always valid inputs; every lane that is shaded is written
 /// afresh, and `shade` resets what it accumulates.
-#[cfg_attr(test, derive(Debug, PartialEq))]
+#[cfg_attr(test, derive(Debug))]
 pub struct ShadeLanes {
     v: [Lanes3; 3],
     nv: [Lanes3; 3],
@@ -89,7 +89,8 @@ fn shade_lanes(
     out: &mut [Vec3],
 ) {
     // Gather: vertices, normals, barycentrics, directions and albedo per lane (misses and
-    // unused lanes keep an earlier packet's values, overwritten at the end).
+    // unused lanes keep an earlier packet's values, overwritten at the end). Each lane's sum
+    // starts from its emission below (L = L_e + Σ lights, as shading::shade).
     lanes.acc = [[0.0; N]; 3];
     lanes.colors.clear();
     match one_triangle(hits) {
@@ -182,8 +183,7 @@ fn shade_lanes(
     }
 }
 
-/// The slot of the triangle every lane of a full packet hit, if they all hit one (two packets
-/// in five of Crytek Sponza's benchmark view).
+/// The slot of the triangle every lane of a full packet hit, if they all hit one.
 #[inline(always)]
 fn one_triangle(hits: &[Option<Hit>]) -> Option<u32> {
     let slot = hits.first()?.as_ref()?.slot;
@@ -193,9 +193,8 @@ fn one_triangle(hits: &[Option<Hit>]) -> Option<u32> {
     (hits.len() == N && same).then_some(slot)
 }
 
-/// [`shade_lanes`]' gather, lane by lane. Each lane's sum starts from its emission (L = L_e +
-/// Σ lights, as shading::shade), Δ is a marker for a triangle without texture coordinates
-/// (level 0), and the corner normals come decoded (`PackedScene::shading_normals`).
+/// [`shade_lanes`]' gather, lane by lane: Δ is a marker for a triangle without texture
+/// coordinates (level 0), and the corner normals come decoded (`PackedScene::shading_normals`).
 #[inline(always)]
 fn gather_each(geom: &PackedScene, rays: &[Ray], hits: &[Option<Hit>], lanes: &mut ShadeLanes) {
     let ShadeLanes {
@@ -329,18 +328,39 @@ mod tests {
                     })
                     .collect();
                 assert_eq!(one_triangle(&hits), Some(slot));
-                let (mut one, mut each) = (ShadeLanes::default(), ShadeLanes::default());
+                // Both over the stale lanes of an earlier packet on another triangle, as in a
+                // render; compared by their printed values, which tell -0 from +0.
+                let earlier = || {
+                    let mut lanes = ShadeLanes::default();
+                    let other = (slot + 1) % geom.triangles.len() as u32;
+                    let stale: Vec<Option<Hit>> = hits
+                        .iter()
+                        .map(|h| {
+                            h.map(|h| Hit {
+                                t: h.t + 0.5,
+                                slot: other,
+                                bary: [h.bary[2], h.bary[0], h.bary[1]],
+                                ..h
+                            })
+                        })
+                        .collect();
+                    let back: Vec<Ray> = rays.iter().rev().copied().collect();
+                    gather_each(&geom, &back, &stale, &mut lanes);
+                    lanes
+                };
+                let (mut one, mut each) = (earlier(), earlier());
                 gather_one(&geom, &rays, &hits, slot, &mut one);
                 gather_each(&geom, &rays, &hits, &mut each);
-                assert!(
-                    one == each,
+                assert_eq!(
+                    format!("{one:?}"),
+                    format!("{each:?}"),
                     "{}: triangle slot {slot}",
                     scene.source.display()
                 );
-                textured += one.has_uv[0] as u32;
+                textured += one.colors.textured_lanes();
             }
         }
-        assert!(textured > 0, "some triangle was textured");
+        assert!(textured > 0, "some lanes were textured");
     }
 
     /// Only a full packet whose lanes all hit one triangle takes the one-triangle gather.

@@ -5,7 +5,7 @@
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
-/// A vector extension of the packet paths.
+/// A vector extension of the packet paths and the mip downsampling.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Simd {
     Sse2 = 0,
@@ -13,11 +13,11 @@ pub enum Simd {
     Avx512 = 2,
 }
 
-/// The widest extension the packet paths may use (process-wide; the binary maps `EYERAYS_SIMD`
-/// onto it for benchmarks).
+/// The widest extension the packet paths and the mip downsampling may use (process-wide; the
+/// binary maps `EYERAYS_SIMD` onto it for benchmarks).
 static SIMD_CAP: AtomicU8 = AtomicU8::new(Simd::Avx512 as u8);
 
-/// Caps the vector extension of every later packet trace in this process.
+/// Caps the vector extension of every later packet trace and mip chain build in this process.
 pub fn set_simd_cap(cap: Simd) {
     SIMD_CAP.store(cap as u8, Ordering::Relaxed);
 }

@@ -523,9 +523,9 @@ fn light_at_the_hit_point_and_zero_normals_give_finite_radiance() {
     }
 }
 
-/// The packet paths give the same bits whatever vector extension they run on: the textured
-/// showcase (mip levels, alpha cut-outs, every wrap mode) under each cap against the scalar
-/// loop, which no cap touches. (The cap is process-wide; tests running beside this one get the
+/// The packet paths and the mip chains' downsampling give the same bits whatever vector
+/// extension they run on: the textured showcase (mip levels, alpha cut-outs, every wrap mode),
+/// loaded again under each cap, against the scalar loop of a load under the widest one. (The cap is process-wide; tests running beside this one get the
 /// same images either way.)
 #[test]
 fn every_vector_extension_gives_the_scalar_image() {
@@ -544,6 +544,9 @@ fn every_vector_extension_gives_the_scalar_image() {
     assert!(scalar.iter().any(|&p| p != scalar[0]), "a flat image");
     for cap in [Simd::Sse2, Simd::Avx2, Simd::Avx512] {
         set_simd_cap(cap);
+        // Its mip chains built under this cap too.
+        let mut rt = RayTracer::new();
+        rt.set_scene(&scene);
         for accel in [Accel::Array, Accel::Bvh] {
             let img = rt
                 .render(&RenderSettings::new(w, h, 2, accel), &cam, None)

@@ -18,7 +18,8 @@ use clap::{Parser, Subcommand};
     about = "A reference ray caster for glTF 2.0 scenes (CPU and Vulkan engines)"
 )]
 struct Cli {
-    /// Cap the CPU packet path's vector extension (benchmarks; the image is the same).
+    /// Cap the vector extension of the CPU packet path and the mip downsampling (benchmarks; the
+    /// image is the same).
     #[arg(long, global = true, env = "EYERAYS_SIMD", value_enum, hide = true)]
     simd: Option<SimdCap>,
     #[command(subcommand)]

@@ -126,7 +126,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     let load_seconds = t0.elapsed().as_secs_f64();
     let (w, h) = args.size;
 
-    // Build timing: median of the repeats (the build is part of time to first image).
+    // Build timing: median of the build repeats (the build is part of time to first image).
     let build_repeats = args.build_repeats.map_or(args.repeats, |n| n as usize);
     let mut builds = Vec::new();
     let mut mips = Vec::new();
@@ -186,7 +186,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
     };
     if !args.json {
         println!("scene: {} ({} triangles, BVH {} preset: {} nodes, build {:.3} s median of {}), load {:.3} s (decode {:.3} s), mip chains {:.3} s, {}x{}",
-            scene.source.display(), triangles, args.bvh_preset.name(), nodes, stages.build, build_repeats, stages.load, stages.decode, stages.mips, w, h);
+            scene.source.display(), triangles, args.bvh_preset.name(), nodes, stages.build, builds.len(), stages.load, stages.decode, stages.mips, w, h);
         println!();
         println!("| engine | accel | threads | render s (median) | min | max | Mrays/s | ray–tri tests/s | check |");
         println!("|---|---|---|---|---|---|---|---|---|");
