@@ -938,10 +938,10 @@ pub fn emission(
 
 /// The base colours of a packet's lanes, in three steps: each lane's material and texture
 /// coordinate one lane at a time ([`BaseColorLanes::set`], or [`BaseColorLanes::set_all`] for a
-/// packet on one triangle); then [`BaseColorLanes::resolve`]
-/// computes every lane's λ together (the logarithms vectorise), picks each lane's two levels,
-/// computes every lane's texel indices and weights together, then fetches, decodes and blends
-/// the texels together (the texel fetches, and sRGB table reads where a level 0 is read, become gathers, the weights
+/// packet on one triangle); then [`BaseColorLanes::resolve`] computes every lane's λ together
+/// (the logarithms vectorise), picks each lane's two levels, computes every lane's texel
+/// indices and weights together, then fetches, decodes and blends the texels together (the
+/// texel fetches, and sRGB table reads where a level 0 is read, become gathers, the weights
 /// vectorise). Each lane gets the bits of [`base_color`]'s RGB: the same f32 operations in the
 /// same order.
 #[cfg_attr(test, derive(Debug))]
@@ -1065,7 +1065,7 @@ impl<const N: usize> BaseColorLanes<N> {
             self.textured = [false; N];
             return;
         };
-        // Lane i of four arrays: an index reads more plainly than a zip of them all.
+        // Lane i of five arrays: an index reads more plainly than a zip of them all.
         #[allow(clippy::needless_range_loop)]
         for i in 0..N {
             let st = interpolate_uv(m, uv, [b[0][i], b[1][i], b[2][i]]);
@@ -1238,13 +1238,15 @@ mod tests {
     use super::{wrap, wrap_by_select, wraps_by_select, LevelChoice};
     use crate::layout::INVALID_INDEX;
 
-    /// Every texel of the level below is `span_average` of its span, for even and odd sizes
-    /// (the 2 × 2 spans take a loop of their own).
+    /// Every texel of the level below, as the mip build makes it (the copy compiled for the
+    /// widest vectors the CPU has), is `span_average` of its span, for even and odd sizes (the
+    /// 2 × 2 spans take a loop of their own).
     #[test]
     fn downsample_averages_every_span() {
         use super::{downsample_mip, downsample_srgb, mip_rgb, span_average, spans};
         use super::{srgb_lut, srgb_rgb};
         let lut = srgb_lut();
+        let lut: &[f32; 256] = lut[..].try_into().unwrap();
         let mut seed = 12345u32;
         // Small sizes for the odd edges, wide rows so the vector loops run whole vectors too.
         let wide = [(37, 3), (64, 4), (67, 5), (130, 2)];
@@ -1260,7 +1262,6 @@ mod tests {
                 .collect();
             let (nw, nh) = ((w / 2).max(1), (h / 2).max(1));
             // From a level 0 (sRGB) and from a mip level (codes).
-            let lut: &[f32; 256] = lut[..].try_into().unwrap();
             let srgb = |t: u32| srgb_rgb(t, lut);
             for mip in [false, true] {
                 let mut out = vec![0; (nw * nh) as usize];
