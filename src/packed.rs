@@ -196,8 +196,8 @@ impl PackedScene {
     }
 
     /// Linear RGBA base colour (factor × texture; alpha as [`texture::base_color`]'s) of triangle
-    /// `tri` at barycentrics `b`, for a footprint of level of detail `lod` ([`PackedScene::surface_lod`]; [`texture::NO_LOD`]:
-    /// level 0).
+    /// `tri` at barycentrics `b`, for a footprint of level of detail `lod`
+    /// ([`PackedScene::surface_lod`]; [`texture::NO_LOD`]: level 0).
     #[inline]
     pub fn base_color(&self, tri: &GpuTriangle, b: [f32; 3], lod: f32) -> Vec4 {
         let m = &self.materials[tri.material as usize];

@@ -301,6 +301,13 @@ fn mip_texel(sum: [f32; 3], count: u32) -> u32 {
     code(sum[0]) | code(sum[1]) << 10 | code(sum[2]) << 20
 }
 
+/// [`Textures::srgb_table`] of table `lut`.
+#[inline(always)]
+fn fixed_table(lut: &[f32]) -> &[f32; 256] {
+    lut.try_into()
+        .expect("a textured scene's sRGB table has 256 entries")
+}
+
 /// Linear RGB of level-0 texel `t` (sRGB RGBA8) through `lut` ([`srgb_lut`]).
 #[inline(always)]
 fn srgb_rgb(t: u32, lut: &[f32; 256]) -> [f32; 3] {
@@ -431,11 +438,8 @@ impl Textures {
             rest = tail;
             jobs.push((img, chain, mine));
         }
-        // A table of fixed size: its reads need no bounds check, which kept the downsampling
-        // loop from vectorising.
-        let lut: &[f32; 256] = self.srgb_lut[..]
-            .try_into()
-            .expect("a textured scene's sRGB table has 256 entries");
+        // The field, not `srgb_table`: the texel array is borrowed for writing here.
+        let lut = fixed_table(&self.srgb_lut);
         jobs.into_par_iter().for_each(|(img, chain, mut dst)| {
             // Each level reads the one above it, written just before in the same slice: level 1
             // decodes level 0's sRGB, the others their mip codes.
@@ -459,6 +463,14 @@ impl Textures {
 
     pub fn is_empty(&self) -> bool {
         self.images.is_empty()
+    }
+
+    /// The sRGB → linear table ([`srgb_lut`]) as an array of its fixed size, whose reads need
+    /// no bounds check (a slice's checks had kept the mip downsampling from vectorising).
+    /// Panics for tables of untextured scenes, which are empty.
+    #[inline(always)]
+    pub fn srgb_table(&self) -> &[f32; 256] {
+        fixed_table(&self.srgb_lut)
     }
 
     /// Copies level 0's alpha of each image an alpha-masked material of `materials` samples
@@ -625,8 +637,7 @@ impl Footprint {
     /// as in glTF; a mip level's codes squared, alpha 1) and blended, first along x, then
     /// along y.
     #[inline(always)]
-    pub fn blend(&self, lut: &[f32]) -> Vec4 {
-        let lut: &[f32; 256] = lut.try_into().expect("the sRGB table has 256 entries");
+    pub fn blend(&self, lut: &[f32; 256]) -> Vec4 {
         let c = self.texels.map(|t| {
             if self.mip {
                 Vec3::from(mip_rgb(t)).extend(1.0)
@@ -804,7 +815,7 @@ impl Lookup {
     /// Linear RGBA: the two levels blended, `a · (1 − f) + b · f` (alpha is the texture's only
     /// where both are level 0: a mip level decodes to alpha 1).
     #[inline(always)]
-    pub fn blend(&self, lut: &[f32]) -> Vec4 {
+    pub fn blend(&self, lut: &[f32; 256]) -> Vec4 {
         let a = self.a.blend(lut);
         // Exact: a · 1 + b · 0 = a (texels decode to finite values ≥ 0).
         if self.f == 0.0 {
@@ -814,11 +825,11 @@ impl Lookup {
     }
 }
 
-/// Linear RGBA (alpha as [`Lookup::blend`]'s) of image `image` at texture coordinate `uv` for a footprint of level of detail
-/// `lod` ([`Lookup::new`]).
+/// Linear RGBA (alpha as [`Lookup::blend`]'s) of image `image` at texture coordinate `uv` for
+/// a footprint of level of detail `lod` ([`Lookup::new`]).
 #[inline]
 pub fn sample(tex: &Textures, image: u32, sampler: u32, uv: Vec2, lod: f32) -> Vec4 {
-    Lookup::new(tex, image, sampler, uv, lod).blend(&tex.srgb_lut)
+    Lookup::new(tex, image, sampler, uv, lod).blend(tex.srgb_table())
 }
 
 /// The transform's level-of-detail term ½·log2|det T| added to the surface's `lod`.
@@ -862,9 +873,10 @@ fn uv_at(uv: &TriangleUv, b: [f32; 3], r0: &[f32], r1: &[f32]) -> Vec2 {
     )
 }
 
-/// Linear RGBA base colour (its alpha the texture's at level 0 only; see [`base_alpha`]) of material `m` (factor × texture) at barycentrics `b` of a triangle
-/// with texture coordinates `uv` (`None`: untextured triangle), for a footprint of level of
-/// detail `lod` ([`surface_lod`]; [`NO_LOD`] reads level 0, as the alpha test does).
+/// Linear RGBA base colour (its alpha the texture's at level 0 only; see [`base_alpha`]) of
+/// material `m` (factor × texture) at barycentrics `b` of a triangle with texture coordinates
+/// `uv` (`None`: untextured triangle), for a footprint of level of detail `lod`
+/// ([`surface_lod`]; [`NO_LOD`] reads level 0, as the alpha test does).
 pub fn base_color(
     tex: &Textures,
     m: &GpuMaterial,
@@ -1035,15 +1047,20 @@ impl<const N: usize> BaseColorLanes<N> {
             let st = interpolate_uv(m, uv, b);
             self.uv[0][i] = st.x;
             self.uv[1][i] = st.y;
-            self.image[i] = m.texture;
-            self.sampler[i] = m.sampler_bits;
-            self.det[i] = transform_det(&m.uv_row0, &m.uv_row1);
-            let img = &tex.images[m.texture as usize];
-            self.count[i] = texel_count(img);
-            self.first_mip[i] = img.first_mip;
-            self.top[i] = top_level(img);
-            self.textured[i] = true;
+            self.put_terms(i, LookupTerms::of(tex, m));
         }
+    }
+
+    /// Lane `i` reads a texture with `terms`.
+    #[inline(always)]
+    fn put_terms(&mut self, i: usize, terms: LookupTerms) {
+        self.image[i] = terms.image;
+        self.sampler[i] = terms.sampler;
+        self.det[i] = terms.det;
+        self.count[i] = terms.count;
+        self.first_mip[i] = terms.first_mip;
+        self.top[i] = terms.top;
+        self.textured[i] = true;
     }
 
     /// [`BaseColorLanes::set`] for every lane at once, all on one triangle: lane `i` at
@@ -1065,21 +1082,15 @@ impl<const N: usize> BaseColorLanes<N> {
             self.textured = [false; N];
             return;
         };
+        let terms = LookupTerms::of(tex, m);
         // Lane i of five arrays: an index reads more plainly than a zip of them all.
         #[allow(clippy::needless_range_loop)]
         for i in 0..N {
             let st = interpolate_uv(m, uv, [b[0][i], b[1][i], b[2][i]]);
             self.uv[0][i] = st.x;
             self.uv[1][i] = st.y;
+            self.put_terms(i, terms);
         }
-        self.image = [m.texture; N];
-        self.sampler = [m.sampler_bits; N];
-        self.det = [transform_det(&m.uv_row0, &m.uv_row1); N];
-        let img = &tex.images[m.texture as usize];
-        self.count = [texel_count(img); N];
-        self.first_mip = [img.first_mip; N];
-        self.top = [top_level(img); N];
-        self.textured = [true; N];
     }
 
     /// Linear RGB of every lane into `out` (per channel, per lane), lane `i` at level of
@@ -1151,16 +1162,15 @@ impl<const N: usize> BaseColorLanes<N> {
                 self.ty[p][i] = ty;
             }
         }
-        let lut: &[f32; 256] = tex.srgb_lut[..]
-            .try_into()
-            .expect("a textured scene's sRGB table has 256 entries");
+        let lut = tex.srgb_table();
         // Runs of RUN lanes (a 512-bit vector): a run none of whose textured lanes reads a level
         // 0 decodes mip codes alone, without the sRGB table's gathers (most runs: ray cones put
-        // most lookups of a view like Crytek Sponza's benchmark one on levels ≥ 1). A lane's level is its image's level 0 exactly where its table index is the
-        // image's own (`Textures::pack` puts every mip entry after the levels 0, so a mip level
-        // never has an image's index), and only the first of its two levels can be a level 0
-        // while the second is not (`LevelChoice::of`: the second is level ≥ 1 wherever a chain
-        // is read), so the first alone decides the run.
+        // most lookups of a view like Crytek Sponza's benchmark one on levels ≥ 1). A lane's
+        // level is its image's level 0 exactly where its table index is the image's own
+        // (`Textures::pack` puts every mip entry after the levels 0, so a mip level never has an
+        // image's index), and only the first of its two levels can be a level 0 while the
+        // second is not (`LevelChoice::of`: the second is level ≥ 1 wherever a chain is read),
+        // so the first alone decides the run.
         const { assert!(N.is_multiple_of(RUN), "lanes come in whole runs") };
         for run in 0..N / RUN {
             let lanes = run * RUN;
@@ -1226,6 +1236,34 @@ impl<const N: usize> BaseColorLanes<N> {
                 let k = self.factor[c][i];
                 out[c][i] = if self.textured[i] { k * v } else { k };
             }
+        }
+    }
+}
+
+/// What every lane reading textured material `m` shares ([`BaseColorLanes`]' per-lane inputs
+/// besides the coordinate): its image and sampler, |det T| and the image's texel count (the
+/// two terms λ adds to a lane's level of detail), the image's first mip index and last level.
+#[derive(Clone, Copy)]
+struct LookupTerms {
+    image: u32,
+    sampler: u32,
+    det: f32,
+    count: f32,
+    first_mip: u32,
+    top: u32,
+}
+
+impl LookupTerms {
+    #[inline(always)]
+    fn of(tex: &Textures, m: &GpuMaterial) -> LookupTerms {
+        let img = &tex.images[m.texture as usize];
+        LookupTerms {
+            image: m.texture,
+            sampler: m.sampler_bits,
+            det: transform_det(&m.uv_row0, &m.uv_row1),
+            count: texel_count(img),
+            first_mip: img.first_mip,
+            top: top_level(img),
         }
     }
 }

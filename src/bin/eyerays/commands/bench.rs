@@ -128,18 +128,15 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
 
     // Build timing: median of the build repeats (the build is part of time to first image).
     let build_repeats = args.build_repeats.map_or(args.repeats, |n| n as usize);
+    let bvh = BvhBuild {
+        preset: args.bvh_preset,
+        max_leaf: args.bvh_max_leaf,
+    };
     let mut builds = Vec::new();
     let mut mips = Vec::new();
     let mut geom = None;
     for _ in 0..build_repeats {
-        let g = PackedScene::new_filtered(
-            &scene,
-            BvhBuild {
-                preset: args.bvh_preset,
-                max_leaf: args.bvh_max_leaf,
-            },
-            args.scene.load.filter.into(),
-        );
+        let g = PackedScene::new_filtered(&scene, bvh, args.scene.load.filter.into());
         builds.push(g.build_seconds);
         mips.push(g.textures.mip_seconds);
         geom = Some(g);
@@ -162,13 +159,7 @@ fn run_one(args: OneSceneArgs) -> Result<()> {
         load.load.no_textures = true;
         let (scene, _) = load.load_lit()?;
         let mut rt = RayTracer::with_preset(args.bvh_preset);
-        rt.set_geometry(PackedScene::new(
-            &scene,
-            BvhBuild {
-                preset: args.bvh_preset,
-                max_leaf: args.bvh_max_leaf,
-            },
-        ));
+        rt.set_geometry(PackedScene::new(&scene, bvh));
         Some(rt)
     } else {
         None
